@@ -1,0 +1,6 @@
+"""Trajectory storage and training-window sampling."""
+
+from hdt_agent.data.sampler import Batch, WindowSampler
+from hdt_agent.data.trajectories import Episode, TrajectoryDataset, load_minari_dataset
+
+__all__ = ["Batch", "Episode", "TrajectoryDataset", "WindowSampler", "load_minari_dataset"]

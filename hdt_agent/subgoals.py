@@ -1,0 +1,158 @@
+"""Offline sub-goal labelling: which later state of an episode each step should aim for.
+
+Every selector takes the T rewards of one episode and returns ``T`` integer indices into the
+episode's ``T + 1`` observations (Minari's convention: ``rewards[t]`` is earned on the transition
+``s_t -> s_{t+1}``). Entry ``i`` is the index of step ``i``'s sub-goal state and always lies in
+``(i, T]``, so the final observation ``s_T`` is a valid sub-goal.
+
+The paper's rule (section 4.2, ``"reward_rate"``) picks, from state ``i``, the later state ``j``
+maximising the reward earned per step on the way there::
+
+    W(j) = sum(rewards[i:j]) / (j - i),    j in (i, T]
+
+With prefix sums ``P`` (``P[0] = 0``, ``P[j] = sum(rewards[:j])``) that is the steepest slope from
+the point ``(i, P[i])`` to a point ``(j, P[j])`` on its right. The steepest such point is the
+neighbour of ``(i, P[i])`` on the upper convex hull of the points ``i..T``, so one right-to-left
+sweep with a stack labels a whole episode in O(T) amortised time instead of the authors' O(T^3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+__all__ = [
+    "SubgoalSelector",
+    "SELECTORS",
+    "label_subgoals",
+    "reward_rate",
+    "fixed_horizon",
+    "final_state",
+]
+
+
+class SubgoalSelector(Protocol):
+    """A sub-goal selector: ``(rewards, **options) -> indices`` with indices in ``(i, T]``."""
+
+    def __call__(self, rewards: np.ndarray, **options) -> np.ndarray: ...
+
+
+def _steepest_successors(rewards: np.ndarray) -> np.ndarray:
+    """For every step i, the nearest j in (i, T] maximising (P[j] - P[i]) / (j - i).
+
+    Sweeps i from T-1 down to 0 keeping the upper hull of the points (j, P[j]), j > i, on a
+    stack whose top is the nearest point. The top is popped while the point behind it gives a
+    strictly steeper slope from i; on equal slopes the nearer point stays, so ties go to the
+    nearest j (the slope along a concave chain only stays flat at its maximum).
+    """
+    T = len(rewards)
+    prefix = np.concatenate(([0.0], np.cumsum(rewards, dtype=np.float64))).tolist()
+    successor = [0] * T
+    stack = [T]  # indices j; stack[-1] is the nearest hull point
+    for i in range(T - 1, -1, -1):
+        p_i = prefix[i]
+        top = stack[-1]
+        while len(stack) > 1:
+            below = stack[-2]
+            # slope(i, below) > slope(i, top), cross-multiplied (both denominators positive).
+            if (prefix[below] - p_i) * (top - i) > (prefix[top] - p_i) * (below - i):
+                stack.pop()
+                top = below
+            else:
+                break
+        successor[i] = top
+        stack.append(i)
+    return np.asarray(successor, dtype=np.int64)
+
+
+def reward_rate(rewards: np.ndarray, *, hold: bool = True) -> np.ndarray:
+    """The paper's selector: the later state with the highest reward per step to reach it.
+
+    :param rewards: the episode's T rewards.
+    :param hold: ``True`` (the authors' segmentation): the sub-goal ``j`` chosen from state ``i``
+        is held by every state ``i..j-1`` and labelling restarts at ``j``, giving piecewise
+        constant milestones. ``False`` labels every state independently.
+    :return: int64 array of length T with entries in ``(i, T]``; ties go to the nearest state.
+
+    >>> reward_rate(np.array([0, 1, 0, 0, 1.0])).tolist()
+    [2, 2, 5, 5, 5]
+    >>> reward_rate(np.array([0, 0, 2, 0, 0, 3.0])).tolist()
+    [6, 6, 6, 6, 6, 6]
+    >>> reward_rate(np.array([0, 0, 2, 0, 0, 3.0]), hold=False).tolist()
+    [6, 3, 3, 6, 6, 6]
+    """
+    successor = _steepest_successors(rewards)
+    if not hold:
+        return successor
+    labels = np.empty_like(successor)
+    i, T = 0, len(rewards)
+    while i < T:
+        j = successor[i]
+        labels[i:j] = j
+        i = j
+    return labels
+
+
+def fixed_horizon(rewards: np.ndarray, *, horizon: int = 10) -> np.ndarray:
+    """The state ``horizon`` steps ahead, capped at the final observation: ``min(i + k, T)``.
+
+    >>> fixed_horizon(np.zeros(4), horizon=2).tolist()
+    [2, 3, 4, 4]
+    """
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    T = len(rewards)
+    return np.minimum(np.arange(T, dtype=np.int64) + horizon, T)
+
+
+def final_state(rewards: np.ndarray) -> np.ndarray:
+    """The episode's final observation ``s_T`` for every step (goal-conditioned BC's choice)."""
+    return np.full(len(rewards), len(rewards), dtype=np.int64)
+
+
+SELECTORS: dict[str, SubgoalSelector] = {
+    "reward_rate": reward_rate,
+    "fixed_horizon": fixed_horizon,
+    "final": final_state,
+}
+
+
+def label_subgoals(
+    rewards: np.ndarray, method: str | Callable[..., np.ndarray] = "reward_rate", **options
+) -> np.ndarray:
+    """Label one episode: the index (into its T+1 observations) of each step's sub-goal.
+
+    :param rewards: 1-D array of the episode's T rewards (``rewards[t]`` earned on s_t -> s_t+1).
+    :param method: a name from :data:`SELECTORS` (``"reward_rate"``, ``"fixed_horizon"``,
+        ``"final"``) or a callable ``(rewards, **options) -> indices``.
+    :param options: passed to the selector, e.g. ``hold=False`` or ``horizon=25``.
+    :return: int64 array of length T; entry i lies in ``(i, T]``.
+
+    >>> label_subgoals(np.array([0.0, 1.0, 0.0])).tolist()
+    [2, 2, 3]
+    """
+    rewards = np.asarray(rewards, dtype=np.float64)
+    if rewards.ndim != 1:
+        raise ValueError(f"rewards must be 1-D (one episode), got shape {rewards.shape}")
+    if len(rewards) == 0:
+        raise ValueError("an episode needs at least one reward to be labelled")
+    if not np.all(np.isfinite(rewards)):
+        step = int(np.flatnonzero(~np.isfinite(rewards))[0])
+        raise ValueError(f"reward at step {step} is not finite ({rewards[step]})")
+    if callable(method):
+        selector = method
+    elif method in SELECTORS:
+        selector = SELECTORS[method]
+    else:
+        raise ValueError(f"unknown sub-goal method {method!r}; choose one of {sorted(SELECTORS)}")
+    labels = np.asarray(selector(rewards, **options), dtype=np.int64)
+    T = len(rewards)
+    steps = np.arange(T)
+    if labels.shape != (T,) or np.any(labels <= steps) or np.any(labels > T):
+        raise ValueError(
+            f"sub-goal selector {getattr(selector, '__name__', selector)!r} must return {T} "
+            f"indices with labels[i] in (i, {T}]"
+        )
+    return labels

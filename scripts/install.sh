@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Create .venv/ at the repository root and install hdt-agent into it.
+#
+# Torch goes in first, from TORCH_SPEC (default: the CPU build this machine keeps on disk), so
+# resolving the package's own `torch>=...` floor never pulls a multi-GB CUDA wheel.
+#   TORCH_SPEC="torch==2.5.1" scripts/install.sh      # another torch
+#   EXTRAS="dev" scripts/install.sh                   # with test tools
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PYTHON="${PYTHON:-python3}"
+TORCH_SPEC="${TORCH_SPEC:-torch==2.13.0}"
+EXTRAS="${EXTRAS:-}"
+
+if [[ ! -x .venv/bin/python ]]; then
+  "$PYTHON" -m venv .venv
+fi
+.venv/bin/python -m pip install --quiet --upgrade pip
+.venv/bin/python -m pip install --quiet "$TORCH_SPEC"
+target="."
+[[ -n "$EXTRAS" ]] && target=".[$EXTRAS]"
+.venv/bin/python -m pip install --quiet -e "$target"

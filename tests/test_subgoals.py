@@ -1,0 +1,120 @@
+"""Sub-goal labelling against a brute-force reference and hand-computed cases."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hdt_agent.subgoals import SELECTORS, fixed_horizon, label_subgoals, reward_rate
+
+
+def brute_force_successor(rewards):
+    """For every i, the nearest j in (i, T] maximising sum(rewards[i:j]) / (j - i)."""
+    T = len(rewards)
+    out = []
+    for i in range(T):
+        scores = [sum(rewards[i:j]) / (j - i) for j in range(i + 1, T + 1)]
+        out.append(i + 1 + int(np.argmax(scores)))  # argmax returns the first (nearest) maximum
+    return np.array(out)
+
+
+def brute_force_hold(rewards):
+    successor = brute_force_successor(rewards)
+    labels, i = np.empty(len(rewards), int), 0
+    while i < len(rewards):
+        labels[i : successor[i]] = successor[i]
+        i = successor[i]
+    return labels
+
+
+integer_rewards = st.lists(st.integers(-3, 3), min_size=1, max_size=60)
+float_rewards = st.lists(
+    st.floats(-10, 10, allow_nan=False, allow_infinity=False), min_size=1, max_size=60
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(integer_rewards, st.booleans())
+def test_reward_rate_equals_brute_force_with_ties(rewards, hold):
+    # Small integers are exact in float64, so ties are real ties and indices must match.
+    expected = brute_force_hold(rewards) if hold else brute_force_successor(rewards)
+    np.testing.assert_array_equal(label_subgoals(np.array(rewards, float), hold=hold), expected)
+
+
+@settings(max_examples=300, deadline=None)
+@given(float_rewards)
+def test_reward_rate_reaches_the_brute_force_maximum_on_floats(rewards):
+    r = np.array(rewards)
+    got = label_subgoals(r, hold=False)
+    expected = brute_force_successor(rewards)
+    for i, (j, k) in enumerate(zip(got, expected, strict=True)):
+        scores = np.array([r[i:m].sum() / (m - i) for m in range(i + 1, len(r) + 1)])
+        # Float rounding may reorder near-ties; the chosen W must still be the maximum ...
+        assert scores[j - i - 1] == pytest.approx(scores.max(), rel=1e-9, abs=1e-9)
+        # ... and where the maximum is clear, the index itself must match.
+        if np.sum(np.isclose(scores, scores.max(), rtol=1e-9, atol=1e-9)) == 1:
+            assert j == k
+
+
+def test_sparse_rewards_by_hand():
+    r = np.array([0, 0, 0, 0, 0, 1, 1, 1.0])
+    # From s_0 the best rate is 3/8 at the final state: every step aims at s_8.
+    assert reward_rate(r).tolist() == [8] * 8
+    # Independently: s_5 sees rate 1 at s_6, s_7 and s_8 and takes the nearest.
+    assert reward_rate(r, hold=False).tolist() == [8, 8, 8, 8, 8, 6, 7, 8]
+
+
+def test_milestones_by_hand():
+    r = np.array([0, 1, 0, 0, 1.0])
+    # s_0 -> s_2 at rate 1/2 beats s_5 at 2/5; from s_2 only the last reward is left.
+    assert reward_rate(r).tolist() == [2, 2, 5, 5, 5]
+
+
+def test_last_reward_counts():
+    # The authors' code never counts the last step's reward; here s_3 is worth reaching.
+    assert reward_rate(np.array([0, 0, 5.0]), hold=False).tolist() == [3, 3, 3]
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_all_zeros_and_constant_take_the_next_state(hold):
+    # Every j ties, so the nearest one wins.
+    assert reward_rate(np.zeros(5), hold=hold).tolist() == [1, 2, 3, 4, 5]
+    assert reward_rate(np.full(5, 2.0), hold=hold).tolist() == [1, 2, 3, 4, 5]
+
+
+def test_single_step_episode():
+    for method in SELECTORS:
+        assert label_subgoals(np.array([0.3]), method).tolist() == [1]
+
+
+def test_last_step_aims_at_final_observation():
+    rng = np.random.default_rng(0)
+    for method in SELECTORS:
+        labels = label_subgoals(rng.normal(size=50), method)
+        assert labels[-1] == 50
+
+
+def test_other_selectors():
+    assert fixed_horizon(np.zeros(5), horizon=3).tolist() == [3, 4, 5, 5, 5]
+    assert label_subgoals(np.zeros(3), "final").tolist() == [3, 3, 3]
+    assert label_subgoals(np.zeros(4), "fixed_horizon", horizon=1).tolist() == [1, 2, 3, 4]
+
+
+def test_custom_callable_and_its_validation():
+    def two_ahead(rewards):
+        return np.minimum(np.arange(len(rewards)) + 2, len(rewards))
+
+    assert label_subgoals(np.zeros(3), two_ahead).tolist() == [2, 3, 3]
+    with pytest.raises(ValueError, match=r"labels\[i\] in \(i, 3\]"):
+        label_subgoals(np.zeros(3), lambda r: np.arange(len(r)))
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="unknown sub-goal method 'nope'"):
+        label_subgoals(np.zeros(3), "nope")
+    with pytest.raises(ValueError, match="at least one reward"):
+        label_subgoals(np.zeros(0))
+    with pytest.raises(ValueError, match="step 1 is not finite"):
+        label_subgoals(np.array([0.0, np.nan]))
+    with pytest.raises(ValueError, match="horizon must be >= 1"):
+        fixed_horizon(np.zeros(3), horizon=0)

@@ -1,0 +1,1 @@
+"""Gymnasium wrappers that expose HDT sub-goals to other agents."""

@@ -1,0 +1,1 @@
+"""Comparison agents, configs, dataset makers and benchmarks."""
