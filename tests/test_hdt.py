@@ -1,0 +1,226 @@
+"""HDTAgent end to end with real SB3, Minari and PointMaze objects."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from hdt_agent import AgentFileError, HDTAgent, TrajectoryDataset
+from zoo.datasets.pointmaze import make_env
+
+# Small and fast: the learning test must finish in well under a minute on 2 cores.
+FAST = dict(batch_size=32, context_length=10, embed_dim=64, n_layers=2, dropout=0.0,
+            learning_rate=1e-3, warmup_steps=50)
+SEED = 100
+
+
+def umaze_env():
+    return make_env("umaze", continuing_task=False)
+
+
+@pytest.fixture(scope="module")
+def trained(umaze_dataset):
+    agent = HDTAgent(umaze_dataset, seed=0, **FAST)
+    agent.learn(500)
+    return agent
+
+
+def random_success(n_episodes):
+    env = umaze_env()
+    rng = np.random.default_rng(0)
+    total = 0.0
+    for episode in range(n_episodes):
+        env.reset(seed=SEED + episode)
+        done = False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 2))
+            total += reward
+            done = terminated or truncated
+    return total / n_episodes
+
+
+def test_hdt_beats_random_on_umaze(trained):
+    env = DummyVecEnv([lambda: Monitor(umaze_env())])
+    env.seed(SEED)
+    mean, _ = evaluate_policy(trained, env, n_eval_episodes=10)
+    random = random_success(10)
+    print(f"HDT success {mean:.2f} vs random {random:.2f}")
+    assert mean >= random + 0.4, (mean, random)
+
+
+def hand_loop(agent, seed, n_episodes):
+    """One env, a plain gymnasium loop with agent.reset() between episodes."""
+    env = umaze_env()
+    returns, actions = [], []
+    for episode in range(n_episodes):
+        obs, _ = env.reset(seed=seed if episode == 0 else None)
+        agent.reset()
+        done, total = False, 0.0
+        while not done:
+            action, _ = agent.predict(obs)
+            actions.append(action)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+    return returns, np.array(actions)
+
+
+def test_evaluate_policy_matches_hand_loop_and_envs_stay_isolated(trained):
+    n_envs, per_env = 3, 2
+    env = DummyVecEnv([lambda: Monitor(umaze_env())] * n_envs)
+    env.seed(SEED)
+    returns, _ = evaluate_policy(trained, env, n_eval_episodes=n_envs * per_env,
+                                 return_episode_rewards=True)
+    expected = []
+    for i in range(n_envs):
+        expected += hand_loop(trained, SEED + i, per_env)[0]
+    assert sorted(returns) == sorted(expected)
+    assert np.mean(returns) == pytest.approx(np.mean(expected))
+
+    # Batched stepping, across episode boundaries, gives each env its single-env actions.
+    env.seed(SEED)
+    obs = env.reset()
+    starts = np.ones(n_envs, bool)
+    state, batched = None, [[] for _ in range(n_envs)]
+    for _ in range(150):
+        action, state = trained.predict(obs, state=state, episode_start=starts)
+        for i in range(n_envs):
+            batched[i].append(action[i])
+        obs, _, starts, _ = env.step(action)
+    for i in range(n_envs):
+        single = hand_loop(trained, SEED + i, per_env)[1][:150]
+        np.testing.assert_allclose(np.array(batched[i])[: len(single)], single, atol=1e-4)
+
+
+def test_save_load_gives_identical_predictions(trained, tmp_path):
+    path = trained.save(tmp_path / "hdt")
+    assert path.suffix == ".zip"
+    loaded = HDTAgent.load(path, device="cpu")
+    env = umaze_env()
+    obs, _ = env.reset(seed=3)
+    trained.reset()
+    for _ in range(30):
+        a, _ = trained.predict(obs)
+        b, _ = loaded.predict(obs)
+        np.testing.assert_array_equal(a, b)
+        obs, *_ = env.step(a)
+    assert loaded.num_timesteps == trained.num_timesteps
+    # The optimizer state comes back too, so training can continue where it stopped.
+    for name, optimizer in trained.optimizers.items():
+        before = optimizer.state_dict()["state"][0]["exp_avg"]
+        assert torch.equal(loaded.optimizers[name].state_dict()["state"][0]["exp_avg"], before)
+
+
+def test_load_onto_mismatched_env_fails_clearly(trained, tmp_path):
+    path = trained.save(tmp_path / "hdt.zip")
+    with pytest.raises(ValueError, match="observation space .* != the agent's"):
+        HDTAgent.load(path, env=gym.make("Pendulum-v1"))
+
+
+def test_predict_batched_unbatched_and_dict(trained):
+    env = umaze_env()
+    obs, _ = env.reset(seed=0)
+    trained.reset()
+    single, _ = trained.predict(obs)
+    assert single.shape == (2,)
+    batch = {k: np.stack([v, v]) for k, v in obs.items()}
+    actions, state = trained.predict(batch, episode_start=np.ones(2, bool))
+    assert actions.shape == (2, 2)
+    np.testing.assert_allclose(actions[0], single, atol=1e-5)
+    np.testing.assert_allclose(actions[1], single, atol=1e-5)
+    assert state.n_envs == 2
+    with pytest.raises(ValueError, match="state holds 2 envs but 1 observations"):
+        trained.predict(obs, state=state)
+
+
+def test_predict_subgoal_is_a_denormalised_state(trained):
+    env = umaze_env()
+    obs, _ = env.reset(seed=0)
+    trained.reset()
+    subgoal, context = trained.predict_subgoal(obs)
+    assert subgoal.shape == (8,)
+    normalised = (torch.as_tensor(subgoal) - trained.state_mean) / trained.state_std
+    torch.testing.assert_close(normalised, context.fields["subgoal"][0, -1])
+
+
+def test_context_past_max_timestep_says_what_to_do(umaze_dataset):
+    agent = HDTAgent(umaze_dataset, seed=0, max_timestep=5, **FAST)
+    obs, _ = umaze_env().reset(seed=0)
+    for _ in range(5):
+        agent.predict(obs)
+    with pytest.raises(RuntimeError, match="pass episode_start to predict\\(\\) or call"):
+        agent.predict(obs)
+    agent.reset()
+    agent.predict(obs)
+
+
+def test_callbacks_and_progress_bar_run_inside_learn(umaze_dataset, tmp_path):
+    agent = HDTAgent(umaze_dataset, seed=0, **FAST)
+    eval_env = DummyVecEnv([lambda: Monitor(umaze_env())])
+    evaluation = EvalCallback(eval_env, n_eval_episodes=2, eval_freq=10,
+                              log_path=str(tmp_path / "eval"), verbose=0)
+    checkpoint = CheckpointCallback(save_freq=10, save_path=str(tmp_path / "ckpt"))
+    agent.learn(20, callback=[evaluation, checkpoint], progress_bar=True, log_interval=10)
+    assert agent.num_timesteps == 20
+    assert np.load(tmp_path / "eval" / "evaluations.npz")["timesteps"].tolist() == [10, 20]
+    saved = sorted(p.name for p in (tmp_path / "ckpt").iterdir())
+    assert saved == ["rl_model_10_steps.zip", "rl_model_20_steps.zip"]
+    assert HDTAgent.load(tmp_path / "ckpt" / saved[-1]).num_timesteps == 20
+    agent.learn(5, reset_num_timesteps=False)
+    assert agent.num_timesteps == 25
+
+
+def test_training_reduces_both_losses(umaze_dataset):
+    agent = HDTAgent(umaze_dataset, seed=0, **FAST)
+    batch = agent.sampler.sample(256)
+    before = _losses(agent, batch)
+    agent.learn(100)
+    after = _losses(agent, batch)
+    assert after["high_level_loss"] < 0.7 * before["high_level_loss"]
+    assert after["low_level_loss"] < 0.7 * before["low_level_loss"]
+
+
+def _losses(agent, batch):
+    from hdt_agent.hdt import masked_mse
+
+    high, low = agent.networks["high_level"].eval(), agent.networks["low_level"].eval()
+    with torch.no_grad():
+        g = high({"state": batch.states, "subgoal": batch.subgoals}, batch.timesteps, batch.mask)
+        a = low({"subgoal": batch.subgoals, "state": batch.states, "action": batch.actions},
+                batch.timesteps, batch.mask)
+    return {"high_level_loss": masked_mse(g, batch.subgoals, batch.mask).item(),
+            "low_level_loss": masked_mse(a, batch.actions, batch.mask).item()}
+
+
+def test_bad_hyperparameters_and_datasets(umaze_dataset):
+    with pytest.raises(TypeError, match=r"unknown hyper-parameters \['lr'\].*learning_rate"):
+        HDTAgent(umaze_dataset, lr=1e-3)
+    with pytest.raises(TypeError, match="cannot train from int"):
+        HDTAgent(3)
+    with pytest.raises(FileNotFoundError, match="python -m zoo datasets make"):
+        HDTAgent.from_minari("D4RL/pointmaze/umaze-v2")
+
+
+def test_trains_from_plain_arrays_without_env():
+    rng = np.random.default_rng(0)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(60, 3)), rng.uniform(-1, 1, (60, 2)), rng.normal(size=60),
+        terminations=np.arange(60) % 20 == 19, action_space=spaces.Box(-1, 1, (2,)))
+    agent = HDTAgent(data, seed=0, **FAST)
+    assert agent.get_env() is None
+    agent.learn(3)
+    action, _ = agent.predict(np.zeros(3))
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1)
+
+
+def test_not_an_agent_file(tmp_path):
+    path = tmp_path / "junk.zip"
+    path.write_bytes(b"not a zip")
+    with pytest.raises(AgentFileError, match="not a zip archive"):
+        HDTAgent.load(path)
