@@ -8,14 +8,17 @@ maze2d planner did. Noiseless, it solves PointMaze Medium every time; random pla
 
 from __future__ import annotations
 
+import itertools
 from collections import deque
+from collections.abc import Iterator
 
 import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
 from minari.data_collector import EpisodeBuffer
 
-__all__ = ["MAZE_ENV_IDS", "MazeExpert", "collect_expert_episodes", "make_env"]
+__all__ = ["MAZE_ENV_IDS", "MazeExpert", "collect_expert_episodes", "collect_expert_steps",
+           "expert_episodes", "make_env"]
 
 gym.register_envs(gymnasium_robotics)
 
@@ -83,19 +86,15 @@ class MazeExpert:
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
-def collect_expert_episodes(
-    env: gym.Env, n_episodes: int, noise: float = 0.0, seed: int = 0
-) -> list[EpisodeBuffer]:
-    """Roll the expert out for ``n_episodes`` episodes into Minari episode buffers.
+def expert_episodes(env: gym.Env, noise: float = 0.0, seed: int = 0) -> Iterator[EpisodeBuffer]:
+    """Expert episodes one after another, as Minari episode buffers (ids 0, 1, ...).
 
     :param env: the env to act in (its own termination / time limit end episodes).
-    :param n_episodes: how many episodes.
     :param noise: action noise of the expert.
-    :param seed: seeds the env resets (``seed + episode``) and the noise.
+    :param seed: episode ``k`` resets with ``seed + k``; the noise generator is seeded once.
     """
     expert = MazeExpert(env, noise=noise, seed=seed)
-    buffers = []
-    for index in range(n_episodes):
+    for index in itertools.count():
         obs, _ = env.reset(seed=seed + index)
         observations, actions, rewards, terminations, truncations = [obs], [], [], [], []
         done = False
@@ -108,7 +107,7 @@ def collect_expert_episodes(
             terminations.append(bool(terminated))
             truncations.append(bool(truncated))
             done = terminated or truncated
-        buffers.append(EpisodeBuffer(
+        yield EpisodeBuffer(
             id=index,
             seed=seed + index,
             observations={k: np.stack([o[k] for o in observations]) for k in obs},
@@ -117,5 +116,29 @@ def collect_expert_episodes(
             terminations=terminations,
             truncations=truncations,
             infos={},
-        ))
+        )
+
+
+def collect_expert_episodes(
+    env: gym.Env, n_episodes: int, noise: float = 0.0, seed: int = 0
+) -> list[EpisodeBuffer]:
+    """``n_episodes`` expert episodes (see :func:`expert_episodes`)."""
+    return list(itertools.islice(expert_episodes(env, noise, seed), n_episodes))
+
+
+def collect_expert_steps(
+    env: gym.Env, n_steps: int, noise: float = 0.0, seed: int = 0
+) -> list[EpisodeBuffer]:
+    """Whole expert episodes until at least ``n_steps`` transitions, with a progress bar."""
+    from tqdm.auto import tqdm
+
+    buffers: list[EpisodeBuffer] = []
+    total = 0
+    with tqdm(total=n_steps, desc="collecting", unit="step") as bar:
+        for episode in expert_episodes(env, noise, seed):
+            buffers.append(episode)
+            total += len(episode.rewards)
+            bar.update(len(episode.rewards))
+            if total >= n_steps:
+                break
     return buffers

@@ -1,0 +1,27 @@
+# HDT hyper-parameters per zoo dataset, rl-zoo3 style. `default` holds the paper's values;
+# an entry lists only what differs from it, each with the reason.
+default:
+  batch_size: 64
+  context_length: 20
+  learning_rate: 1.0e-4
+  weight_decay: 1.0e-4
+  warmup_steps: 10000
+  grad_clip: 0.25
+  embed_dim: 128
+  n_layers: 3
+  n_heads: 1
+  dropout: 0.1
+  subgoal_method: reward_rate
+
+hdt/pointmaze/umaze-goal-v0:
+  # A 2k-step budget on 2 CPU cores: a smaller, faster model with a short warm-up and a
+  # larger learning rate reaches the expert's success rate; 10k warm-up steps would never
+  # leave the warm-up.
+  learning_rate: 1.0e-3
+  warmup_steps: 100
+  embed_dim: 64
+  n_layers: 2
+  context_length: 10
+  batch_size: 32
+  # Goal-observed expert data is clean; dropout only slows a short run down.
+  dropout: 0.0
