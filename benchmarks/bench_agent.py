@@ -1,0 +1,77 @@
+"""HDTAgent speed: training steps/s and predict ms per env step, at the reference sizes.
+
+    .venv/bin/python benchmarks/bench_agent.py [--threads 2] [--train-steps 100]
+
+Synthetic data (obs 17, action 6, 1000-step episodes), the reference hyper-parameters
+(batch 64, K=20, embed 128, 3 layers, 1 head), both levels updated every step. ``predict`` is
+timed over whole rollouts of 100 steps (context growing from 1 to past K) at batch 1 and 100.
+"""
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from hdt_agent import HDTAgent, TrajectoryDataset
+
+
+def synthetic_dataset(n_steps: int = 100_000, obs_dim: int = 17, act_dim: int = 6):
+    rng = np.random.default_rng(0)
+    truncations = np.zeros(n_steps, bool)
+    truncations[999::1000] = True
+    return TrajectoryDataset.from_arrays(
+        rng.normal(size=(n_steps, obs_dim)), rng.uniform(-1, 1, (n_steps, act_dim)),
+        rng.normal(size=n_steps), np.zeros(n_steps, bool), truncations,
+        action_space=spaces.Box(-1, 1, (act_dim,)))
+
+
+def time_training(agent: HDTAgent, steps: int, repeats: int) -> list[float]:
+    agent.learn(5)  # warm-up: allocator, first-call overheads
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        agent.learn(steps)
+        rates.append(steps / (time.perf_counter() - start))
+    return rates
+
+
+def time_predict(agent: HDTAgent, batch: int, rollout: int, repeats: int) -> list[float]:
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(batch, agent.state_mean.shape[0])).astype(np.float32)
+    times = []
+    for _ in range(repeats):
+        state = None
+        start = time.perf_counter()
+        for step in range(rollout):
+            _, state = agent.predict(obs, state=state, episode_start=np.full(batch, step == 0))
+        times.append((time.perf_counter() - start) / rollout * 1e3)
+    return times
+
+
+def summary(values: list[float]) -> str:
+    return f"{statistics.median(values):.2f} (min {min(values):.2f}, max {max(values):.2f})"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--train-steps", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--rollout", type=int, default=100)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    agent = HDTAgent(synthetic_dataset(), seed=0, device="cpu")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device cpu")
+    print(f"HDT train (both levels), batch 64, K=20: "
+          f"{summary(time_training(agent, args.train_steps, args.repeats))} steps/s")
+    for batch in (1, 100):
+        ms = time_predict(agent, batch, args.rollout, args.repeats)
+        print(f"HDT predict, batch {batch:3d}: {summary(ms)} ms per call, "
+              f"{batch / statistics.median(ms) * 1e3:,.0f} env steps/s")
+
+
+if __name__ == "__main__":
+    main()
