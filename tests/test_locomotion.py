@@ -1,0 +1,121 @@
+"""Stored behaviour policies, the behaviour trainer and the locomotion dataset makers."""
+
+import json
+
+import gymnasium as gym
+import minari
+import numpy as np
+import pytest
+import torch
+import yaml
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+from zoo.behaviour import train
+from zoo.datasets import make_dataset
+from zoo.datasets.locomotion import LOCOMOTION_DATASETS
+from zoo.policies import StoredPolicy, export_policy, policy_stem
+from zoo.policies.rollout import run_episodes
+
+
+def _observations(env_id: str, n: int = 64) -> np.ndarray:
+    env = gym.make(env_id)
+    env.action_space.seed(0)
+    obs, _ = env.reset(seed=0)
+    batch = []
+    for _ in range(n):
+        batch.append(obs)
+        obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return np.stack(batch)
+
+
+@pytest.mark.parametrize("algorithm", ["PPO", "SAC"])
+def test_stored_policy_acts_as_sb3(tmp_path, algorithm):
+    venv = make_vec_env("Pendulum-v1", n_envs=1, seed=0)
+    if algorithm == "PPO":
+        venv = VecNormalize(venv)
+        model = PPO("MlpPolicy", venv, n_steps=64, batch_size=32, n_epochs=2, seed=0,
+                    policy_kwargs={"net_arch": [32, 32], "activation_fn": torch.nn.ReLU})
+    else:
+        model = SAC("MlpPolicy", venv, learning_starts=50, batch_size=32, seed=0,
+                    policy_kwargs={"net_arch": [32, 32]})
+    model.learn(192)
+    export_policy(model, tmp_path / "pendulum", "Pendulum-v1",
+                  venv if algorithm == "PPO" else None)
+    stored = StoredPolicy.load(tmp_path / "pendulum", seed=0)
+
+    obs = _observations("Pendulum-v1")
+    seen = venv.normalize_obs(obs) if algorithm == "PPO" else obs
+    expected, _ = model.predict(seen, deterministic=True)
+    np.testing.assert_array_equal(stored(obs), expected)
+    np.testing.assert_array_equal(stored(obs[0]), expected[0])
+    sampled = stored(obs, deterministic=False)
+    assert sampled.shape == expected.shape and not np.allclose(sampled, expected)
+    assert np.all(np.abs(sampled) <= 2.0)
+
+
+def test_run_episodes_exact_budget_and_seeds():
+    def zero(obs):
+        return np.zeros((len(obs), 3), dtype=np.float32)
+
+    episodes = run_episodes(zero, "Hopper-v5", seed=5, max_steps=333, n_envs=4)
+    assert sum(e.length for e in episodes) == 333
+    assert [e.seed for e in episodes] == [5 + e.index for e in episodes]
+    for e in episodes:
+        assert len(e.observations) == e.length + 1
+        assert e.terminations[-1] or e.truncations[-1]
+    whole = run_episodes(zero, "Hopper-v5", seed=5, n_episodes=3, n_envs=2)
+    assert [e.index for e in whole] == [0, 1, 2]
+
+
+def test_train_stores_snapshot_policies(tmp_path):
+    config = yaml.safe_load(open("zoo/configs/behaviour.yml"))
+    config["default"].update(timesteps=1024, eval_freq=512, eval_episodes=2,
+                             final_eval_episodes=2, hyperparams={"n_steps": 256,
+                                                                 "batch_size": 64})
+    path = tmp_path / "behaviour.yml"
+    path.write_text(yaml.safe_dump(config))
+    published = train("Hopper-v5", "expert", path, tmp_path / "policies", tmp_path / "run",
+                      command="pytest")
+    assert set(published) == {"expert"}  # an untrained Hopper is nowhere near medium
+    spec = json.loads(published["expert"].read_text())
+    assert spec["env_id"] == "Hopper-v5" and spec["algorithm"] == "PPO"
+    assert spec["training"]["command"] == "pytest" and spec["evaluation"]["episodes"] == 2
+    assert len(json.loads((tmp_path / "run" / "snapshots.json").read_text())) == 2
+    policy = StoredPolicy.load(policy_stem("Hopper-v5", "expert", tmp_path / "policies"))
+    assert policy(np.zeros(11)).shape == (3,)
+
+
+def test_committed_policies_are_small():
+    stems = [policy_stem(env, level) for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5",
+                                                 "Ant-v5") for level in ("medium", "expert")]
+    present = [s for s in stems if s.with_suffix(".json").exists()]
+    assert present, "no behaviour policy committed"
+    for stem in present:
+        assert stem.with_suffix(".safetensors").stat().st_size < 1_000_000
+        spec = json.loads(stem.with_suffix(".json").read_text())
+        assert spec["evaluation"]["episodes"] >= 100 and "mean_return" in spec["evaluation"]
+
+
+def test_hopper_medium_dataset_tiny():
+    dataset_id = "hdt/hopper/medium-v0"
+    assert dataset_id in LOCOMOTION_DATASETS
+    make_dataset(dataset_id, steps=500, seed=0)
+    dataset = minari.load_dataset(dataset_id)
+    assert dataset.total_steps == 500
+    env = dataset.recover_environment(eval_env=True)
+    assert env.spec.id == "Hopper-v5"
+    assert dataset.observation_space == env.observation_space
+    assert dataset.action_space == env.action_space
+    episode = next(dataset.iterate_episodes())
+    assert episode.observations.shape[1:] == (11,) and episode.actions.shape[1:] == (3,)
+    env.reset(seed=0)
+    env.step(episode.actions[0])
+    meta = dataset.storage.metadata
+    assert meta["ref_min_score"] < meta["ref_max_score"]
+    assert "python -m zoo datasets make hdt/hopper/medium-v0" in meta["description"]
+    score = minari.get_normalized_score(dataset, np.array(meta["ref_max_score"]))
+    assert score == pytest.approx(1.0)

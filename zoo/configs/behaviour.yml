@@ -1,0 +1,50 @@
+# Behaviour policies for the locomotion datasets, read by `python -m zoo.behaviour train ENV`.
+# `default` holds SB3's own defaults plus the zoo's run settings; an env's entry lists only what
+# differs, each with the reason. `hyperparams` go to the SB3 algorithm unchanged, except
+# `policy_kwargs.activation_fn`, a name (tanh, relu, ...).
+default:
+  algo: PPO  # SAC runs at ~75 env steps/s here, PPO at 1,300-2,000: only PPO fits the budget
+  seed: 0
+  # 8 envs x 256 steps keep SB3's 2,048 samples per update, but batch the policy calls of the
+  # roll-outs: 2.3x faster here than one env x 2,048 steps.
+  n_envs: 8
+  # rl-zoo3's MuJoCo default: PPO without observation normalisation learns far more slowly.
+  normalize: {norm_obs: true, norm_reward: true}
+  # One full run per env; its snapshots give both the medium and the expert policy.
+  timesteps: 1000000
+  eval_freq: 25000        # a snapshot (small files) + a 10-episode evaluation every 25k steps
+  eval_episodes: 10
+  final_eval_episodes: 100  # the recorded return of each exported policy
+  hyperparams:
+    n_steps: 256
+
+Hopper-v5:
+  d4rl_expert_return: 3234  # medium = one third of D4RL's expert, as D4RL's medium policies
+
+HalfCheetah-v5:
+  d4rl_expert_return: 12135
+  # A medium HalfCheetah (~4,000) needs rl-zoo3's tuned PPO: with SB3 defaults PPO plateaus near
+  # 1,500-2,000 in 1M steps. Values are rl-zoo3's HalfCheetah-v3 entry (5,819 at 1M steps).
+  n_envs: 1
+  hyperparams:
+    batch_size: 64
+    n_steps: 512
+    gamma: 0.98
+    learning_rate: 2.0633e-05
+    ent_coef: 0.000401762
+    clip_range: 0.1
+    n_epochs: 20
+    gae_lambda: 0.92
+    max_grad_norm: 0.8
+    vf_coef: 0.58096
+    policy_kwargs:
+      log_std_init: -2
+      ortho_init: false
+      activation_fn: relu
+      net_arch: {pi: [256, 256], vf: [256, 256]}
+
+Walker2d-v5:
+  d4rl_expert_return: 4592
+
+Ant-v5:
+  d4rl_expert_return: 3879

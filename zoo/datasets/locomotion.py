@@ -1,0 +1,129 @@
+"""D4RL-style MuJoCo locomotion datasets, rolled out from the committed behaviour policies.
+
+``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``; ``medium`` and
+``expert``) holds ``steps`` transitions of the v5 env collected by the policy stored in
+``zoo/policies/<env>-<level>`` (trained by ``python -m zoo.behaviour``). Actions are sampled
+from the policy's own Gaussian, as D4RL sampled its SAC behaviour policies; episodes still
+running when the step budget is spent end there, marked truncated. Sixteen envs are stepped
+side by side with one batched policy call per step, so 1M transitions take minutes.
+
+``ref_min_score`` is the mean return of uniform random actions and ``ref_max_score`` that of
+the expert policy (acting as in its dataset), each over 100 episodes of the eval env (the
+expert's is measured when it is stored and kept in its JSON). Without a stored expert the
+dataset falls back to D4RL's reference expert return and says so in its description.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import minari
+import numpy as np
+from minari.data_collector import EpisodeBuffer
+from tqdm.auto import tqdm
+
+from zoo.behaviour import EVAL_SEED, load_config
+from zoo.datasets import DatasetRecipe
+from zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
+from zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
+
+__all__ = ["LOCOMOTION_DATASETS", "LOCOMOTION_ENVS", "REF_EPISODES", "make_locomotion_dataset",
+           "reference_scores"]
+
+LOCOMOTION_ENVS = {"hopper": "Hopper-v5", "halfcheetah": "HalfCheetah-v5",
+                   "walker2d": "Walker2d-v5", "ant": "Ant-v5"}
+REF_EPISODES = 100
+
+
+def _sampling(policy: StoredPolicy):
+    return lambda obs: policy(obs, deterministic=False)
+
+
+def reference_scores(env_id: str, seed: int = 0,
+                     policy_dir: Path | str = POLICY_DIR) -> tuple[float, float, str]:
+    """``(ref_min_score, ref_max_score, where the max comes from)`` for ``env_id``.
+
+    :param env_id: Gymnasium id.
+    :param seed: seed of the random policy and of a freshly measured expert's noise.
+    :param policy_dir: folder of the stored policies.
+    """
+    action_space = gym.make(env_id).action_space
+    ref_min = float(evaluate(random_policy(action_space, seed), env_id, REF_EPISODES,
+                             seed=EVAL_SEED).mean())
+    try:
+        expert = load_policy(env_id, "expert", seed=seed, directory=policy_dir)
+    except FileNotFoundError:
+        d4rl = float(load_config(env_id)["d4rl_expert_return"])
+        return ref_min, d4rl, f"D4RL's reference expert return {d4rl:g} (no zoo expert yet)"
+    evaluation = expert.spec.get("evaluation", {})
+    if evaluation.get("episodes", 0) >= REF_EPISODES and evaluation.get("env_id") == env_id:
+        ref_max = float(evaluation["mean_return"])
+    else:
+        ref_max = float(evaluate(_sampling(expert), env_id, REF_EPISODES, seed=EVAL_SEED).mean())
+    return ref_min, ref_max, f"the zoo's expert policy ({REF_EPISODES} episodes)"
+
+
+def _buffer(index: int, episode: Episode) -> EpisodeBuffer:
+    return EpisodeBuffer(id=index, seed=episode.seed,
+                         observations=np.stack(episode.observations),
+                         actions=np.stack(episode.actions), rewards=episode.rewards,
+                         terminations=episode.terminations, truncations=episode.truncations,
+                         infos={})
+
+
+def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int, seed: int,
+                            policy_dir: Path | str = POLICY_DIR) -> minari.MinariDataset:
+    """Roll out the stored ``level`` policy for ``steps`` transitions into a Minari dataset.
+
+    :param dataset_id: the id to write under the current Minari root.
+    :param env_id: Gymnasium id of the v5 env.
+    :param level: which stored policy acts (``medium`` or ``expert``).
+    :param steps: transitions to collect.
+    :param seed: episode ``k`` resets with ``seed + k``; also seeds the action noise.
+    :param policy_dir: folder of the stored policies.
+    """
+    policy = load_policy(env_id, level, seed=seed, directory=policy_dir)
+    with tqdm(total=steps, desc=f"{env_id} {level}", unit="step") as bar:
+        episodes = run_episodes(_sampling(policy), env_id, seed, max_steps=steps,
+                                on_step=bar.update)
+    ref_min, ref_max, ref_source = reference_scores(env_id, seed, policy_dir)
+    spec = policy.spec
+    returns = spec.get("evaluation", {})
+    behaviour = (f"{spec['algorithm']} policy {policy_stem(env_id, level).name} "
+                 f"({spec['architecture']['hidden']} {spec['architecture']['activation']}, "
+                 f"{spec['timesteps']:,} training steps, seed {spec['training']['seed']}, "
+                 f"return {returns.get('mean_return', float('nan')):.1f} over "
+                 f"{returns.get('episodes', 0)} episodes)")
+    command = f"python -m zoo datasets make {dataset_id} --steps {steps} --seed {seed}"
+    return minari.create_dataset_from_buffers(
+        dataset_id, [_buffer(i, e) for i, e in enumerate(episodes)],
+        env=env_id, eval_env=env_id,
+        algorithm_name=f"SB3 {spec['algorithm']} behaviour policy, actions sampled from it",
+        author="hdt-agent zoo", author_email="zoo@hdt-agent.invalid",
+        code_permalink="zoo/datasets/locomotion.py",
+        ref_min_score=ref_min, ref_max_score=ref_max,
+        description=(f"{env_id} {level}: {steps:,} transitions of the behaviour {behaviour}, "
+                     "actions sampled from its Gaussian (as D4RL's SAC policies); episodes "
+                     "running at the step budget are truncated. ref_min_score: uniform random "
+                     f"actions ({REF_EPISODES} episodes); ref_max_score: {ref_source}. "
+                     f"Made by: {command} (seed {seed})."),
+        data_format="hdf5",
+    )
+
+
+def _recipe(name: str, env_id: str, level: str) -> DatasetRecipe:
+    def make(dataset_id: str, steps: int, seed: int) -> minari.MinariDataset:
+        return make_locomotion_dataset(dataset_id, env_id, level, steps, seed)
+
+    return DatasetRecipe(
+        description=f"{env_id}, {level} SB3 behaviour policy (zoo/policies/{name}-{level})",
+        default_steps=1_000_000, make=make)
+
+
+LOCOMOTION_DATASETS: dict[str, DatasetRecipe] = {
+    f"hdt/{name}/{level}-v0": _recipe(name, env_id, level)
+    for name, env_id in LOCOMOTION_ENVS.items() for level in ("medium", "expert")
+    # Only levels whose policy is committed: the others cannot be made.
+    if policy_stem(env_id, level).with_suffix(".json").exists()
+}
