@@ -1,1 +1,22 @@
-"""Gymnasium wrappers that expose HDT sub-goals to other agents."""
+"""Gymnasium wrappers that expose HDT sub-goals to other agents.
+
+>>> from wrappers import SubGoalObservationWrapper                      # doctest: +SKIP
+>>> env = SubGoalObservationWrapper(make_env("umaze"), agent)            # doctest: +SKIP
+>>> PPO("MultiInputPolicy", env).learn(10_000)                           # doctest: +SKIP
+
+- :class:`SubGoalObservationWrapper`: one ``gymnasium.Env``, sub-goal in the observation.
+- :class:`SubGoalVecEnvWrapper`: the same on an SB3 VecEnv, the high level batched.
+- :class:`SubGoalEnvFactory`: a picklable factory for ``SubprocVecEnv`` workers.
+"""
+
+from wrappers.bonus import SubGoalBonus
+from wrappers.factory import SubGoalEnvFactory
+from wrappers.high_level import HighLevel, SubGoalFunction
+from wrappers.layout import SubGoalLayout
+from wrappers.subgoal import SubGoalObservationWrapper
+from wrappers.vec_env import SubGoalVecEnvWrapper
+
+__all__ = [
+    "SubGoalObservationWrapper", "SubGoalVecEnvWrapper", "SubGoalEnvFactory",
+    "HighLevel", "SubGoalFunction", "SubGoalLayout", "SubGoalBonus",
+]
