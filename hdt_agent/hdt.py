@@ -114,11 +114,12 @@ class HDTAgent(OfflineAgent):
         context.push(state=states)
         f = context.fields
         subgoal = self.networks["high_level"](
-            {"state": f["state"], "subgoal": f["subgoal"]}, context.timesteps, context.mask)
+            {"state": f["state"], "subgoal": f["subgoal"]}, context.timesteps, context.mask,
+            last_only=True)
         context.set_last("subgoal", subgoal[:, -1])
         actions = self.networks["low_level"](
             {"subgoal": f["subgoal"], "state": f["state"], "action": f["action"]},
-            context.timesteps, context.mask)[:, -1]
+            context.timesteps, context.mask, last_only=True)[:, -1]
         context.set_last("action", actions)
         return actions
 

@@ -50,14 +50,20 @@ class CausalSelfAttention(nn.Module):
         self.dropout = config.dropout
         self.resid_dropout = nn.Dropout(config.dropout)
 
-    def forward(self, x: torch.Tensor, attn_mask: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, attn_mask: torch.Tensor,
+                rows: torch.Tensor | None = None) -> torch.Tensor:
+        """Attend from every token, or only from the tokens at positions ``rows``."""
         B, L, C = x.shape
-        q, k, v = self.qkv(x).split(C, dim=2)
-        q, k, v = (t.view(B, L, self.n_heads, C // self.n_heads).transpose(1, 2) for t in (q, k, v))
-        y = F.scaled_dot_product_attention(  # (B, nh, L, hs)
+        hs = C // self.n_heads
+        q, k, v = self.qkv(x).split(C, dim=2) if rows is None else (
+            F.linear(x[:, rows], self.qkv.weight[:C], self.qkv.bias[:C]),
+            *F.linear(x, self.qkv.weight[C:], self.qkv.bias[C:]).split(C, dim=2))
+        q = q.view(B, -1, self.n_heads, hs).transpose(1, 2)  # (B, nh, Lq, hs)
+        k, v = (t.view(B, L, self.n_heads, hs).transpose(1, 2) for t in (k, v))  # (B, nh, L, hs)
+        y = F.scaled_dot_product_attention(  # (B, nh, Lq, hs)
             q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
         )
-        y = y.transpose(1, 2).reshape(B, L, C)
+        y = y.transpose(1, 2).reshape(B, -1, C)
         return self.resid_dropout(self.proj(y))
 
 
@@ -80,10 +86,14 @@ class Block(nn.Module):
         self.ln_2 = nn.LayerNorm(config.embed_dim)
         self.mlp = MLP(config)
 
-    def forward(self, x: torch.Tensor, attn_mask: torch.Tensor) -> torch.Tensor:
-        x = x + self.attn(self.ln_1(x), attn_mask)
-        x = x + self.mlp(self.ln_2(x))
-        return x
+    def forward(self, x: torch.Tensor, attn_mask: torch.Tensor,
+                rows: torch.Tensor | None = None) -> torch.Tensor:
+        """With ``rows``, only those tokens' outputs are computed (keys see every token)."""
+        if rows is None:
+            x = x + self.attn(self.ln_1(x), attn_mask)
+        else:
+            x = x[:, rows] + self.attn(self.ln_1(x), attn_mask[:, :, rows], rows)
+        return x + self.mlp(self.ln_2(x))
 
 
 class CausalTransformer(nn.Module):
@@ -100,16 +110,20 @@ class CausalTransformer(nn.Module):
         self.blocks = nn.ModuleList(Block(config) for _ in range(config.n_layers))
         self.ln_f = nn.LayerNorm(config.embed_dim)
 
-    def forward(self, tokens: torch.Tensor, token_mask: torch.Tensor) -> torch.Tensor:
-        """:param tokens: (B, L, C) embedded tokens. :param token_mask: (B, L) True = real."""
+    def forward(self, tokens: torch.Tensor, token_mask: torch.Tensor,
+                rows: torch.Tensor | None = None) -> torch.Tensor:
+        """:param tokens: (B, L, C) embedded tokens. :param token_mask: (B, L) True = real.
+        :param rows: positions whose outputs are wanted (default all). The last block computes
+            only those, since nothing reads the others; earlier blocks need every token.
+        :return: (B, L or len(rows), C)."""
         L = tokens.shape[1]
         causal = torch.ones(L, L, dtype=torch.bool, device=tokens.device).tril()
         eye = torch.eye(L, dtype=torch.bool, device=tokens.device)
         attn_mask = (causal & (token_mask[:, None, :] | eye))[:, None]  # (B, 1, L, L)
         x = self.drop(tokens)
-        for block in self.blocks:
+        for block in self.blocks[:-1]:
             x = block(x, attn_mask)
-        return self.ln_f(x)
+        return self.ln_f(self.blocks[-1](x, attn_mask, rows))
 
 
 class TokenSequenceModel(nn.Module):
@@ -149,17 +163,23 @@ class TokenSequenceModel(nn.Module):
             self.register_buffer("out_half_range", (out_high - out_low) / 2)
 
     def forward(
-        self, inputs: dict[str, torch.Tensor], timesteps: torch.Tensor, mask: torch.Tensor
+        self,
+        inputs: dict[str, torch.Tensor],
+        timesteps: torch.Tensor,
+        mask: torch.Tensor,
+        last_only: bool = False,
     ) -> torch.Tensor:
         """:param inputs: per token name, (B, K, width). :param timesteps: (B, K) int64.
-        :param mask: (B, K) bool, True on real steps. :return: (B, K, out_dim)."""
+        :param mask: (B, K) bool, True on real steps. :param last_only: predict only for the
+        last step (acting). :return: (B, K, out_dim), or (B, 1, out_dim) with ``last_only``."""
         B, K = timesteps.shape
         n = len(self.token_names)
         time = self.embed_timestep(timesteps)  # (B, K, C)
         tokens = torch.stack([self.embed[k](inputs[k]) + time for k in self.token_names], dim=2)
         tokens = self.embed_ln(tokens.reshape(B, K * n, -1))  # (B, K*n, C): step-major order
         token_mask = mask.repeat_interleave(n, dim=1)
-        h = self.trunk(tokens, token_mask).view(B, K, n, -1)[:, :, self.read_index]  # (B, K, C)
+        steps = torch.arange(K - 1 if last_only else 0, K, device=tokens.device)
+        h = self.trunk(tokens, token_mask, rows=steps * n + self.read_index)  # (B, K or 1, C)
         out = self.head(h)
         if self.squash:
             out = self.out_centre + self.out_half_range * torch.tanh(out)

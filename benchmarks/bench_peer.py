@@ -1,0 +1,220 @@
+"""Our HDT and DT against HuggingFace's ``DecisionTransformerModel``, side by side, one run.
+
+    .venv/bin/python -m pip install "transformers>=4.40"     # benchmark-only (extra: bench)
+    .venv/bin/python benchmarks/bench_peer.py [--threads 2] [--repeats 5]
+
+Every case runs in its own fresh process (so peak RSS is that case's own), on the same
+synthetic batches: batch 64, K=20, embed 128, 3 layers, 1 head, dropout 0.1, AdamW, grad clip.
+Training: our HDT (both levels per step), our DT (the same trunk with return tokens), the peer's
+single DT, and two peer DTs updated per step (the proxy for HDT's two levels). Acting: whole
+rollouts (context growing from 1 to past K) at batch 1, 10 and 100; ours through
+``HDTAgent.predict``, the peer re-running its padded context each step (two DTs for HDT).
+Prints medians with min/max over repeats, the ratios ours/peer and the torch thread count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+OBS, ACT, K, B, EMBED, LAYERS = 17, 6, 20, 64, 128, 3
+EPISODE_STEPS = 200  # rollout length for acting: well past K
+
+
+def synthetic_batch(seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    mask = torch.ones(B, K, dtype=torch.bool)
+    mask[: B // 4, : K // 2] = False  # a quarter of the windows are left-padded
+    return {
+        "states": torch.randn(B, K, OBS, generator=g),
+        "subgoals": torch.randn(B, K, OBS, generator=g),
+        "actions": torch.rand(B, K, ACT, generator=g) * 2 - 1,
+        "rtg": torch.randn(B, K, 1, generator=g),
+        "timesteps": torch.randint(0, 1000, (B, K), generator=g),
+        "mask": mask,
+    }
+
+
+def peer_model():
+    from transformers import DecisionTransformerConfig, DecisionTransformerModel
+
+    config = DecisionTransformerConfig(
+        state_dim=OBS, act_dim=ACT, hidden_size=EMBED, n_layer=LAYERS, n_head=1,
+        n_inner=4 * EMBED, activation_function="gelu", max_ep_len=1000, n_positions=1024,
+        resid_pdrop=0.1, embd_pdrop=0.1, attn_pdrop=0.1, action_tanh=True)
+    return DecisionTransformerModel(config)
+
+
+def peer_actions(model, b: dict[str, torch.Tensor]) -> torch.Tensor:
+    out = model(states=b["states"], actions=b["actions"], returns_to_go=b["rtg"],
+                timesteps=b["timesteps"], attention_mask=b["mask"].long(), return_dict=True)
+    return out.action_preds
+
+
+def train_case(case: str, steps: int, repeats: int) -> list[float]:
+    from hdt_agent.hdt import masked_mse
+    from hdt_agent.models import TokenSequenceModel, TrunkConfig
+
+    batch = synthetic_batch()
+    trunk = TrunkConfig(embed_dim=EMBED, n_layers=LAYERS, n_heads=1, dropout=0.1)
+    bounds = dict(out_low=-torch.ones(ACT), out_high=torch.ones(ACT))
+    if case == "hdt":
+        nets = [TokenSequenceModel({"state": OBS, "subgoal": OBS}, "state", OBS, trunk),
+                TokenSequenceModel({"subgoal": OBS, "state": OBS, "action": ACT}, "state", ACT,
+                                   trunk, **bounds)]
+
+        def losses():
+            g = nets[0]({"state": batch["states"], "subgoal": batch["subgoals"]},
+                        batch["timesteps"], batch["mask"])
+            a = nets[1]({"subgoal": batch["subgoals"], "state": batch["states"],
+                         "action": batch["actions"]}, batch["timesteps"], batch["mask"])
+            return [masked_mse(g, batch["subgoals"], batch["mask"]),
+                    masked_mse(a, batch["actions"], batch["mask"])]
+    elif case == "dt":
+        nets = [TokenSequenceModel({"rtg": 1, "state": OBS, "action": ACT}, "state", ACT, trunk,
+                                   **bounds)]
+
+        def losses():
+            a = nets[0]({"rtg": batch["rtg"], "state": batch["states"],
+                         "action": batch["actions"]}, batch["timesteps"], batch["mask"])
+            return [masked_mse(a, batch["actions"], batch["mask"])]
+    else:
+        nets = [peer_model() for _ in range(2 if case == "peer_2dt" else 1)]
+
+        def losses():
+            return [masked_mse(peer_actions(net, batch), batch["actions"], batch["mask"])
+                    for net in nets]
+    optimizers = [torch.optim.AdamW(n.parameters(), lr=1e-4, weight_decay=1e-4) for n in nets]
+    for net in nets:
+        net.train()
+
+    def step():
+        # Each network: its own backward, clip and AdamW step, as in HDT's training loop.
+        for net, optimizer, loss in zip(nets, optimizers, losses(), strict=True):
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 0.25)
+            optimizer.step()
+
+    for _ in range(3):
+        step()
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            step()
+        rates.append(steps / (time.perf_counter() - start))
+    return rates
+
+
+def act_case(case: str, batch: int, repeats: int) -> list[float]:
+    rng = np.random.default_rng(0)
+    observations = rng.normal(size=(EPISODE_STEPS, batch, OBS)).astype(np.float32)
+    if case == "hdt":
+        from benchmarks.bench_agent import synthetic_dataset
+        from hdt_agent import HDTAgent
+
+        agent = HDTAgent(synthetic_dataset(20_000), seed=0, device="cpu")
+
+        def rollout():
+            state = None
+            for t in range(EPISODE_STEPS):
+                _, state = agent.predict(observations[t], state=state,
+                                         episode_start=np.full(batch, t == 0))
+    else:
+        nets = [peer_model().eval() for _ in range(2)]
+
+        @torch.inference_mode()
+        def rollout():
+            # The peer's usual loop: keep the history, left-pad the last K steps, re-run.
+            states = torch.zeros(batch, 0, OBS)
+            actions = torch.zeros(batch, 0, ACT)
+            for t in range(EPISODE_STEPS):
+                states = torch.cat([states, torch.as_tensor(observations[t])[:, None]], 1)
+                actions = torch.cat([actions, torch.zeros(batch, 1, ACT)], 1)
+                n = min(states.shape[1], K)
+                pad = K - n
+                b = {
+                    "states": F.pad(states[:, -n:], (0, 0, pad, 0)),
+                    "actions": F.pad(actions[:, -n:], (0, 0, pad, 0)),
+                    "rtg": torch.zeros(batch, K, 1),
+                    "timesteps": F.pad(torch.arange(t - n + 1, t + 1).expand(batch, n), (pad, 0)),
+                    "mask": F.pad(torch.ones(batch, n, dtype=torch.bool), (pad, 0)),
+                }
+                peer_actions(nets[0], b)  # stands in for the high level
+                actions[:, -1] = peer_actions(nets[1], b)[:, -1]
+
+    rollout()
+    per_step = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        rollout()
+        per_step.append((time.perf_counter() - start) / EPISODE_STEPS * 1e3)
+    return per_step
+
+
+def run_case(args: argparse.Namespace) -> None:
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    kind, name = args.case.split(":")
+    if kind == "train":
+        values = train_case(name, args.train_steps, args.repeats)
+    else:
+        model, batch = name.split("@")
+        values = act_case(model, int(batch), args.repeats)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"values": values, "peak_rss_mb": peak_mb}))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--train-steps", type=int, default=10)
+    parser.add_argument("--case", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.case:
+        return run_case(args)
+
+    def measure(case: str) -> dict:
+        command = [sys.executable, "-m", "benchmarks.bench_peer", "--case", case,
+                   "--threads", str(args.threads), "--repeats", str(args.repeats),
+                   "--train-steps", str(args.train_steps)]
+        out = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+        return json.loads(out.strip().splitlines()[-1])
+
+    def show(label: str, result: dict, unit: str) -> None:
+        v = result["values"]
+        print(f"  {label:34s} {statistics.median(v):8.2f} {unit} (min {min(v):.2f}, "
+              f"max {max(v):.2f})  peak RSS {result['peak_rss_mb']:.0f} MB")
+
+    print(f"torch {torch.__version__}, {args.threads} threads, CPU, batch {B}, K={K}, "
+          f"embed {EMBED}, {LAYERS} layers, {args.repeats} repeats")
+    print("training (steps/s, higher is better)")
+    train = {name: measure(f"train:{name}") for name in ("hdt", "peer_2dt", "dt", "peer_dt")}
+    for name, result in train.items():
+        show(name, result, "steps/s")
+    med = {k: statistics.median(r["values"]) for k, r in train.items()}
+    print(f"  ratio HDT / peer two-DT proxy: {med['hdt'] / med['peer_2dt']:.2f}x (target 2.0x)")
+    print(f"  ratio DT / peer DT:            {med['dt'] / med['peer_dt']:.2f}x (target 1.5x)")
+    print(f"acting, whole {EPISODE_STEPS}-step rollouts (ms per env step, lower is better)")
+    for batch in (1, 10, 100):
+        ours, peer = measure(f"act:hdt@{batch}"), measure(f"act:peer@{batch}")
+        show(f"HDT predict, batch {batch}", ours, "ms")
+        show(f"peer two DTs, batch {batch}", peer, "ms")
+        o, p = statistics.median(ours["values"]), statistics.median(peer["values"])
+        print(f"  batch {batch}: {batch / o * 1e3:,.0f} vs {batch / p * 1e3:,.0f} env steps/s, "
+              f"ratio {p / o:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

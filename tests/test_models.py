@@ -1,0 +1,82 @@
+"""The transformer: fast paths equal the straightforward computation; masks do what they say."""
+
+import torch
+
+from hdt_agent.models import TokenSequenceModel, TrunkConfig
+
+TOKENS = {"subgoal": 5, "state": 5, "action": 2}
+
+
+def model(**kwargs):
+    torch.manual_seed(0)
+    config = TrunkConfig(embed_dim=32, n_layers=3, n_heads=2, dropout=0.0, max_timestep=100)
+    return TokenSequenceModel(TOKENS, "state", 2, config, **kwargs).eval()
+
+
+def inputs(B=4, K=6, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    x = {k: torch.randn(B, K, d, generator=g) for k, d in TOKENS.items()}
+    timesteps = torch.arange(K).expand(B, K) + 10
+    return x, timesteps, torch.ones(B, K, dtype=torch.bool)
+
+
+def full_reference(net, x, timesteps, mask):
+    """Every block on every token (no pruning of the last block), then read the state tokens."""
+    B, K = timesteps.shape
+    n = len(net.token_names)
+    time = net.embed_timestep(timesteps)
+    tokens = torch.stack([net.embed[k](x[k]) + time for k in net.token_names], dim=2)
+    tokens = net.embed_ln(tokens.reshape(B, K * n, -1))
+    token_mask = mask.repeat_interleave(n, dim=1)
+    L = K * n
+    attn_mask = (torch.ones(L, L, dtype=torch.bool).tril()
+                 & (token_mask[:, None, :] | torch.eye(L, dtype=torch.bool)))[:, None]
+    h = tokens
+    for block in net.trunk.blocks:
+        h = block(h, attn_mask)
+    h = net.trunk.ln_f(h).view(B, K, n, -1)[:, :, net.read_index]
+    return net.head(h)
+
+
+def test_pruned_last_block_and_last_only_equal_full_computation():
+    net = model()
+    x, t, mask = inputs()
+    mask[0, :2] = False
+    with torch.no_grad():
+        expected = full_reference(net, x, t, mask)
+        torch.testing.assert_close(net(x, t, mask), expected, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(net(x, t, mask, last_only=True), expected[:, -1:],
+                                   rtol=1e-5, atol=1e-5)
+
+
+def test_left_padding_changes_nothing_for_real_steps():
+    net = model()
+    x, t, mask = inputs(B=1, K=6)
+    with torch.no_grad():
+        short = net({k: v[:, 2:] for k, v in x.items()}, t[:, 2:], mask[:, 2:])
+        padded_x = {k: torch.cat([torch.randn_like(v[:, :2]), v[:, 2:]], 1) for k, v in x.items()}
+        padded_mask = mask.clone()
+        padded_mask[:, :2] = False
+        padded = net(padded_x, t, padded_mask)
+    torch.testing.assert_close(padded[:, 2:], short, rtol=1e-5, atol=1e-5)
+
+
+def test_causal_and_action_of_current_step_is_unseen():
+    net = model()
+    x, t, mask = inputs()
+    with torch.no_grad():
+        before = net(x, t, mask)
+        x["action"][:, 3:] += 5.0  # actions from step 3 on: the state token of step 3 precedes
+        x["state"][:, 4:] += 5.0
+        after = net(x, t, mask)
+    torch.testing.assert_close(after[:, :4], before[:, :4])
+    assert not torch.allclose(after[:, 4:], before[:, 4:])
+
+
+def test_tanh_head_respects_bounds():
+    net = model(out_low=torch.tensor([-2.0, 0.0]), out_high=torch.tensor([2.0, 1.0]))
+    x, t, mask = inputs()
+    x = {k: v * 100 for k, v in x.items()}
+    with torch.no_grad():
+        out = net(x, t, mask)
+    assert (out[..., 0].abs() <= 2).all() and (out[..., 1] >= 0).all() and (out[..., 1] <= 1).all()
