@@ -50,8 +50,8 @@ def test_stored_policy_acts_as_sb3(tmp_path, algorithm):
     obs = _observations("Pendulum-v1")
     seen = venv.normalize_obs(obs) if algorithm == "PPO" else obs
     expected, _ = model.predict(seen, deterministic=True)
-    np.testing.assert_array_equal(stored(obs), expected)
-    np.testing.assert_array_equal(stored(obs[0]), expected[0])
+    np.testing.assert_allclose(stored(obs), expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(stored(obs[0]), expected[0], rtol=1e-5, atol=1e-6)
     sampled = stored(obs, deterministic=False)
     assert sampled.shape == expected.shape and not np.allclose(sampled, expected)
     assert np.all(np.abs(sampled) <= 2.0)

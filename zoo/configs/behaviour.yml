@@ -1,7 +1,8 @@
 # Behaviour policies for the locomotion datasets, read by `python -m zoo.behaviour train ENV`.
 # `default` holds SB3's own defaults plus the zoo's run settings; an env's entry lists only what
 # differs, each with the reason. `hyperparams` go to the SB3 algorithm unchanged, except
-# `policy_kwargs.activation_fn`, a name (tanh, relu, ...).
+# `policy_kwargs.activation_fn`, a name (tanh, relu, ...). The merge is shallow: an env's
+# `hyperparams` block replaces the default one whole.
 default:
   algo: PPO  # SAC runs at ~75 env steps/s here, PPO at 1,300-2,000: only PPO fits the budget
   seed: 0
@@ -48,3 +49,10 @@ Walker2d-v5:
 
 Ant-v5:
   d4rl_expert_return: 3879
+  hyperparams:
+    n_steps: 256
+    policy_kwargs:
+      # Ant pays 0.5 * |a|^2 per step over 8 joints: SB3's initial std of 1 costs more than the
+      # healthy reward earns, so PPO first spends its budget shrinking the noise. rl-zoo3 starts
+      # its tuned Ant (AntBulletEnv) at log-std -1 for the same reason.
+      log_std_init: -1

@@ -3,9 +3,10 @@
 A stored policy is two files side by side: ``<name>.safetensors`` holds only the actor's
 tensors, ``<name>.json`` its architecture, the observation normalisation statistics (SB3
 ``VecNormalize`` mean / var) if any, the action bounds, how it was trained and the returns it
-achieved. :class:`StoredPolicy` rebuilds the actor from them with plain torch modules and acts
-exactly as the SB3 policy did (``predict(..., deterministic=True)``), or samples from the
-policy's own Gaussian when asked to be stochastic. Nothing is unpickled.
+achieved. :class:`StoredPolicy` rebuilds the actor as a numpy MLP (no torch at acting time:
+one small batched matrix product per layer, which is what makes roll-outs fast) and acts as the
+SB3 policy did (``predict(..., deterministic=True)``, equal to float32 rounding), or samples
+from the policy's own Gaussian when asked to be stochastic. Nothing is unpickled.
 
 Supported: SB3 ``PPO`` / ``A2C`` (``ActorCriticPolicy``: Gaussian with a state-independent
 log-std, actions clipped to the bounds) and ``SAC`` (state-dependent log-std, tanh squashing,
@@ -19,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-from safetensors.torch import load_file, save_file
+from safetensors.numpy import load_file
+from safetensors.torch import save_file
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecNormalize
@@ -33,7 +34,14 @@ __all__ = ["POLICY_DIR", "StoredPolicy", "export_policy", "load_policy", "policy
 POLICY_DIR = Path(__file__).parent
 FORMAT = "hdt-zoo-policy/1"
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU,
-                                           "leaky_relu": nn.LeakyReLU, "gelu": nn.GELU}
+                                           "leaky_relu": nn.LeakyReLU}
+# The same functions in numpy (torch's defaults: ELU alpha 1, LeakyReLU slope 0.01).
+NUMPY_ACTIVATIONS = {
+    "tanh": np.tanh,
+    "relu": lambda x: np.maximum(x, 0),
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0))),
+    "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
+}
 # SB3's SAC clips its log-std head to this range before use.
 SAC_LOG_STD_RANGE = (-20.0, 2.0)
 
@@ -46,15 +54,6 @@ def short_env_name(env_id: str) -> str:
 def policy_stem(env_id: str, level: str, directory: Path | str = POLICY_DIR) -> Path:
     """Path (without suffix) of the stored policy for ``env_id`` at ``level``."""
     return Path(directory) / f"{short_env_name(env_id)}-{level}"
-
-
-def _body(obs_dim: int, hidden: list[int], activation: str) -> nn.Sequential:
-    # Same layout as SB3's ``create_mlp`` (Linear, activation, Linear, ...), so the state_dict
-    # keys of SB3's latent networks load into it unchanged.
-    layers: list[nn.Module] = []
-    for n_in, n_out in zip([obs_dim, *hidden[:-1]], hidden, strict=True):
-        layers += [nn.Linear(n_in, n_out), ACTIVATIONS[activation]()]
-    return nn.Sequential(*layers)
 
 
 def _describe_body(body: nn.Sequential) -> tuple[list[int], str]:
@@ -133,22 +132,22 @@ class StoredPolicy:
     :param seed: seed of the generator that samples stochastic actions.
     """
 
-    def __init__(self, spec: dict[str, Any], tensors: dict[str, torch.Tensor],
+    def __init__(self, spec: dict[str, Any], tensors: dict[str, np.ndarray],
                  seed: int | None = None) -> None:
         if spec.get("format") != FORMAT:
             raise ValueError(f"not a {FORMAT} policy: format {spec.get('format')!r}")
         self.spec = spec
         arch = spec["architecture"]
         self.kind = arch["kind"]
-        self.body = _body(arch["obs_dim"], arch["hidden"], arch["activation"])
-        self.body.load_state_dict(_strip(tensors, "body."))
-        self.mean = nn.Linear(arch["hidden"][-1], arch["act_dim"])
-        self.mean.load_state_dict(_strip(tensors, "mean."))
+        self.activation = NUMPY_ACTIVATIONS[arch["activation"]]
+        # SB3's ``create_mlp`` layout: Linear layers at even indices of the latent Sequential.
+        self.layers = [(tensors[f"body.{2 * i}.weight"].T, tensors[f"body.{2 * i}.bias"])
+                       for i in range(len(arch["hidden"]))]
+        self.mean_layer = (tensors["mean.weight"].T, tensors["mean.bias"])
         if self.kind == "gaussian":
-            self.log_std = tensors["log_std"].double().numpy()
+            self.log_std = tensors["log_std"].astype(np.float64)
         else:
-            self.log_std_head = nn.Linear(arch["hidden"][-1], arch["act_dim"])
-            self.log_std_head.load_state_dict(_strip(tensors, "log_std_head."))
+            self.log_std_layer = (tensors["log_std_head.weight"].T, tensors["log_std_head.bias"])
         self.low = np.asarray(spec["action_low"], dtype=np.float32)
         self.high = np.asarray(spec["action_high"], dtype=np.float32)
         self.obs_norm = spec.get("obs_normalization")
@@ -193,29 +192,23 @@ class StoredPolicy:
         obs = np.asarray(obs)
         single = obs.ndim == 1
         batch = obs[None] if single else obs
-        # SB3 normalises in float64 and casts to float32 inside the policy: do the same so the
-        # actions match bit for bit.
-        features = torch.as_tensor(self.normalize(batch)).float()
-        with torch.inference_mode():
-            latent = self.body(features)
-            mean = self.mean(latent).double().numpy()
-            if self.kind == "squashed_gaussian" and not deterministic:
-                log_std = self.log_std_head(latent).double().numpy()
+        # SB3 normalises in float64 and the policy computes in float32: do the same.
+        latent = self.normalize(batch).astype(np.float32)
+        for weight, bias in self.layers:
+            latent = self.activation(latent @ weight + bias)
+        mean = (latent @ self.mean_layer[0] + self.mean_layer[1]).astype(np.float64)
         if self.kind == "gaussian":
             action = mean if deterministic else (
                 mean + np.exp(self.log_std) * self.rng.standard_normal(mean.shape))
             action = np.clip(action.astype(np.float32), self.low, self.high)
         else:
             if not deterministic:
-                std = np.exp(np.clip(log_std, *SAC_LOG_STD_RANGE))
+                log_std = latent @ self.log_std_layer[0] + self.log_std_layer[1]
+                std = np.exp(np.clip(log_std.astype(np.float64), *SAC_LOG_STD_RANGE))
                 mean = mean + std * self.rng.standard_normal(mean.shape)
-            squashed = torch.tanh(torch.as_tensor(mean, dtype=torch.float32)).numpy()
+            squashed = np.tanh(mean.astype(np.float32))
             action = self.low + 0.5 * (squashed + 1.0) * (self.high - self.low)
         return action[0] if single else action
-
-
-def _strip(tensors: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:
-    return {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
 
 
 def load_policy(env_id: str, level: str, seed: int | None = None,
