@@ -18,6 +18,7 @@ import torch
 from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
 from hdt_agent.models import TokenSequenceModel, TrunkConfig
+from hdt_agent.returns import ReturnConditionedMixin, return_stats
 from hdt_agent.spaces import batch_size_of
 
 __all__ = ["HDTConfig", "HDTAgent", "masked_mse"]
@@ -33,6 +34,10 @@ class HDTConfig(OfflineConfig):
     dropout: float = 0.1  # embeddings, attention and residuals
     subgoal_method: str = "reward_rate"  # selector name, see hdt_agent.subgoals.SELECTORS
     subgoal_options: dict[str, Any] = dataclasses.field(default_factory=dict)  # e.g. hold=False
+    # The paper's "HDT with desired returns" (Table 2): a returns-to-go token in the low level.
+    use_returns: bool = False
+    target_return: float | str = "max"  # with use_returns: a number, "max" or "half"
+    rtg_scale: float | None = None  # returns-to-go divisor; None: the dataset's best return
 
 
 def masked_mse(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -41,7 +46,7 @@ def masked_mse(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tenso
     return (squared * mask).sum() / mask.sum()
 
 
-class HDTAgent(OfflineAgent):
+class HDTAgent(ReturnConditionedMixin, OfflineAgent):
     """Hierarchical Decision Transformer with Stable-Baselines3's verbs.
 
     :param dataset: demonstrations (Minari id or dataset, :class:`TrajectoryDataset`, or
@@ -64,6 +69,21 @@ class HDTAgent(OfflineAgent):
     config_class = HDTConfig
     default_log_name = "HDT"
 
+    @property
+    def uses_returns(self) -> bool:
+        """Whether the low level also sees returns-to-go (the paper's Table 2 variant)."""
+        return self.config.use_returns
+
+    def _data_stats(self, data: TrajectoryDataset, config: HDTConfig, env: Any) -> dict[str, Any]:
+        stats = super()._data_stats(data, config, env)
+        return {**stats, **return_stats(config.target_return, config.rtg_scale,
+                                        stats["max_return"])}
+
+    def _low_level_inputs(self, fields: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        names = ("rtg", "subgoal", "state", "action") if self.uses_returns else (
+            "subgoal", "state", "action")
+        return {name: fields[name] for name in names}
+
     def _trunk_config(self) -> TrunkConfig:
         c = self.config
         return TrunkConfig(embed_dim=c.embed_dim, n_layers=c.n_layers, n_heads=c.n_heads,
@@ -75,12 +95,14 @@ class HDTAgent(OfflineAgent):
         low, high = self.action_space.low.reshape(-1), self.action_space.high.reshape(-1)
         bounded = bool(np.all(np.isfinite(low)) and np.all(np.isfinite(high)))
         trunk = self._trunk_config()
+        low_tokens = self._context_widths()
+        if not self.uses_returns:
+            del low_tokens["rtg"]
         return {
             "high_level": TokenSequenceModel(
                 {"state": obs_dim, "subgoal": obs_dim}, "state", obs_dim, trunk),
             "low_level": TokenSequenceModel(
-                {"subgoal": obs_dim, "state": obs_dim, "action": act_dim}, "state", act_dim,
-                trunk,
+                low_tokens, "state", act_dim, trunk,
                 out_low=torch.as_tensor(low, dtype=torch.float32) if bounded else None,
                 out_high=torch.as_tensor(high, dtype=torch.float32) if bounded else None),
         }
@@ -88,6 +110,7 @@ class HDTAgent(OfflineAgent):
     def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
         labels = data.subgoal_indices(self.config.subgoal_method, **self.config.subgoal_options)
         return WindowSampler(data, self.config.context_length, subgoal_indices=labels,
+                             rtg_scale=self.data_stats["rtg_scale"],
                              sampling=self.config.sampling, seed=self.seed, device=self.device)
 
     def _train_step(self, batch: Batch) -> dict[str, float]:
@@ -97,9 +120,9 @@ class HDTAgent(OfflineAgent):
         high_loss = masked_mse(predicted_subgoals, batch.subgoals, batch.mask)
         high_norm = self._update("high_level", high_loss)
         # Teacher forcing: the low level learns from the labelled sub-goals, not predictions.
-        predicted_actions = low(
-            {"subgoal": batch.subgoals, "state": batch.states, "action": batch.actions},
-            batch.timesteps, batch.mask)
+        predicted_actions = low(self._low_level_inputs(
+            {"rtg": batch.returns_to_go, "subgoal": batch.subgoals, "state": batch.states,
+             "action": batch.actions}), batch.timesteps, batch.mask)
         low_loss = masked_mse(predicted_actions, batch.actions, batch.mask)
         low_norm = self._update("low_level", low_loss)
         return {"high_level_loss": high_loss.item(), "low_level_loss": low_loss.item(),
@@ -107,19 +130,21 @@ class HDTAgent(OfflineAgent):
 
     def _context_widths(self) -> dict[str, int]:
         obs_dim = int(self.state_mean.shape[0])
-        return {"state": obs_dim, "subgoal": obs_dim,
+        return {"rtg": 1, "subgoal": obs_dim, "state": obs_dim,
                 "action": int(np.prod(self.action_space.shape))}
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
-        context.push(state=states)
+        if self.uses_returns:
+            context.push(state=states, rtg=self._next_returns_to_go(context))
+        else:
+            context.push(state=states)
         f = context.fields
         subgoal = self.networks["high_level"](
             {"state": f["state"], "subgoal": f["subgoal"]}, context.timesteps, context.mask,
             last_only=True)
         context.set_last("subgoal", subgoal[:, -1])
         actions = self.networks["low_level"](
-            {"subgoal": f["subgoal"], "state": f["state"], "action": f["action"]},
-            context.timesteps, context.mask, last_only=True)[:, -1]
+            self._low_level_inputs(f), context.timesteps, context.mask, last_only=True)[:, -1]
         context.set_last("action", actions)
         return actions
 

@@ -1,0 +1,176 @@
+"""The comparison agents: the decision transformer and behavioural cloning.
+
+Both are small subclasses of :class:`hdt_agent.OfflineAgent`, so they share HDT's data loading,
+window sampler, training loop, logging, callbacks, ``predict`` contract and save format.
+``DTAgent`` is HDT's trunk with return tokens instead of sub-goals; ``BCAgent`` is the paper's
+MLP with two hidden layers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
+from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
+from hdt_agent.hdt import masked_mse
+from hdt_agent.models import TokenSequenceModel, TrunkConfig
+from hdt_agent.returns import ReturnConditionedMixin, return_stats
+
+__all__ = ["DTConfig", "DTAgent", "BCConfig", "BCAgent"]
+
+
+def _action_bounds(agent: OfflineAgent) -> dict[str, torch.Tensor | None]:
+    low = agent.action_space.low.reshape(-1)
+    high = agent.action_space.high.reshape(-1)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        return {"out_low": None, "out_high": None}
+    return {"out_low": torch.as_tensor(low, dtype=torch.float32),
+            "out_high": torch.as_tensor(high, dtype=torch.float32)}
+
+
+@dataclasses.dataclass
+class DTConfig(OfflineConfig):
+    """Decision transformer hyper-parameters (the original DT's defaults)."""
+
+    embed_dim: int = 128
+    n_layers: int = 3
+    n_heads: int = 1
+    dropout: float = 0.1
+    use_returns: bool = True  # False: the paper's "DT without desired returns" (Table 1)
+    target_return: float | str = "max"  # a number, "max" or "half" of the best dataset return
+    rtg_scale: float | None = None  # returns-to-go divisor; None: the dataset's best return
+
+
+class DTAgent(ReturnConditionedMixin, OfflineAgent):
+    """Decision transformer: tokens (R_t, s_t, a_t), action read from the s_t token.
+
+    Returns-to-go start at ``target_return`` and count down with the rewards earned; inside
+    ``evaluate_policy`` they are read from the env the agent wrapped (see
+    :mod:`hdt_agent.returns`), in a plain loop pass ``predict(obs, reward=r)``.
+
+    :param dataset: demonstrations (as for :class:`~hdt_agent.HDTAgent`).
+    :param hyperparameters: fields of :class:`DTConfig`.
+
+    Example::
+
+        agent = DTAgent.from_minari("hdt/pointmaze/umaze-goal-v0", target_return="half")
+        agent.learn(2_000)
+        evaluate_policy(agent, agent.get_env(), n_eval_episodes=10)
+    """
+
+    config_class = DTConfig
+    default_log_name = "DT"
+
+    @property
+    def uses_returns(self) -> bool:
+        """False for the returns-free variant (tokens s_t, a_t)."""
+        return self.config.use_returns
+
+    def _data_stats(self, data: TrajectoryDataset, config: DTConfig, env: Any) -> dict[str, Any]:
+        stats = super()._data_stats(data, config, env)
+        return {**stats, **return_stats(config.target_return, config.rtg_scale,
+                                        stats["max_return"])}
+
+    def _context_widths(self) -> dict[str, int]:
+        widths = {"rtg": 1, "state": int(self.state_mean.shape[0]),
+                  "action": int(np.prod(self.action_space.shape))}
+        if not self.uses_returns:
+            del widths["rtg"]
+        return widths
+
+    def _build_networks(self) -> dict[str, nn.Module]:
+        c = self.config
+        trunk = TrunkConfig(embed_dim=c.embed_dim, n_layers=c.n_layers, n_heads=c.n_heads,
+                            dropout=c.dropout, max_timestep=self.data_stats["max_timestep"])
+        widths = self._context_widths()
+        return {"policy": TokenSequenceModel(widths, "state", widths["action"], trunk,
+                                             **_action_bounds(self))}
+
+    def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
+        return WindowSampler(data, self.config.context_length,
+                             rtg_scale=self.data_stats["rtg_scale"],
+                             sampling=self.config.sampling, seed=self.seed, device=self.device)
+
+    def _train_step(self, batch: Batch) -> dict[str, float]:
+        inputs = {"rtg": batch.returns_to_go, "state": batch.states, "action": batch.actions}
+        predicted = self.networks["policy"](
+            {k: inputs[k] for k in self._context_widths()}, batch.timesteps, batch.mask)
+        loss = masked_mse(predicted, batch.actions, batch.mask)
+        norm = self._update("policy", loss)
+        return {"action_loss": loss.item(), "grad_norm": norm}
+
+    def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
+        if self.uses_returns:
+            context.push(state=states, rtg=self._next_returns_to_go(context))
+        else:
+            context.push(state=states)
+        actions = self.networks["policy"](context.fields, context.timesteps, context.mask,
+                                          last_only=True)[:, -1]
+        context.set_last("action", actions)
+        return actions
+
+
+@dataclasses.dataclass
+class BCConfig(OfflineConfig):
+    """Behavioural cloning: an MLP from the current state to the action."""
+
+    context_length: int = 1  # BC sees only the current state
+    hidden_size: int = 256  # width of both hidden layers
+    dropout: float = 0.1
+    learning_rate: float = 1e-4
+    warmup_steps: int = 0  # no warm-up: an MLP trains stably from the first step
+
+
+class BCPolicy(nn.Module):
+    """MLP with two hidden layers; tanh to the action bounds when they are finite."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: int, dropout: float,
+                 out_low: torch.Tensor | None, out_high: torch.Tensor | None) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Dropout(dropout),
+            nn.Linear(hidden, hidden), nn.ReLU(), nn.Dropout(dropout),
+            nn.Linear(hidden, act_dim))
+        self.squash = out_low is not None
+        if self.squash:
+            self.register_buffer("out_centre", (out_high + out_low) / 2)
+            self.register_buffer("out_half_range", (out_high - out_low) / 2)
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        out = self.net(states)
+        return self.out_centre + self.out_half_range * torch.tanh(out) if self.squash else out
+
+
+class BCAgent(OfflineAgent):
+    """Behavioural cloning (the paper's BC baseline) with the same verbs as HDTAgent.
+
+    :param dataset: demonstrations (as for :class:`~hdt_agent.HDTAgent`).
+    :param hyperparameters: fields of :class:`BCConfig`.
+    """
+
+    config_class = BCConfig
+    default_log_name = "BC"
+
+    def _context_widths(self) -> dict[str, int]:
+        return {"state": int(self.state_mean.shape[0])}
+
+    def _build_networks(self) -> dict[str, nn.Module]:
+        return {"policy": BCPolicy(int(self.state_mean.shape[0]),
+                                   int(np.prod(self.action_space.shape)),
+                                   self.config.hidden_size, self.config.dropout,
+                                   **_action_bounds(self))}
+
+    def _train_step(self, batch: Batch) -> dict[str, float]:
+        predicted = self.networks["policy"](batch.states)
+        loss = masked_mse(predicted, batch.actions, batch.mask)
+        norm = self._update("policy", loss)
+        return {"action_loss": loss.item(), "grad_norm": norm}
+
+    def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
+        context.push(state=states)
+        return self.networks["policy"](states)
