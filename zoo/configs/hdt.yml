@@ -12,6 +12,10 @@ default:
   n_heads: 1
   dropout: 0.1
   subgoal_method: reward_rate
+  # Budget of a benchmark run (the paper: 100k steps, 100 evaluation episodes every 1k).
+  total_steps: 100000
+  eval_freq: 1000
+  eval_episodes: 100
 
 hdt/pointmaze/umaze-goal-v0:
   # A 2k-step budget on 2 CPU cores: a smaller, faster model with a short warm-up and a
@@ -25,3 +29,6 @@ hdt/pointmaze/umaze-goal-v0:
   batch_size: 32
   # Goal-observed expert data is clean; dropout only slows a short run down.
   dropout: 0.0
+  total_steps: 2000
+  eval_freq: 500
+  eval_episodes: 20

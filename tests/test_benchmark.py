@@ -1,0 +1,69 @@
+"""The benchmark runner: runs finish, resume from checkpoints, and are skipped when done."""
+
+import json
+
+import pytest
+
+from zoo.benchmark import ALGOS, RunSpec, evaluate_run, run_dir, summarize, train_run
+
+DATASET = "test/pointmaze/umaze-v0"
+TINY = dict(eval_episodes=2, n_envs=2)
+
+
+@pytest.fixture(autouse=True)
+def tiny_configs(monkeypatch):
+    # The test dataset has no config entry: make every algorithm tiny through its overrides.
+    small = {"batch_size": 8, "context_length": 4, "embed_dim": 16, "n_layers": 1,
+             "warmup_steps": 1}
+    for name, (cls, config, overrides) in list(ALGOS.items()):
+        extra = {"hidden_size": 16, "batch_size": 8} if name == "bc" else small
+        monkeypatch.setitem(ALGOS, name, (cls, config, {**overrides, **extra}))
+
+
+def test_run_writes_everything_and_is_skipped_when_finished(umaze_dataset, tmp_path):
+    spec = RunSpec("hdt", DATASET, seed=1, total_steps=6, eval_freq=3, **TINY)
+    result = train_run(spec, root=tmp_path, progress_bar=False)
+    folder = run_dir(tmp_path, "hdt", DATASET, 1)
+    assert {p.name for p in folder.iterdir()} >= {
+        "config.json", "progress.csv", "evaluations.jsonl", "checkpoints", "final_model.zip",
+        "result.json"}
+    assert [step for step, _ in result["curve"]] == [3, 6]
+    assert result["steps"] == 6
+    stamp = (folder / "final_model.zip").stat().st_mtime_ns
+    again = train_run(spec, root=tmp_path, progress_bar=False)
+    assert again == result
+    assert (folder / "final_model.zip").stat().st_mtime_ns == stamp
+    mean, _ = evaluate_run(folder, n_episodes=2, n_envs=2)
+    assert mean == pytest.approx(result["final_return"])
+
+
+def test_interrupted_run_resumes_from_its_latest_checkpoint(umaze_dataset, tmp_path):
+    first = RunSpec("dt", DATASET, seed=0, total_steps=4, eval_freq=2, **TINY)
+    train_run(first, root=tmp_path, progress_bar=False)
+    folder = run_dir(tmp_path, "dt", DATASET, 0)
+    # An interruption after step 4 of a longer run: no result, no final model, and an
+    # evaluation past the last checkpoint that must be dropped.
+    (folder / "result.json").unlink()
+    (folder / "final_model.zip").unlink()
+    with (folder / "evaluations.jsonl").open("a") as file:
+        file.write(json.dumps({"step": 5, "returns": [9.0], "lengths": [1]}) + "\n")
+    longer = RunSpec("dt", DATASET, seed=0, total_steps=8, eval_freq=2, **TINY)
+    result = train_run(longer, root=tmp_path, progress_bar=False)
+    assert result["steps"] == 8
+    assert [step for step, _ in result["curve"]] == [2, 4, 6, 8]
+
+
+def test_summary_table_and_curves(umaze_dataset, tmp_path):
+    results = [train_run(RunSpec(algo, DATASET, seed=s, total_steps=2, eval_freq=2, **TINY),
+                         root=tmp_path, progress_bar=False)
+               for algo in ("hdt", "bc") for s in (0, 1)]
+    path = summarize(results, tmp_path / "results", "pytest")
+    text = path.read_text()
+    assert "| test/pointmaze/umaze-v0 | bc | 2 | 2 |" in text
+    assert "| test/pointmaze/umaze-v0 | hdt | 2 | 2 |" in text
+    assert (tmp_path / "results" / "curve_test_pointmaze_umaze-v0.png").stat().st_size > 1000
+
+
+def test_unknown_algorithm():
+    with pytest.raises(KeyError, match="unknown algorithm 'gpt'"):
+        train_run(RunSpec("gpt", DATASET))

@@ -1,0 +1,274 @@
+"""Train, evaluate and compare HDT, DT and BC: resumable runs and the paper-style tables.
+
+Each (algorithm, dataset, seed) run lives in ``logs/ALGO/DATASET_seedN/``::
+
+    config.json         the hyper-parameters and budget of the run
+    progress.csv        SB3 logger output (training losses, learning rate, evaluations)
+    evaluations.jsonl   one line per evaluation: step, episode returns and lengths
+    checkpoints/        agent files every ``checkpoint_freq`` steps (resume from the latest)
+    final_model.zip     the trained agent
+    result.json         best and final evaluation; its presence marks the run finished
+
+A rerun skips finished runs and continues interrupted ones from their latest checkpoint.
+Evaluations use SB3's ``evaluate_policy`` on a seeded VecEnv of the dataset's eval env.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from hdt_agent import HDTAgent, OfflineAgent, load_minari_dataset
+from zoo.agents import BCAgent, DTAgent
+from zoo.config import load_budget, load_hyperparameters
+
+__all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "summarize",
+           "run_dir"]
+
+# name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
+ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
+    "hdt": (HDTAgent, "hdt", {}),
+    "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
+    "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
+    "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),
+    "dt": (DTAgent, "dt", {"target_return": "max"}),  # Table 1: target = best dataset return
+    "dt-half": (DTAgent, "dt", {"target_return": "half"}),
+    "dt-10000": (DTAgent, "dt", {"target_return": 10000}),
+    "dt-noreturn": (DTAgent, "dt", {"use_returns": False}),
+    "bc": (BCAgent, "bc", {}),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One training run and its evaluation protocol.
+
+    :param algo: a key of :data:`ALGOS`.
+    :param dataset: a local Minari dataset id.
+    :param seed: seeds the agent, the sampler and the evaluation envs.
+    :param total_steps: gradient steps (``None``: the config's ``total_steps``).
+    :param eval_freq: evaluate every this many gradient steps (``None``: the config's).
+    :param eval_episodes: episodes per evaluation (``None``: the config's).
+    :param n_envs: parallel evaluation envs.
+    """
+
+    algo: str
+    dataset: str
+    seed: int = 0
+    total_steps: int | None = None
+    eval_freq: int | None = None
+    eval_episodes: int | None = None
+    n_envs: int = 10
+
+
+def run_dir(root: str | Path, algo: str, dataset: str, seed: int) -> Path:
+    """``root/ALGO/DATASET_seedN`` with the dataset id's slashes made safe."""
+    return Path(root) / algo / f"{dataset.replace('/', '_')}_seed{seed}"
+
+
+def _eval_env(dataset, n_envs: int, agent: OfflineAgent) -> VecEnv:
+    env = DummyVecEnv([lambda: Monitor(dataset.recover_environment(eval_env=True))] * n_envs)
+    return agent.wrap_env(env) if hasattr(agent, "wrap_env") else env
+
+
+class EvaluationLog(BaseCallback):
+    """Evaluates every ``eval_freq`` gradient steps and appends the episodes to a JSONL file.
+
+    The env is re-seeded before every evaluation, so every evaluation of every run of a seed
+    plays the same start states. The file survives interruptions (unlike SB3's
+    ``EvalCallback``'s ``evaluations.npz``, which a resumed run would overwrite).
+
+    :param env: the evaluation VecEnv.
+    :param path: the JSONL file.
+    :param eval_freq: gradient steps between evaluations.
+    :param n_episodes: episodes per evaluation.
+    :param seed: evaluation seed.
+    """
+
+    def __init__(self, env: VecEnv, path: Path, eval_freq: int, n_episodes: int,
+                 seed: int) -> None:
+        super().__init__()
+        self.env, self.path = env, path
+        self.eval_freq, self.n_episodes, self.seed = eval_freq, n_episodes, seed
+
+    def evaluate(self, agent: OfflineAgent) -> dict[str, Any]:
+        """Run one evaluation of ``agent`` and return its record (also appended to the file)."""
+        self.env.seed(self.seed)
+        returns, lengths = evaluate_policy(agent, self.env, n_eval_episodes=self.n_episodes,
+                                           return_episode_rewards=True)
+        record = {"step": agent.num_timesteps, "returns": [float(r) for r in returns],
+                  "lengths": [int(n) for n in lengths]}
+        with self.path.open("a") as file:
+            file.write(json.dumps(record) + "\n")
+        return record
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.eval_freq == 0:
+            record = self.evaluate(self.model)
+            self.logger.record("eval/mean_reward", float(np.mean(record["returns"])))
+            self.logger.record("eval/mean_ep_length", float(np.mean(record["lengths"])))
+        return True
+
+
+def read_evaluations(path: Path, up_to: int | None = None) -> list[dict[str, Any]]:
+    """The evaluation records of a run, optionally only those at or before step ``up_to``."""
+    if not path.exists():
+        return []
+    records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [r for r in records if up_to is None or r["step"] <= up_to]
+
+
+def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
+    found = [(p, int(m.group(1))) for p in folder.glob("model_*_steps.zip")
+             if (m := re.match(r"model_(\d+)_steps\.zip", p.name))]
+    return max(found, key=lambda item: item[1]) if found else None
+
+
+def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = True,
+              verbose: int = 0) -> dict[str, Any]:
+    """Train and evaluate one run, resuming or skipping it as its folder says.
+
+    :param spec: what to run.
+    :param root: the logs folder.
+    :param progress_bar: show a progress bar over gradient steps.
+    :param verbose: 1 also logs to stdout.
+    :return: the run's result (also in ``result.json``).
+    """
+    if spec.algo not in ALGOS:
+        raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
+    folder = run_dir(root, spec.algo, spec.dataset, spec.seed)
+    if (folder / "result.json").exists():
+        return json.loads((folder / "result.json").read_text())
+    agent_class, config_name, overrides = ALGOS[spec.algo]
+    table = {**load_hyperparameters(config_name, spec.dataset), **overrides}
+    budget = load_budget(config_name, spec.dataset)
+    total = spec.total_steps or budget.get("total_steps", 10_000)
+    eval_freq = spec.eval_freq or budget.get("eval_freq", max(1, total // 10))
+    episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
+    checkpoint_freq = budget.get("checkpoint_freq", eval_freq)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "config.json").write_text(json.dumps(
+        {"spec": dataclasses.asdict(spec), "hyperparameters": table, "total_steps": total,
+         "eval_freq": eval_freq, "eval_episodes": episodes}, indent=2))
+
+    dataset = load_minari_dataset(spec.dataset)
+    latest = _latest_checkpoint(folder / "checkpoints")
+    if latest is None:
+        agent = agent_class(dataset, seed=spec.seed, verbose=verbose, **table)
+        (folder / "evaluations.jsonl").unlink(missing_ok=True)
+    else:
+        agent = agent_class.load(latest[0], dataset=dataset, verbose=verbose)
+        kept = read_evaluations(folder / "evaluations.jsonl", up_to=latest[1])
+        (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
+    env = _eval_env(dataset, spec.n_envs, agent)
+    agent.set_logger(configure(str(folder), ["csv", "stdout"] if verbose else ["csv"]))
+    evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes, spec.seed)
+    checkpoints = CheckpointCallback(checkpoint_freq, str(folder / "checkpoints"), "model")
+    if agent.num_timesteps < total:
+        agent.learn(total - agent.num_timesteps, callback=[evaluations, checkpoints],
+                    reset_num_timesteps=False, progress_bar=progress_bar,
+                    log_interval=max(1, eval_freq // 5))
+    agent.save(folder / "final_model.zip")
+    records = read_evaluations(folder / "evaluations.jsonl")
+    if not records or records[-1]["step"] != agent.num_timesteps:
+        records.append(evaluations.evaluate(agent))
+    means = [float(np.mean(r["returns"])) for r in records]
+    best = int(np.argmax(means))
+    result = {"algo": spec.algo, "dataset": spec.dataset, "seed": spec.seed,
+              "steps": agent.num_timesteps, "best_return": means[best],
+              "best_step": records[best]["step"], "final_return": means[-1],
+              "curve": [[r["step"], m] for r, m in zip(records, means, strict=True)]}
+    (folder / "result.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
+                 n_envs: int = 10) -> tuple[float, float]:
+    """Evaluate a run's ``final_model.zip`` on its dataset's eval env: (mean, std) return.
+
+    :param folder: a run folder written by :func:`train_run`.
+    :param n_episodes: evaluation episodes.
+    :param seed: evaluation seed.
+    :param n_envs: parallel envs.
+    """
+    folder = Path(folder)
+    spec = json.loads((folder / "config.json").read_text())["spec"]
+    agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip")
+    env = _eval_env(load_minari_dataset(spec["dataset"]), n_envs, agent)
+    env.seed(seed)
+    mean, std = evaluate_policy(agent, env, n_eval_episodes=n_episodes)
+    return float(mean), float(std)
+
+
+def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
+              command: str) -> Path:
+    """Write ``RESULTS.md`` (mean ± std over seeds, raw and normalised) and curve PNGs.
+
+    :param results: run results from :func:`train_run`.
+    :param out_dir: where ``RESULTS.md`` and the figures go.
+    :param command: the command that produced the results, written beside the table.
+    :return: the path of ``RESULTS.md``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import minari
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for result in results:
+        groups.setdefault((result["dataset"], result["algo"]), []).append(result)
+    lines = ["# Results", "", f"Produced by `{command}`.", "",
+             "Best: the best evaluation during training (the paper's protocol); final: the last.",
+             "Mean ± std over seeds; normalised with `minari.get_normalized_score`.", "",
+             "| dataset | algo | seeds | steps | best return | final return | best normalised "
+             "| final normalised |", "|---|---|---|---|---|---|---|---|"]
+    for (dataset_id, algo), runs in sorted(groups.items()):
+        best = np.array([r["best_return"] for r in runs])
+        final = np.array([r["final_return"] for r in runs])
+        try:
+            dataset = minari.load_dataset(dataset_id)
+            norm_best = minari.get_normalized_score(dataset, best)
+            norm_final = minari.get_normalized_score(dataset, final)
+            normalised = (f"{norm_best.mean():.2f} ± {norm_best.std():.2f} | "
+                          f"{norm_final.mean():.2f} ± {norm_final.std():.2f}")
+        except (ValueError, KeyError, FileNotFoundError):
+            normalised = "- | -"
+        lines.append(f"| {dataset_id} | {algo} | {len(runs)} | {runs[0]['steps']} | "
+                     f"{best.mean():.2f} ± {best.std():.2f} | {final.mean():.2f} ± "
+                     f"{final.std():.2f} | {normalised} |")
+    for dataset_id in sorted({d for d, _ in groups}):
+        figure, axis = plt.subplots(figsize=(6, 4))
+        for (d, algo), runs in sorted(groups.items()):
+            if d != dataset_id:
+                continue
+            steps = [s for s, _ in runs[0]["curve"]]
+            curves = np.array([[m for _, m in r["curve"]][: len(steps)] for r in runs])
+            mean, std = curves.mean(axis=0), curves.std(axis=0)
+            axis.plot(steps, mean, label=algo)
+            axis.fill_between(steps, mean - std, mean + std, alpha=0.2)
+        axis.set_xlabel("gradient steps")
+        axis.set_ylabel("evaluation return")
+        axis.set_title(dataset_id)
+        axis.legend()
+        figure.tight_layout()
+        name = f"curve_{dataset_id.replace('/', '_')}.png"
+        figure.savefig(out_dir / name, dpi=100)
+        plt.close(figure)
+        lines += ["", f"![{dataset_id}]({name})"]
+    path = out_dir / "RESULTS.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
