@@ -11,7 +11,8 @@ the run folder and evaluated on ``eval_episodes`` episodes, acting as the datase
   D4RL's medium policies). With ``--level medium`` the run stops at the first snapshot that
   reaches that return.
 - ``expert``: the run's best snapshot, after the full budget; the same run also provides the
-  medium snapshot, when one of its snapshots came within a factor 1.5 of the medium return.
+  medium snapshot (the one a medium run with the same seed stops at), when it came within a
+  factor 1.5 of the medium return.
 """
 
 from __future__ import annotations
@@ -213,7 +214,11 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
 
     snapshots = callback.snapshots
     episodes = int(config["final_eval_episodes"])
-    nearest = min(snapshots, key=lambda s: abs(s["mean_return"] - medium_return))
+    # The medium candidates are the snapshots up to the first that reaches the medium return,
+    # as a medium run stops there: an expert run with the same seed stores the same medium.
+    reached = [i for i, s in enumerate(snapshots) if s["mean_return"] >= medium_return]
+    candidates = snapshots[:reached[0] + 1] if reached else snapshots
+    nearest = min(candidates, key=lambda s: abs(s["mean_return"] - medium_return))
     published = {}
     ratio = max(nearest["mean_return"], 1e-9) / medium_return
     if level == "medium" or 1 / MEDIUM_TOLERANCE <= ratio <= MEDIUM_TOLERANCE:
