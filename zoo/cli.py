@@ -15,38 +15,49 @@ def _datasets_list(args: argparse.Namespace) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from zoo.datasets import DATASETS, dataset_exists
+    from zoo.datasets import ALIASES, DATASETS, dataset_exists
 
+    aliases = {dataset_id: alias for alias, dataset_id in ALIASES.items()}
     table = Table()
     table.add_column("dataset id", no_wrap=True)
+    table.add_column("alias", no_wrap=True)
     for header in ("default steps", "on disk", "what it is"):
         table.add_column(header)
     for name, recipe in DATASETS.items():
-        table.add_row(name, f"{recipe.default_steps:,}", "yes" if dataset_exists(name) else "-",
-                      recipe.description)
+        table.add_row(name, aliases.get(name, ""), f"{recipe.default_steps:,}",
+                      "yes" if dataset_exists(name) else "-", recipe.description)
     Console().print(table)
 
 
 def _datasets_make(args: argparse.Namespace) -> None:
-    from zoo.datasets import make_dataset
+    import time
 
+    from zoo.datasets import make_dataset, resolve_dataset_id
+
+    dataset_id = resolve_dataset_id(args.name)
+    start = time.perf_counter()
     try:
-        path = make_dataset(args.name, steps=args.steps, seed=args.seed, force=args.force)
+        path = make_dataset(dataset_id, steps=args.steps, seed=args.seed, force=args.force)
     except FileExistsError as error:
         print(error)
         return
-    print(f"made {args.name} at {path}")
+    except KeyError as error:
+        raise SystemExit(error.args[0]) from None
+    print(f"made {dataset_id} at {path} in {time.perf_counter() - start:.0f} s")
 
 
 def _datasets_info(args: argparse.Namespace) -> None:
     from hdt_agent.data import load_minari_dataset
+    from zoo.datasets import resolve_dataset_id
 
-    dataset = load_minari_dataset(args.name)
+    dataset_id = resolve_dataset_id(args.name)
+    dataset = load_minari_dataset(dataset_id)
     returns = [float(ep.rewards.sum()) for ep in dataset.iterate_episodes()]
     meta = dataset.storage.metadata
-    print(f"{args.name}: {dataset.total_episodes} episodes, {dataset.total_steps} steps, "
+    print(f"{dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps, "
           f"mean return {sum(returns) / len(returns):.3f}, max {max(returns):.3f}")
-    for key in ("ref_min_score", "ref_max_score", "algorithm_name", "description"):
+    for key in ("ref_min_score", "ref_max_score", "algorithm_name", "zoo_command",
+                "description"):
         if key in meta:
             print(f"  {key}: {meta[key]}")
 
@@ -106,13 +117,13 @@ def main(argv: list[str] | None = None) -> None:
     actions.add_parser("list", help="the zoo's datasets and which are on disk").set_defaults(
         func=_datasets_list)
     make = actions.add_parser("make", help="make a dataset locally (offline)")
-    make.add_argument("name")
+    make.add_argument("name", help="a dataset id or alias (see `datasets list`)")
     make.add_argument("--steps", type=int, default=None, help="transitions (default: recipe's)")
     make.add_argument("--seed", type=int, default=0)
     make.add_argument("--force", action="store_true", help="replace an existing dataset")
     make.set_defaults(func=_datasets_make)
     info = actions.add_parser("info", help="episodes, steps, returns and reference scores")
-    info.add_argument("name")
+    info.add_argument("name", help="a dataset id or alias")
     info.set_defaults(func=_datasets_info)
 
     quick = commands.add_parser(

@@ -24,7 +24,7 @@ from hdt_agent.subgoals import label_subgoals
 
 __all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset", "ZOO_MAKE_HINT"]
 
-ZOO_MAKE_HINT = "python -m zoo datasets make hdt/pointmaze/umaze-goal-v0"
+ZOO_MAKE_HINT = "python -m zoo datasets make pointmaze-medium"
 _NORM_EPS = 1e-6
 
 

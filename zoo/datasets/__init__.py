@@ -1,28 +1,32 @@
 """Local Minari datasets made by the zoo: nothing is downloaded.
 
-Each entry of :data:`DATASETS` names a dataset id, how to make it and its default size.
-:func:`make_dataset` writes it under the user's Minari root (``MINARI_DATASETS_PATH``, else
-``~/.minari/datasets``) through a scratch folder that is renamed into place only when complete,
-so an interrupted run never leaves a dataset that looks finished.
+Each entry of :data:`DATASETS` names a dataset id, how to make it and its default size;
+:data:`ALIASES` gives short names (``pointmaze-medium``). :func:`make_dataset` writes a dataset
+under the user's Minari root (``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``) through a
+scratch folder that is renamed into place only when complete, so an interrupted run never leaves
+a dataset that looks finished.
 """
 
 from __future__ import annotations
 
-import shlex
 import shutil
-import sys
 import tempfile
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import minari
 from minari.storage.datasets_root_dir import get_dataset_path
 
 from zoo.datasets import pointmaze
+from zoo.envs import MAZE2D, d4rl_env_id
 
-__all__ = ["DATASETS", "DatasetRecipe", "make_dataset", "dataset_exists"]
+__all__ = ["ALIASES", "DATASETS", "DatasetRecipe", "dataset_exists", "make_command",
+           "make_dataset", "resolve_dataset_id"]
+
+_AUTHOR = {"author": "hdt-agent zoo", "author_email": "zoo@hdt-agent.invalid"}
 
 
 @dataclass(frozen=True)
@@ -39,38 +43,106 @@ class DatasetRecipe:
     make: Callable[[str, int, int], minari.MinariDataset]
 
 
+def make_command(dataset_id: str, steps: int, seed: int) -> str:
+    """The command that makes ``dataset_id`` exactly so, recorded in its metadata.
+
+    :param dataset_id: the full dataset id.
+    :param steps: transitions.
+    :param seed: the seed.
+    """
+    return f"python -m zoo datasets make {dataset_id} --steps {steps} --seed {seed}"
+
+
+def _record_command(dataset: minari.MinariDataset, dataset_id: str, steps: int,
+                    seed: int) -> minari.MinariDataset:
+    dataset.storage.update_metadata(
+        {"zoo_command": make_command(dataset_id, steps, seed), "zoo_seed": seed})
+    return dataset
+
+
 def _pointmaze_goal_recipe(maze: str, steps: int) -> DatasetRecipe:
     def make(dataset_id: str, n_steps: int, seed: int) -> minari.MinariDataset:
         env = pointmaze.make_env(maze, continuing_task=False)
         buffers = pointmaze.collect_expert_steps(env, n_steps, noise=0.5, seed=seed)
-        return minari.create_dataset_from_buffers(
+        dataset = minari.create_dataset_from_buffers(
             dataset_id, buffers, env=env.spec, eval_env=env.spec,
             algorithm_name="BFS planner + PD controller, action noise 0.5",
-            author="hdt-agent zoo", author_email="zoo@hdt-agent.invalid",
-            code_permalink="zoo/datasets/pointmaze.py",
+            code_permalink="zoo/datasets/pointmaze.py", **_AUTHOR,
             description=(f"Goal-observed PointMaze {maze}: a noisy scripted expert drives to the "
                          "observed goal; sparse reward; episodes end at the goal. Made by: "
-                         + " ".join(shlex.quote(a) for a in ["python", "-m", "zoo", *sys.argv[1:]])
-                         + f" (seed {seed})."),
+                         f"{make_command(dataset_id, n_steps, seed)}."),
             expert_policy=pointmaze.MazeExpert(env), num_episodes_average_score=100,
             data_format="hdf5",
         )
+        return _record_command(dataset, dataset_id, n_steps, seed)
 
     return DatasetRecipe(
         description=f"PointMaze {maze}, goal in the observation, noisy scripted expert",
         default_steps=steps, make=make)
 
 
+_MAZE2D_NOISE = 0.5  # D4RL maze2d's action noise
+
+
+def _pointmaze_d4rl_recipe(maze: str, reward_type: str, steps: int) -> DatasetRecipe:
+    def make(dataset_id: str, n_steps: int, seed: int) -> minari.MinariDataset:
+        env = gym.make(d4rl_env_id(maze, reward_type))
+        buffers = pointmaze.collect_d4rl_steps(env, n_steps, noise=_MAZE2D_NOISE, seed=seed)
+        ref_min, ref_max = pointmaze.reference_scores(maze, reward_type, n_episodes=100)
+        reward = ("1 within 0.5 of the target, else 0" if reward_type == "sparse"
+                  else "exp(-distance to the target)")
+        dataset = minari.create_dataset_from_buffers(
+            dataset_id, buffers, env=env.spec, eval_env=env.spec,
+            algorithm_name=(f"BFS planner + PD controller to random targets, action noise "
+                            f"{_MAZE2D_NOISE} (D4RL maze2d)"),
+            code_permalink="zoo/datasets/pointmaze.py", **_AUTHOR,
+            ref_min_score=ref_min, ref_max_score=ref_max, num_episodes_average_score=100,
+            requirements=["hdt-agent"],  # the eval env's entry point is zoo.envs
+            description=(
+                f"D4RL maze2d-style PointMaze {maze} ({reward_type} reward): observation is "
+                "position and velocity only. A noisy scripted expert drove to random targets one "
+                "after another in one continuing run; an episode ends (truncation) when it "
+                f"reaches its target or after {MAZE2D[maze][3]} steps. Every reward is against "
+                f"the one fixed evaluation target, cell {MAZE2D[maze][2]}: {reward}. "
+                "ref_min_score: uniform random actions; ref_max_score: the noiseless expert; "
+                "each the mean return of 100 episodes of the eval env "
+                f"(resets seeded {pointmaze.REFERENCE_SEED} + k). Made by: "
+                f"{make_command(dataset_id, n_steps, seed)}."),
+            data_format="hdf5",
+        )
+        return _record_command(dataset, dataset_id, n_steps, seed)
+
+    return DatasetRecipe(
+        description=(f"D4RL maze2d {maze}, {reward_type} reward: 4-D obs, expert to random "
+                     "targets, rewards for one fixed target (the paper's setting)"),
+        default_steps=steps, make=make)
+
+
+# Every zoo dataset. Other dataset families add their recipes to this dict.
 DATASETS: dict[str, DatasetRecipe] = {
+    **{f"hdt/pointmaze/{maze}{'-dense' if reward_type == 'dense' else ''}-v0":
+       _pointmaze_d4rl_recipe(maze, reward_type, 1_000_000)
+       for maze in MAZE2D for reward_type in ("sparse", "dense")},
     "hdt/pointmaze/umaze-goal-v0": _pointmaze_goal_recipe("umaze", 100_000),
     "hdt/pointmaze/medium-goal-v0": _pointmaze_goal_recipe("medium", 250_000),
     "hdt/pointmaze/large-goal-v0": _pointmaze_goal_recipe("large", 500_000),
 }
 
+# Short names for `python -m zoo datasets make NAME`.
+ALIASES: dict[str, str] = {f"pointmaze-{maze}": f"hdt/pointmaze/{maze}-v0" for maze in MAZE2D}
+
+
+def resolve_dataset_id(name: str) -> str:
+    """The dataset id for ``name``: an alias from :data:`ALIASES`, or ``name`` itself."""
+    return ALIASES.get(name, name)
+
 
 def dataset_exists(dataset_id: str) -> bool:
-    """Whether ``dataset_id`` is complete on disk under the current Minari root."""
-    return (get_dataset_path(dataset_id) / "data" / "metadata.json").exists()
+    """Whether ``dataset_id`` (or an alias) is complete on disk under the current Minari root.
+
+    :param dataset_id: a dataset id or alias.
+    """
+    return (get_dataset_path(resolve_dataset_id(dataset_id)) / "data" / "metadata.json").exists()
 
 
 @contextmanager
@@ -92,14 +164,16 @@ def make_dataset(dataset_id: str, steps: int | None = None, seed: int = 0,
                  force: bool = False) -> Path:
     """Make a zoo dataset under the Minari root and return its folder.
 
-    :param dataset_id: a key of :data:`DATASETS`.
+    :param dataset_id: a key of :data:`DATASETS` or of :data:`ALIASES`.
     :param steps: transitions to collect (default: the recipe's).
     :param seed: seeds the env resets and the behaviour policy's noise.
     :param force: replace an existing dataset (otherwise it is left untouched).
     :raises FileExistsError: if the dataset exists and ``force`` is False.
     """
+    dataset_id = resolve_dataset_id(dataset_id)
     if dataset_id not in DATASETS:
-        raise KeyError(f"unknown zoo dataset {dataset_id!r}; known: {sorted(DATASETS)}")
+        raise KeyError(f"unknown zoo dataset {dataset_id!r}; known: {sorted(DATASETS)}, "
+                       f"aliases: {sorted(ALIASES)}")
     target = get_dataset_path(dataset_id)
     if dataset_exists(dataset_id) and not force:
         raise FileExistsError(f"{dataset_id} already exists at {target}; use --force to remake")

@@ -4,11 +4,23 @@ The expert plans over maze cells with breadth-first search and steers the point 
 centre of the next cell (the goal itself in the last cell) with a PD controller,
 ``clip(10 * (waypoint - position) - velocity, -1, 1)``, plus Gaussian action noise, as D4RL's
 maze2d planner did. Noiseless, it solves PointMaze Medium every time; random play rarely does.
+
+Two kinds of data:
+
+- goal-observed (:func:`expert_episodes`): Gymnasium-Robotics' PointMaze, the goal in the Dict
+  observation, an episode per goal. Plain imitation solves it.
+- D4RL maze2d (:func:`collect_d4rl_steps`), the paper's setting: one continuing run in which the
+  expert drives to random targets one after another, the observation only position and
+  velocity, and every reward computed against the one fixed evaluation target of
+  :class:`zoo.envs.PointMazeD4RL`, which is what D4RL's relabelling did. The data never aims at
+  that target on purpose.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
+import math
 from collections import deque
 from collections.abc import Iterator
 
@@ -17,8 +29,11 @@ import gymnasium_robotics
 import numpy as np
 from minari.data_collector import EpisodeBuffer
 
-__all__ = ["MAZE_ENV_IDS", "MazeExpert", "collect_expert_episodes", "collect_expert_steps",
-           "expert_episodes", "make_env"]
+from zoo.envs import SUCCESS_RADIUS, d4rl_env_id, maze2d_reward
+
+__all__ = ["MAZE_ENV_IDS", "REFERENCE_SEED", "MazeExpert", "collect_d4rl_steps",
+           "collect_expert_episodes", "collect_expert_steps", "expert_episodes", "make_env",
+           "reference_distances", "reference_scores"]
 
 gym.register_envs(gymnasium_robotics)
 
@@ -26,8 +41,18 @@ MAZE_ENV_IDS = {"umaze": "PointMaze_UMaze-v3", "medium": "PointMaze_Medium-v3",
                 "large": "PointMaze_Large-v3"}
 
 
+# Reference-score episodes reset with REFERENCE_SEED + k, whatever the dataset's seed: the scores
+# describe the eval task, so every dataset of a maze shares them.
+REFERENCE_SEED = 1_000_000
+
+
 def make_env(maze: str = "umaze", reward_type: str = "sparse", **kwargs) -> gym.Env:
-    """A PointMaze env by short name (``umaze``, ``medium``, ``large``)."""
+    """A goal-observed PointMaze env by short name (``umaze``, ``medium``, ``large``).
+
+    :param maze: the maze's short name.
+    :param reward_type: ``sparse`` or ``dense``.
+    :param kwargs: passed to ``gym.make`` (e.g. ``continuing_task=False``).
+    """
     if maze not in MAZE_ENV_IDS:
         raise ValueError(f"unknown maze {maze!r}; choose one of {sorted(MAZE_ENV_IDS)}")
     return gym.make(MAZE_ENV_IDS[maze], reward_type=reward_type, **kwargs)
@@ -36,25 +61,40 @@ def make_env(maze: str = "umaze", reward_type: str = "sparse", **kwargs) -> gym.
 class MazeExpert:
     """BFS over free cells + PD controller toward the next cell's centre.
 
-    :param env: a PointMaze env (any wrapper depth).
+    :param env: a PointMaze or :class:`zoo.envs.PointMazeD4RL` env (any wrapper depth).
     :param noise: standard deviation of Gaussian noise added to each action before clipping.
     :param seed: seed of the noise generator.
+    :param goal: where to drive for 4-D (goal-less) observations; default the env's fixed
+        ``target`` when it has one. Dict observations bring their own ``desired_goal``.
     """
 
-    def __init__(self, env: gym.Env, noise: float = 0.0, seed: int | None = None) -> None:
+    def __init__(self, env: gym.Env, noise: float = 0.0, seed: int | None = None,
+                 goal: np.ndarray | None = None) -> None:
         self.maze = env.unwrapped.maze
         self.noise = noise
         self.rng = np.random.default_rng(seed)
+        self.goal = goal if goal is not None else getattr(env.unwrapped, "target", None)
         grid = self.maze.maze_map
         self.free = {(r, c) for r, row in enumerate(grid) for c, cell in enumerate(row)
                      if cell != 1}
+        self._centres = {cell: self.maze.cell_rowcol_to_xy(np.array(cell)) for cell in self.free}
+        # (cell, goal cell) -> next cell; a maze has at most a few thousand such pairs.
+        self._next: dict[tuple[tuple[int, int], tuple[int, int]], tuple[int, int]] = {}
 
     def _cell(self, xy: np.ndarray) -> tuple[int, int]:
-        row, col = self.maze.cell_xy_to_rowcol(np.asarray(xy))
-        return int(row), int(col)
+        # Maze.cell_xy_to_rowcol's arithmetic on floats: this runs twice per step.
+        scale = self.maze.maze_size_scaling
+        return (math.floor((self.maze.y_map_center - float(xy[1])) / scale),
+                math.floor((float(xy[0]) + self.maze.x_map_center) / scale))
 
     def _next_cell(self, start: tuple[int, int], goal: tuple[int, int]) -> tuple[int, int]:
         """The first cell after ``start`` on a shortest path to ``goal`` (``goal`` if there)."""
+        key = (start, goal)
+        if key not in self._next:
+            self._next[key] = self._search(start, goal)
+        return self._next[key]
+
+    def _search(self, start: tuple[int, int], goal: tuple[int, int]) -> tuple[int, int]:
         parent = {start: None}
         queue = deque([start])
         while queue:
@@ -73,17 +113,29 @@ class MazeExpert:
             cell = parent[cell]
         return cell
 
-    def __call__(self, observation: dict) -> np.ndarray:
-        """The expert's action for one PointMaze Dict observation."""
-        position, velocity = observation["observation"][:2], observation["observation"][2:]
-        goal = np.asarray(observation["desired_goal"])
+    def __call__(self, observation: dict | np.ndarray) -> np.ndarray:
+        """The expert's action for one PointMaze Dict observation or 4-D observation."""
+        if isinstance(observation, dict):
+            state, goal = observation["observation"], observation["desired_goal"]
+        elif self.goal is None:
+            raise ValueError("a 4-D observation has no goal: give MazeExpert a goal")
+        else:
+            state, goal = observation, self.goal
+        return self.act(state[:2], state[2:], np.asarray(goal))
+
+    def act(self, position: np.ndarray, velocity: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The expert's action at ``position`` / ``velocity`` when driving to ``goal``.
+
+        :param position: the point's (x, y).
+        :param velocity: its (vx, vy).
+        :param goal: the (x, y) to reach.
+        """
         here, target = self._cell(position), self._cell(goal)
-        waypoint = goal if here == target else self.maze.cell_rowcol_to_xy(
-            np.array(self._next_cell(here, target)))
+        waypoint = goal if here == target else self._centres[self._next_cell(here, target)]
         action = 10.0 * (waypoint - position) - velocity
         if self.noise:
             action = action + self.rng.normal(0.0, self.noise, size=2)
-        return np.clip(action, -1.0, 1.0).astype(np.float32)
+        return np.minimum(np.maximum(action, -1.0), 1.0).astype(np.float32)
 
 
 def expert_episodes(env: gym.Env, noise: float = 0.0, seed: int = 0) -> Iterator[EpisodeBuffer]:
@@ -142,3 +194,127 @@ def collect_expert_steps(
             if total >= n_steps:
                 break
     return buffers
+
+
+def _random_target(expert: MazeExpert, rng: np.random.Generator,
+                   position: np.ndarray) -> np.ndarray:
+    """A random free cell's centre, jittered like PointMaze's goals, not already reached."""
+    cells = sorted(expert.free)
+    while True:
+        row, col = cells[rng.integers(len(cells))]
+        target = expert.maze.cell_rowcol_to_xy(np.array([row, col])) + rng.uniform(-0.25, 0.25, 2)
+        if np.linalg.norm(target - position) > SUCCESS_RADIUS:
+            return target
+
+
+def collect_d4rl_steps(env: gym.Env, n_steps: int, noise: float = 0.5,
+                       seed: int = 0) -> list[EpisodeBuffer]:
+    """D4RL maze2d-style data: one continuing run to random targets, cut into episodes.
+
+    The expert drives to a random target; on arrival (within 0.5) a new target is drawn and the
+    point goes on from where it is, as D4RL's generator did. An episode of the data ends at
+    each arrival, or after the env's time limit without one (D4RL's timeouts); both are
+    truncations, never terminations, since the task itself never ends. Rewards are the env's,
+    i.e. against its fixed evaluation target, not the target the expert was driving to.
+
+    :param env: a :class:`zoo.envs.PointMazeD4RL` made with ``gym.make`` (its time limit sets
+        the longest episode; the run itself ignores it).
+    :param n_steps: transitions in total (the last episode is cut there).
+    :param noise: the expert's Gaussian action noise (D4RL used 0.5).
+    :param seed: seeds the one reset, the targets and the action noise.
+    """
+    from tqdm.auto import tqdm
+
+    base = env.unwrapped
+    longest = env.spec.max_episode_steps if env.spec is not None else None
+    rng = np.random.default_rng(seed)
+    expert = MazeExpert(base, noise=noise, seed=seed + 1)
+    obs, _ = base.reset(seed=seed)
+    buffers: list[EpisodeBuffer] = []
+    total = 0
+    with tqdm(total=n_steps, desc="collecting", unit="step") as bar:
+        while total < n_steps:
+            target = _random_target(expert, rng, obs[:2])
+            observations, actions, rewards = [obs], [], []
+            while True:
+                action = expert.act(obs[:2], obs[2:], target)
+                obs, reward, _, _, _ = base.step(action)
+                observations.append(obs)
+                actions.append(action)
+                rewards.append(reward)
+                if (np.linalg.norm(obs[:2] - target) <= SUCCESS_RADIUS
+                        or len(actions) == longest or total + len(actions) == n_steps):
+                    break
+            steps = len(actions)
+            buffers.append(EpisodeBuffer(
+                id=len(buffers),
+                seed=seed if not buffers else None,  # only the first episode starts at a reset
+                observations=np.stack(observations),
+                actions=np.stack(actions),
+                rewards=rewards,
+                terminations=[False] * steps,
+                truncations=[False] * (steps - 1) + [True],
+                infos={},
+            ))
+            total += steps
+            bar.update(steps)
+    return buffers
+
+
+def reference_distances(maze: str, policy: str, n_episodes: int = 100,
+                        seed: int = REFERENCE_SEED) -> np.ndarray:
+    """Distance to the target after every step of eval episodes of a reference policy.
+
+    The eval env's dynamics and episodes do not depend on its reward type, so one set of
+    rollouts gives both the sparse and the dense reference scores (and is cached per process).
+
+    :param maze: ``umaze``, ``medium`` or ``large``.
+    :param policy: ``random`` (uniform actions) or ``expert`` (the noiseless planner).
+    :param n_episodes: episodes; episode ``k`` resets with ``seed + k``.
+    :param seed: see ``n_episodes``; the random policy's generator is seeded with it too.
+    :return: read-only ``(n_episodes, episode_length)`` float64 array.
+    """
+    return _reference_distances(maze, policy, n_episodes, seed)  # one cache key per rollout set
+
+
+@functools.cache
+def _reference_distances(maze: str, policy: str, n_episodes: int, seed: int) -> np.ndarray:
+    if policy not in ("random", "expert"):
+        raise ValueError(f"policy must be 'random' or 'expert', got {policy!r}")
+    env = gym.make(d4rl_env_id(maze))
+    target = env.unwrapped.target
+    rng = np.random.default_rng(seed)
+    if policy == "expert":
+        act = MazeExpert(env)
+    else:
+        def act(_: np.ndarray) -> np.ndarray:
+            return rng.uniform(-1.0, 1.0, 2).astype(np.float32)
+    episodes = []
+    for episode in range(n_episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        distances, done = [], False
+        while not done:
+            obs, _, terminated, truncated, _ = env.step(act(obs))
+            distances.append(np.linalg.norm(obs[:2] - target))
+            done = terminated or truncated
+        episodes.append(distances)
+    env.close()
+    result = np.array(episodes, dtype=np.float64)
+    result.setflags(write=False)
+    return result
+
+
+def reference_scores(maze: str, reward_type: str, n_episodes: int = 100,
+                     seed: int = REFERENCE_SEED) -> tuple[float, float]:
+    """``(ref_min_score, ref_max_score)``: mean return of the random policy and of the noiseless
+    expert on the eval env, over ``n_episodes`` episodes (see :func:`reference_distances`).
+
+    :param maze: ``umaze``, ``medium`` or ``large``.
+    :param reward_type: ``sparse`` or ``dense``.
+    :param n_episodes: evaluation episodes per policy.
+    :param seed: first reset seed.
+    """
+    return tuple(
+        float(maze2d_reward(reference_distances(maze, policy, n_episodes, seed),
+                            reward_type).sum(axis=1).mean())
+        for policy in ("random", "expert"))
