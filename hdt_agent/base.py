@@ -7,9 +7,14 @@ dataclass, the networks, one gradient step on a batch, and one action from a con
 
 from __future__ import annotations
 
+import base64
+import binascii
 import dataclasses
 import json
+import numbers
 import platform
+import types
+import typing
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -30,8 +35,21 @@ from stable_baselines3.common.utils import configure_logger, get_device, set_ran
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
-from hdt_agent.save_format import optimizer_state, read_agent_file, write_agent_file
-from hdt_agent.spaces import batch_size_of, flatten_batch, space_from_json, space_to_json
+from hdt_agent.save_format import (
+    AgentFileError,
+    check_optimizer,
+    check_weights,
+    optimizer_state,
+    read_agent_file,
+    write_agent_file,
+)
+from hdt_agent.spaces import (
+    batch_size_of,
+    flat_dim,
+    flatten_batch,
+    space_from_json,
+    space_to_json,
+)
 
 __all__ = ["OfflineConfig", "OfflineAgent", "RolloutContext", "make_config"]
 
@@ -51,15 +69,76 @@ class OfflineConfig:
     # the env's time limit and 1000 (the original DT's max_ep_len).
     max_timestep: int | None = None
 
+    def __post_init__(self) -> None:
+        positive = {"batch_size": self.batch_size, "context_length": self.context_length,
+                    "learning_rate": self.learning_rate, "grad_clip": self.grad_clip}
+        non_negative = {"weight_decay": self.weight_decay, "warmup_steps": self.warmup_steps}
+        problems = [f"{k} must be > 0, got {v!r}" for k, v in positive.items() if not v > 0]
+        problems += [f"{k} must be >= 0, got {v!r}" for k, v in non_negative.items()
+                     if not v >= 0]
+        if self.max_timestep is not None and self.max_timestep < 1:
+            problems.append(f"max_timestep must be >= 1 or None, got {self.max_timestep!r}")
+        if self.sampling not in ("length", "uniform"):
+            problems.append(f"sampling must be 'length' or 'uniform', got {self.sampling!r}")
+        if problems:
+            raise ValueError(f"bad hyper-parameters for {type(self).__name__}: "
+                             + "; ".join(problems))
+
+
+def _fits(value: Any, hint: Any) -> bool:
+    """Whether ``value`` fits a config field's type hint; hints it cannot judge pass."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_fits(value, arg) for arg in typing.get_args(hint))
+    if origin is typing.Literal:
+        return value in typing.get_args(hint)
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint in (int, float):
+        kind = numbers.Integral if hint is int else numbers.Real
+        return isinstance(value, kind) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    base = origin or hint
+    if base in (dict, Mapping):
+        return isinstance(value, Mapping)
+    if base in (list, tuple):
+        return isinstance(value, (list, tuple))
+    return True
+
 
 def make_config(config_class: type, hyperparameters: Mapping[str, Any]):
-    """Build a hyper-parameter dataclass; unknown keys are an error listing the valid ones."""
+    """Build a hyper-parameter dataclass, checking names, types and ranges.
+
+    :param config_class: the agent's config dataclass.
+    :param hyperparameters: field values; numpy scalars become Python numbers (so they save as
+        JSON).
+    :raises TypeError: for unknown names (listing the valid ones) or values of the wrong type.
+    :raises ValueError: for values out of range.
+    """
+    if not isinstance(hyperparameters, Mapping):
+        raise TypeError(f"hyper-parameters must be a mapping of names to values, got "
+                        f"{type(hyperparameters).__name__}")
     valid = [f.name for f in dataclasses.fields(config_class)]
     unknown = sorted(set(hyperparameters) - set(valid))
     if unknown:
         raise TypeError(f"unknown hyper-parameters {unknown} for {config_class.__name__}; "
                         f"valid ones are {valid}")
-    return config_class(**hyperparameters)
+    try:
+        hints = typing.get_type_hints(config_class)
+    except (NameError, TypeError):  # an annotation that cannot be resolved is not checked
+        hints = {}
+    values = {k: v.item() if isinstance(v, np.generic) else v
+              for k, v in hyperparameters.items()}
+    wrong = [f"{k}={v!r} (want {getattr(hints[k], '__name__', hints[k])})"
+             for k, v in values.items()
+             if k in hints and not _fits(v, hints[k])]
+    if wrong:
+        raise TypeError(f"hyper-parameters of the wrong type for {config_class.__name__}: "
+                        + ", ".join(wrong))
+    return config_class(**values)
 
 
 class RolloutContext:
@@ -146,12 +225,14 @@ class OfflineAgent:
         **hyperparameters: Any,
     ) -> None:
         config = make_config(self.config_class, hyperparameters)
+        seed = _check_seed(seed)
         data = self._as_dataset(dataset)
         if env is None and hasattr(data.source, "recover_environment"):
             env = data.source.recover_environment(eval_env=True)
+        data_stats = self._data_stats(data, config, env)
+        _check_timestep_embedding(data, data_stats["max_timestep"])
         self._setup(config, data.observation_space, data.action_space, data.state_mean,
-                    data.state_std, self._data_stats(data, config, env), env, seed, device, verbose,
-                    tensorboard_log)
+                    data.state_std, data_stats, env, seed, device, verbose, tensorboard_log)
         self.set_dataset(data)
 
     @classmethod
@@ -176,6 +257,14 @@ class OfflineAgent:
 
     def _setup(self, config, observation_space, action_space, state_mean, state_std,
                data_stats, env, seed, device, verbose, tensorboard_log) -> None:
+        self._setup_fields(config, observation_space, action_space, state_mean, state_std,
+                           data_stats, seed, device, verbose, tensorboard_log)
+        self.env = None if env is None else self._wrap_env(env)
+        self._setup_networks()
+
+    def _setup_fields(self, config, observation_space, action_space, state_mean, state_std,
+                      data_stats, seed, device, verbose, tensorboard_log) -> None:
+        """Everything but the env and the networks (which :meth:`_build_networks` reads)."""
         self.config = config
         self.observation_space = observation_space
         self.action_space = action_space
@@ -189,19 +278,32 @@ class OfflineAgent:
         self._logger: Logger | None = None
         self._context: RolloutContext | None = None
         self.sampler: WindowSampler | None = None
+        # RNG states of a loaded agent, restored when training continues (see load()).
+        self._saved_sampler_rng: dict[str, Any] | None = None
+        self._saved_torch_rng: dict[str, torch.Tensor] | None = None
         if seed is not None:
             set_random_seed(seed, using_cuda=self.device.type == "cuda")
         self.state_mean = torch.as_tensor(state_mean, dtype=torch.float32, device=self.device)
         self.state_std = torch.as_tensor(state_std, dtype=torch.float32, device=self.device)
-        self.env = None if env is None else self._wrap_env(env)
+
+    def _setup_networks(self) -> None:
         self.networks: dict[str, torch.nn.Module] = self._build_networks()
         for net in self.networks.values():
             net.to(self.device)
         self.optimizers = {
-            name: torch.optim.AdamW(net.parameters(), lr=config.learning_rate,
-                                    weight_decay=config.weight_decay)
+            name: torch.optim.AdamW(net.parameters(), lr=self.config.learning_rate,
+                                    weight_decay=self.config.weight_decay)
             for name, net in self.networks.items()
         }
+
+    def _network_layout(self) -> dict[str, dict[str, tuple[tuple[int, ...], torch.dtype]]]:
+        """Per network, per tensor, the ``(shape, dtype)`` that :meth:`_build_networks` makes,
+        found on the meta device: no memory is allocated, whatever sizes the config asks for."""
+        with torch.device("meta"):
+            networks = self._build_networks()
+        return {name: {key: (tuple(value.shape), value.dtype)
+                       for key, value in net.state_dict().items()}
+                for name, net in networks.items()}
 
     # ------------------------------------------------------------------ for subclasses
 
@@ -238,12 +340,17 @@ class OfflineAgent:
     # ------------------------------------------------------------------ env and data
 
     def _wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
+        if not isinstance(env, (gym.Env, VecEnv)):
+            raise TypeError(f"env must be a gymnasium.Env or a Stable-Baselines3 VecEnv, got "
+                            f"{type(env).__name__}" + (f": use gymnasium.make({env!r})"
+                                                       if isinstance(env, str) else ""))
         if not isinstance(env, VecEnv):
             env = DummyVecEnv([lambda: Monitor(env)])
         self._check_spaces(env.observation_space, env.action_space)
         return env
 
-    def _check_spaces(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:
+    def _check_spaces(self, observation_space: spaces.Space, action_space: spaces.Space,
+                      what: str = "the env") -> None:
         problems = []
         if observation_space != self.observation_space:
             problems.append(f"observation space {observation_space} != the agent's "
@@ -251,7 +358,7 @@ class OfflineAgent:
         if action_space != self.action_space:
             problems.append(f"action space {action_space} != the agent's {self.action_space}")
         if problems:
-            raise ValueError("the env does not match the agent: " + "; ".join(problems))
+            raise ValueError(f"{what} does not match the agent: " + "; ".join(problems))
 
     def set_env(self, env: gym.Env | VecEnv) -> None:
         """Use ``env`` (checked against the agent's spaces) for evaluation and callbacks."""
@@ -262,11 +369,22 @@ class OfflineAgent:
         return self.env
 
     def set_dataset(self, dataset: Any) -> None:
-        """Train on ``dataset`` from now on (e.g. to continue training a loaded agent)."""
+        """Train on ``dataset`` from now on (e.g. to continue training a loaded agent).
+
+        The first dataset given to a loaded agent gets the sampler's saved RNG state, so that
+        training continues exactly where the saved run stopped.
+
+        :param dataset: as for the constructor; its spaces must be the agent's, and its
+            episodes must fit the timestep embedding (``max_timestep``).
+        """
         data = self._as_dataset(dataset)
-        self._check_spaces(data.observation_space, data.action_space)
+        self._check_spaces(data.observation_space, data.action_space, "the dataset")
+        _check_timestep_embedding(data, self.data_stats["max_timestep"])
         self.dataset = data
         self.sampler = self._make_sampler(data)
+        if self._saved_sampler_rng is not None:
+            self.sampler.set_rng_state(self._saved_sampler_rng)
+            self._saved_sampler_rng = None
 
     def get_vec_normalize_env(self) -> None:
         """SB3 callbacks ask for this; offline agents normalise states themselves."""
@@ -304,6 +422,26 @@ class OfflineAgent:
         optimizer.step()
         return float(norm)
 
+    def _torch_rng_state(self) -> dict[str, str]:
+        """torch's RNG states (dropout draws from them), base64 text for the JSON metadata;
+        a loaded agent that has not trained since keeps the states it was saved with."""
+        states = self._saved_torch_rng
+        if states is None:
+            states = {"cpu": torch.get_rng_state()}
+            if self.device.type == "cuda":
+                states["cuda"] = torch.cuda.get_rng_state(self.device)
+        return {k: base64.b64encode(v.numpy().tobytes()).decode("ascii")
+                for k, v in states.items()}
+
+    def _restore_torch_rng(self) -> None:
+        """Continue a loaded run's torch RNG streams, once, when training resumes."""
+        if self._saved_torch_rng is None:
+            return
+        torch.set_rng_state(self._saved_torch_rng["cpu"])
+        if self.device.type == "cuda" and "cuda" in self._saved_torch_rng:
+            torch.cuda.set_rng_state(self._saved_torch_rng["cuda"], self.device)
+        self._saved_torch_rng = None
+
     def _init_callback(self, callback: Any, progress_bar: bool) -> BaseCallback:
         if isinstance(callback, list):
             callback = CallbackList(callback)
@@ -332,7 +470,26 @@ class OfflineAgent:
         :param reset_num_timesteps: ``False`` continues the count (and the logs) of a run.
         :param progress_bar: show a tqdm/rich progress bar.
         :return: the agent itself.
+
+        **Resuming and determinism.** A file saved at step N (by :meth:`save` or SB3's
+        ``CheckpointCallback``) holds the weights, the optimizer state, the warm-up position,
+        the window sampler's RNG state and torch's RNG state (dropout). ``load(path,
+        dataset=same_data)`` followed by ``learn(M, reset_num_timesteps=False)`` continues that
+        run: on CPU the weights after N + M steps are bit-identical to those of one
+        uninterrupted run of N + M steps with the same seed (same torch version and thread
+        count). Likewise the same seed and data give bit-identical weights, and so the same
+        evaluation returns on a seeded env. On CUDA the RNG states are saved and restored too,
+        but some GPU kernels are not deterministic by default (the backward pass of the
+        timestep embedding and of attention, cuBLAS reductions), so runs agree closely but
+        not bit for bit; ``torch.use_deterministic_algorithms(True)`` with
+        ``CUBLAS_WORKSPACE_CONFIG=:4096:8`` makes them repeatable on one GPU model at some
+        speed cost. Results never match bit for bit across CPU and GPU, GPU models, or torch
+        versions.
         """
+        if (not isinstance(total_timesteps, numbers.Integral) or isinstance(total_timesteps, bool)
+                or total_timesteps < 0):
+            raise ValueError(f"total_timesteps (gradient steps) must be an integer >= 0, got "
+                             f"{total_timesteps!r}")
         if self.sampler is None:
             raise RuntimeError("this agent has no dataset to learn from: pass one to "
                                "load(..., dataset=...) or call set_dataset(...)")
@@ -345,6 +502,7 @@ class OfflineAgent:
         callback = self._init_callback(callback, progress_bar)
         total_timesteps = self.num_timesteps + total_timesteps
         callback.on_training_start(locals(), globals())
+        self._restore_torch_rng()
         for net in self.networks.values():
             net.train()
         sums: dict[str, float] = {}
@@ -379,9 +537,27 @@ class OfflineAgent:
         batched = n is not None
         if not batched:
             observation = _add_batch_axis(self.observation_space, observation)
-        flat = torch.as_tensor(flatten_batch(self.observation_space, observation),
-                               device=self.device)
+        flat = flatten_batch(self.observation_space, observation)
+        finite = np.isfinite(flat).all(axis=1)
+        if not finite.all():
+            where = f" (env {int(np.argmin(finite))})" if batched else ""
+            raise ValueError(f"observation contains NaN or inf{where}")
+        flat = torch.as_tensor(flat, device=self.device)
         return (flat - self.state_mean) / self.state_std, batched
+
+    def _check_context(self, state: Any, n: int) -> None:
+        if not isinstance(state, RolloutContext):
+            raise TypeError(f"state must be the RolloutContext that predict() returned (or "
+                            f"None), got {type(state).__name__}")
+        if state.n_envs != n:
+            raise ValueError(f"state holds {state.n_envs} envs but {n} observations came in")
+        widths = {name: value.shape[-1] for name, value in state.fields.items()}
+        if state.mask.shape[1] != self.config.context_length or widths != self._context_widths():
+            raise ValueError(
+                f"state was made by another agent: it holds {state.mask.shape[1]} steps of "
+                f"{widths}, this agent keeps {self.config.context_length} steps of "
+                f"{self._context_widths()}"
+            )
 
     def reset(self) -> None:
         """Forget the agent's own context (the one :meth:`predict` uses with ``state=None``)."""
@@ -406,14 +582,14 @@ class OfflineAgent:
         """
         states, batched = self._flatten(observation)
         n = len(states)
+        if state is not None:
+            self._check_context(state, n)
         context = self._context if state is None else state
         if context is None or context.n_envs != n:
-            if state is not None:
-                raise ValueError(f"state holds {state.n_envs} envs but {n} observations came in")
             context = RolloutContext(n, self.config.context_length, self._context_widths(),
                                      self.device)
         if episode_start is not None:
-            context.reset(np.asarray(episode_start, dtype=bool).reshape(n))
+            context.reset(_episode_starts(episode_start, n))
         max_t = self.data_stats["max_timestep"]
         if bool((context.t >= max_t).any()):
             raise RuntimeError(
@@ -447,6 +623,9 @@ class OfflineAgent:
             "num_timesteps": self.num_timesteps,
             "n_updates": self._n_updates,
             "seed": self.seed,
+            "rng": {"sampler": (self.sampler.get_rng_state() if self.sampler is not None
+                                else self._saved_sampler_rng),
+                    "torch": self._torch_rng_state()},
             "versions": {"hdt_agent": hdt_agent.__version__, "torch": torch.__version__,
                          "numpy": np.__version__, "python": platform.python_version()},
         }
@@ -469,56 +648,200 @@ class OfflineAgent:
     ) -> OfflineAgent:
         """Load an agent saved by :meth:`save`. Nothing in the file is executed.
 
+        Every part of the file is checked before it is used: the metadata field by field, and
+        every tensor against the model the metadata describes (built on the meta device first,
+        so a file cannot make the loader allocate more than its own size). Training continues
+        exactly where the saved run stopped: the sampler's RNG state goes to the first dataset
+        given (``dataset`` here or :meth:`set_dataset` later) and torch's RNG state is restored
+        when :meth:`learn` starts (see :meth:`learn` for what is deterministic).
+
         :param path: the zip.
         :param env: evaluation env; checked against the saved spaces.
         :param device: where to put the networks.
         :param dataset: demonstrations to continue training on (optional).
         :param kwargs: ``verbose``, ``tensorboard_log``.
-        :raises AgentFileError: on a file that is not a readable agent of this class.
+        :raises FileNotFoundError: if there is no such file.
+        :raises AgentFileError: on a file that is not a readable agent of this class, naming
+            what is wrong.
+        :raises ValueError: if ``env`` or ``dataset`` does not match the agent's spaces.
         """
-        from hdt_agent.save_format import AgentFileError
-
+        unknown = sorted(set(kwargs) - {"verbose", "tensorboard_log"})
+        if unknown:
+            raise TypeError(f"unexpected arguments {unknown} for {cls.__name__}.load; the "
+                            "hyper-parameters come from the file")
         metadata, weights, optim_tensors, optim_groups = read_agent_file(path)
-        if metadata.get("algorithm") != cls.__name__:
-            raise AgentFileError(f"{path} holds a {metadata.get('algorithm')!r} agent; load it "
-                                 f"with that class, not {cls.__name__}")
-        try:
-            config = make_config(cls.config_class, metadata["config"])
-            observation_space = space_from_json(metadata["observation_space"])
-            action_space = space_from_json(metadata["action_space"])
-            mean = np.asarray(metadata["state_mean"], dtype=np.float32)
-            std = np.asarray(metadata["state_std"], dtype=np.float32)
-            data_stats = dict(metadata["data_stats"])
-            num_timesteps, n_updates = int(metadata["num_timesteps"]), int(metadata["n_updates"])
-        except (KeyError, TypeError, ValueError) as error:
-            raise AgentFileError(f"{path}: metadata is malformed ({error!r})") from None
+        fields = _parse_metadata(cls, path, metadata)
         agent = cls.__new__(cls)
-        agent._setup(config, observation_space, action_space, mean, std, data_stats, env,
-                     metadata.get("seed"), device, kwargs.get("verbose", 0),
-                     kwargs.get("tensorboard_log"))
-        agent.num_timesteps, agent._n_updates = num_timesteps, n_updates
+        agent._setup_fields(fields["config"], fields["observation_space"],
+                            fields["action_space"], fields["state_mean"], fields["state_std"],
+                            fields["data_stats"], fields["seed"], device,
+                            kwargs.get("verbose", 0), kwargs.get("tensorboard_log"))
+        try:
+            layout = agent._network_layout()
+        except (ValueError, TypeError, RuntimeError, IndexError, KeyError) as error:
+            raise AgentFileError(f"{path}: the metadata describes a model that cannot be built "
+                                 f"({type(error).__name__}: {error})") from None
+        check_weights(path, layout, weights)
+        agent._setup_networks()
         for name, net in agent.networks.items():
-            try:
-                net.load_state_dict(weights.get(name, {}), strict=True)
-            except RuntimeError as error:
-                raise AgentFileError(f"{path}: the weights of {name!r} do not fit the model: "
-                                     f"{str(error).splitlines()[0]}") from None
-        extra = sorted(set(weights) - set(agent.networks))
-        if extra:
-            raise AgentFileError(f"{path}: unexpected networks {extra} in the weights")
+            net.load_state_dict(weights[name], strict=True)
+        missing = sorted(set(agent.optimizers) - set(optim_groups))
+        if missing:
+            raise AgentFileError(f"{path}: optimizer.json has no state for {missing}")
+        unexpected = sorted(({key.partition(".")[0] for key in optim_tensors}
+                             | set(optim_groups)) - set(agent.optimizers))
+        if unexpected:
+            raise AgentFileError(f"{path}: optimizer state for unknown optimizers {unexpected}")
         for name, optimizer in agent.optimizers.items():
-            try:
-                optimizer.load_state_dict(optimizer_state(name, optim_tensors, optim_groups[name]))
-            except (KeyError, ValueError, RuntimeError, TypeError) as error:
-                raise AgentFileError(f"{path}: optimizer state of {name!r} is malformed "
-                                     f"({error!r})") from None
+            check_optimizer(path, name, optimizer, optim_tensors, optim_groups[name])
+            optimizer.load_state_dict(optimizer_state(name, optim_tensors, optim_groups[name]))
+        agent.num_timesteps, agent._n_updates = fields["num_timesteps"], fields["n_updates"]
+        agent._saved_sampler_rng = fields["sampler_rng"]
+        agent._saved_torch_rng = agent._checked_torch_rng(path, fields["torch_rng"])
+        agent.env = None
+        if env is not None:
+            agent.set_env(env)
         if dataset is not None:
             agent.set_dataset(dataset)
         return agent
 
+    def _checked_torch_rng(self, path: str | Path,
+                           encoded: Mapping[str, str] | None) -> dict[str, torch.Tensor] | None:
+        """Decode the file's torch RNG states; a state of the wrong size is a file error."""
+        if encoded is None:
+            return None
+        wanted = {"cpu": torch.get_rng_state()}
+        if self.device.type == "cuda" and "cuda" in encoded:
+            wanted["cuda"] = torch.cuda.get_rng_state(self.device)
+        states = {}
+        for key, reference in wanted.items():
+            try:
+                raw = base64.b64decode(encoded[key], validate=True)
+            except (KeyError, TypeError, ValueError, binascii.Error):
+                raise AgentFileError(f"{path}: metadata 'rng.torch.{key}' is not a base64 torch "
+                                     "RNG state") from None
+            if len(raw) != reference.numel():
+                raise AgentFileError(f"{path}: metadata 'rng.torch.{key}' has {len(raw)} bytes, "
+                                     f"a torch RNG state has {reference.numel()}")
+            states[key] = torch.frombuffer(bytearray(raw), dtype=torch.uint8)
+        return states
+
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(num_timesteps={self.num_timesteps}, "
                 f"device={self.device}, config={json.dumps(dataclasses.asdict(self.config))})")
+
+
+def _metadata_error(path: str | Path, key: str, want: str, value: Any) -> AgentFileError:
+    return AgentFileError(f"{path}: metadata '{key}' must be {want}, got {value!r:.200}")
+
+
+def _count(path: str | Path, metadata: Mapping[str, Any], key: str) -> int:
+    value = metadata.get(key)
+    if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+        raise _metadata_error(path, key, "an integer >= 0", value)
+    return value
+
+
+def _vector(path: str | Path, metadata: Mapping[str, Any], key: str, length: int,
+            positive: bool = False) -> np.ndarray:
+    value = metadata.get(key)
+    want = f"a list of {length} finite{' positive' if positive else ''} numbers"
+    if not (isinstance(value, list) and len(value) == length
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise _metadata_error(path, key, want, value)
+    array = np.asarray(value, dtype=np.float64)
+    if not np.isfinite(array).all() or (positive and not (array > 0).all()):
+        raise _metadata_error(path, key, want, value)
+    return array.astype(np.float32)
+
+
+def _parse_metadata(cls: type, path: str | Path, metadata: Mapping[str, Any]) -> dict[str, Any]:
+    """The typed contents of an agent file's metadata; any bad field is an AgentFileError
+    naming it, so nothing malformed reaches torch."""
+    algorithm = metadata.get("algorithm")
+    if algorithm != cls.__name__:
+        raise AgentFileError(f"{path} holds a {algorithm!r} agent; load it with that class, "
+                             f"not {cls.__name__}")
+    if not isinstance(metadata.get("config"), dict):
+        raise _metadata_error(path, "config", "a mapping of hyper-parameters",
+                              metadata.get("config"))
+    try:
+        config = make_config(cls.config_class, metadata["config"])
+    except (TypeError, ValueError) as error:
+        raise AgentFileError(f"{path}: metadata 'config' is invalid: {error}") from None
+    parsed: dict[str, Any] = {"config": config}
+    for key in ("observation_space", "action_space"):
+        try:
+            parsed[key] = space_from_json(metadata.get(key))
+        except (ValueError, TypeError) as error:
+            raise AgentFileError(f"{path}: metadata '{key}' is invalid: {error}") from None
+    if not isinstance(parsed["action_space"], spaces.Box):
+        raise _metadata_error(path, "action_space", "a Box space", metadata["action_space"])
+    obs_dim = flat_dim(parsed["observation_space"])
+    parsed["state_mean"] = _vector(path, metadata, "state_mean", obs_dim)
+    parsed["state_std"] = _vector(path, metadata, "state_std", obs_dim, positive=True)
+    stats = metadata.get("data_stats")
+    if not isinstance(stats, dict):
+        raise _metadata_error(path, "data_stats", "a mapping", stats)
+    max_timestep = stats.get("max_timestep")
+    if not isinstance(max_timestep, int) or isinstance(max_timestep, bool) or max_timestep < 1:
+        raise _metadata_error(path, "data_stats.max_timestep", "an integer >= 1", max_timestep)
+    for key, value in stats.items():
+        if isinstance(value, float) and not np.isfinite(value):
+            raise _metadata_error(path, f"data_stats.{key}", "a finite number", value)
+    parsed["data_stats"] = stats
+    parsed["num_timesteps"] = _count(path, metadata, "num_timesteps")
+    parsed["n_updates"] = _count(path, metadata, "n_updates")
+    seed = metadata.get("seed")
+    if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
+        raise _metadata_error(path, "seed", "an integer or null", seed)
+    parsed["seed"] = seed
+    rng = metadata.get("rng", {})  # absent from files written before resuming was exact
+    if not isinstance(rng, dict):
+        raise _metadata_error(path, "rng", "a mapping", rng)
+    sampler_rng = rng.get("sampler")
+    if sampler_rng is not None:
+        try:
+            WindowSampler.check_rng_state(sampler_rng)
+        except ValueError as error:
+            raise AgentFileError(f"{path}: metadata 'rng.sampler' is invalid: {error}") from None
+    parsed["sampler_rng"] = sampler_rng
+    torch_rng = rng.get("torch")
+    if torch_rng is not None and not isinstance(torch_rng, dict):
+        raise _metadata_error(path, "rng.torch", "a mapping of base64 RNG states", torch_rng)
+    parsed["torch_rng"] = torch_rng
+    return parsed
+
+
+def _episode_starts(episode_start: Any, n: int) -> np.ndarray:
+    """``episode_start`` as ``(n,)`` bools; any other length is an error, not a reshape."""
+    starts = np.asarray(episode_start)
+    if starts.dtype.kind not in "biuf":
+        raise TypeError(f"episode_start must be booleans, one per env, got dtype {starts.dtype}")
+    if starts.size != n:
+        raise ValueError(f"episode_start has {starts.size} entries (shape {starts.shape}) but "
+                         f"{n} observations came in: pass one flag per env")
+    return starts.reshape(n).astype(bool)
+
+
+def _check_seed(seed: Any) -> int | None:
+    if seed is None:
+        return None
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+        return int(seed)
+    raise TypeError(f"seed must be an integer or None, got {seed!r}")
+
+
+def _check_timestep_embedding(data: TrajectoryDataset, max_timestep: int) -> None:
+    """Training windows carry timesteps up to the longest episode's length minus one."""
+    longest = int(data.episode_lengths.max())
+    if longest > max_timestep:
+        episode = int(np.argmax(data.episode_lengths))
+        raise ValueError(
+            f"episode {episode} of the dataset has {longest} steps, but the timestep embedding "
+            f"covers only {max_timestep} (max_timestep={max_timestep}): set max_timestep >= "
+            f"{longest}, or leave it None to cover the data and the env's time limit"
+        )
 
 
 def _add_batch_axis(space: spaces.Space, observation: Any) -> Any:

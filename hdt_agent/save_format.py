@@ -1,20 +1,30 @@
 """The agent file: a zip of JSON and safetensors, with no pickle anywhere.
 
 ``metadata.json``        what the agent is: class, hyper-parameters, spaces, normalisation,
-                         versions, ``num_timesteps`` (plain JSON, read with ``json.loads``)
+                         versions, ``num_timesteps`` and the training RNG states (plain JSON,
+                         read with ``json.loads``)
 ``model.safetensors``    every network's weights, keyed ``"<network>.<parameter>"``
 ``optimizer.safetensors`` optimizer tensors, keyed ``"<optimizer>.<param index>.<name>"``
 ``optimizer.json``       optimizer hyper-parameters (``param_groups``)
 
 Reading a file never executes code from it: safetensors holds raw tensors only and JSON holds
-data only, so a file from a stranger can at worst fail to load.
+data only, and a zip with any other member is refused, so a file from a stranger can at worst
+fail to load, with one :class:`AgentFileError` that says why. Every tensor is checked against
+the model the metadata describes (names, shapes, dtypes, finite values) before anything is
+copied into a network or an optimizer.
+
+Writing is atomic: the zip is written to a temporary file beside the target, flushed to disk,
+and renamed over the target, so a crash or a kill mid-save leaves the previous file intact.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 import zipfile
-from collections.abc import Mapping
+import zlib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,11 +34,14 @@ from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "AgentFileError", "write_agent_file", "optimizer_state",
-           "read_agent_file", "zip_path"]
+           "read_agent_file", "zip_path", "check_weights", "check_optimizer"]
 
 FORMAT_NAME = "hdt-agent"
 FORMAT_VERSION = 1
 _MEMBERS = ("metadata.json", "model.safetensors", "optimizer.safetensors", "optimizer.json")
+# JSON members are small; a bigger one is a zip bomb or not ours, and is refused unread.
+_MAX_JSON_BYTES = 64 * 2**20
+_SHOWN = 5  # problems listed per kind in one error message
 
 
 class AgentFileError(ValueError):
@@ -36,7 +49,10 @@ class AgentFileError(ValueError):
 
 
 def zip_path(path: str | Path) -> Path:
-    """``path`` with a ``.zip`` suffix added when it has none (as SB3 does)."""
+    """``path`` with a ``.zip`` suffix added when it has none (as SB3 does).
+
+    :param path: the agent file's path, with or without ``.zip``.
+    """
     path = Path(path)
     return path if path.suffix else path.with_suffix(".zip")
 
@@ -58,27 +74,97 @@ def write_agent_file(
     networks: Mapping[str, torch.nn.Module],
     optimizers: Mapping[str, torch.optim.Optimizer],
 ) -> Path:
-    """Write an agent zip; returns the path written (``.zip`` added when missing)."""
+    """Write an agent zip atomically; returns the path written (``.zip`` added when missing).
+
+    Everything is serialised in memory first, so an unserialisable value fails before any file
+    is touched; the bytes then go to a temporary file in the target's folder, which is synced
+    and renamed over the target. An interrupted save leaves the previous file as it was (and at
+    worst a stray ``.<name>.*.partial`` file, never a half-written target).
+
+    :param path: where to write.
+    :param metadata: JSON-ready description of the agent (``format`` keys are added).
+    :param networks: the modules whose ``state_dict`` is saved.
+    :param optimizers: the optimizers whose state is saved.
+    """
     path = zip_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     weights = {f"{name}.{key}": value.detach().cpu().contiguous()
                for name, net in networks.items() for key, value in net.state_dict().items()}
     optim_tensors, optim_groups = _optimizer_to_files(optimizers)
     meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, **metadata}
-    # Write beside the target and rename, so an interrupted save never leaves half a file.
-    partial = path.with_name(path.name + ".partial")
-    with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("metadata.json", json.dumps(meta, indent=2))
-        archive.writestr("model.safetensors", save_tensors(weights))
-        archive.writestr("optimizer.safetensors", save_tensors(optim_tensors))
-        archive.writestr("optimizer.json", json.dumps(optim_groups))
-    partial.replace(path)
+    members = {
+        "metadata.json": json.dumps(meta, indent=2).encode(),
+        "model.safetensors": save_tensors(weights),
+        "optimizer.safetensors": save_tensors(optim_tensors),
+        "optimizer.json": json.dumps(optim_groups).encode(),
+    }
+    descriptor, partial = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial",
+                                           dir=path.parent)
+    try:
+        with os.fdopen(descriptor, "wb") as file:
+            with zipfile.ZipFile(file, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+                for name, data in members.items():
+                    archive.writestr(name, data)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(partial, path)
+    except BaseException:
+        Path(partial).unlink(missing_ok=True)
+        raise
+    _sync_folder(path.parent)
     return path
+
+
+def _sync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (POSIX); a no-op where folders cannot be opened."""
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(descriptor)
+    except OSError:
+        pass  # some filesystems refuse fsync on folders; the rename itself has happened
+    finally:
+        os.close(descriptor)
+
+
+def _read_members(path: Path) -> dict[str, bytes]:
+    try:
+        with zipfile.ZipFile(path) as archive:
+            infos = archive.infolist()
+            names = [info.filename for info in infos]
+            missing = [m for m in _MEMBERS if m not in names]
+            if missing:
+                hint = " (this looks like a Stable-Baselines3 file)" if "data" in names else ""
+                raise AgentFileError(f"{path} is not an hdt-agent file{hint}: missing {missing}")
+            extra = sorted(set(names) - set(_MEMBERS))
+            if extra:
+                raise AgentFileError(
+                    f"{path} holds members {extra} that no hdt-agent file has (only "
+                    f"{list(_MEMBERS)}); refusing to load it")
+            if len(names) != len(set(names)):
+                raise AgentFileError(f"{path} holds some members twice; refusing to load it")
+            for info in infos:
+                if info.filename.endswith(".json") and info.file_size > _MAX_JSON_BYTES:
+                    raise AgentFileError(f"{path}: {info.filename} is {info.file_size} bytes, "
+                                         f"far more than any agent's metadata")
+            return {m: archive.read(m) for m in _MEMBERS}
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as error:
+        raise AgentFileError(f"{path} is not an hdt-agent file: not a zip archive, or a "
+                             f"truncated or corrupted one ({error})") from None
+    except RuntimeError as error:  # zipfile's "File is encrypted, password required"
+        raise AgentFileError(f"{path} cannot be read: {error}") from None
 
 
 def read_agent_file(path: str | Path):
     """Read an agent zip without executing anything from it.
 
+    Checks that the file is an hdt-agent zip of a readable version whose members parse; what
+    the tensors must look like depends on the agent, see :func:`check_weights` and
+    :func:`check_optimizer`.
+
+    :param path: the agent file (``.zip`` added when missing).
     :return: ``(metadata, weights, optimizer_tensors, optimizer_groups)``: the metadata dict,
         ``{network: {parameter: tensor}}``, ``{optimizer: {key: tensor}}`` and
         ``{optimizer: param_groups}``.
@@ -87,37 +173,33 @@ def read_agent_file(path: str | Path):
         reads.
     """
     path = zip_path(path)
-    if not path.exists():
+    if not path.is_file():
         raise FileNotFoundError(f"no agent file at {path}")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            names = set(archive.namelist())
-            missing = [m for m in _MEMBERS if m not in names]
-            if missing:
-                hint = " (this looks like a Stable-Baselines3 file)" if "data" in names else ""
-                raise AgentFileError(f"{path} is not an hdt-agent file{hint}: missing {missing}")
-            raw = {m: archive.read(m) for m in _MEMBERS}
-    except zipfile.BadZipFile as error:
-        raise AgentFileError(f"{path} is not an hdt-agent file: not a zip archive "
-                             f"({error})") from None
+    raw = _read_members(path)
     try:
         metadata = json.loads(raw["metadata.json"])
         groups = json.loads(raw["optimizer.json"])
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as error:
         raise AgentFileError(f"{path}: metadata is not valid JSON ({error})") from None
     if not isinstance(metadata, dict) or metadata.get("format") != FORMAT_NAME:
         raise AgentFileError(f"{path} is not an hdt-agent file: metadata has no "
                              f"'format': '{FORMAT_NAME}'")
     version = metadata.get("format_version")
-    if not isinstance(version, int) or version > FORMAT_VERSION:
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise AgentFileError(f"{path}: metadata 'format_version' must be a positive integer, "
+                             f"got {version!r}")
+    if version > FORMAT_VERSION:
         raise AgentFileError(
-            f"{path} has format version {version!r}; this hdt-agent reads versions up to "
+            f"{path} has format version {version}; this hdt-agent reads versions up to "
             f"{FORMAT_VERSION}. Upgrade hdt-agent to load it."
         )
+    if not isinstance(groups, dict) or not all(isinstance(g, list) for g in groups.values()):
+        raise AgentFileError(f"{path}: optimizer.json must map each optimizer to its list of "
+                             f"parameter groups")
     try:
         flat_weights = load_tensors(raw["model.safetensors"])
         optim_tensors = load_tensors(raw["optimizer.safetensors"])
-    except (SafetensorError, ValueError, RuntimeError) as error:
+    except (SafetensorError, ValueError, RuntimeError, TypeError) as error:
         raise AgentFileError(f"{path}: weights are corrupted ({error})") from None
     weights: dict[str, dict[str, torch.Tensor]] = {}
     for key, value in flat_weights.items():
@@ -126,10 +208,124 @@ def read_agent_file(path: str | Path):
     return metadata, weights, optim_tensors, groups
 
 
+def _listed(items: Sequence[str], separator: str = ", ") -> str:
+    shown = separator.join(items[:_SHOWN])
+    return shown + (f" and {len(items) - _SHOWN} more" if len(items) > _SHOWN else "")
+
+
+def _tensor_problem(key: str, value: torch.Tensor, shape: Sequence[int] | None,
+                    dtype: torch.dtype | None) -> str | None:
+    if shape is not None and tuple(value.shape) != tuple(shape):
+        return f"{key} has shape {tuple(value.shape)}, the model needs {tuple(shape)}"
+    if dtype is not None and value.dtype != dtype:
+        return f"{key} has dtype {value.dtype}, the model needs {dtype}"
+    if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+        return f"{key} contains NaN or inf"
+    return None
+
+
+def check_weights(
+    path: str | Path,
+    expected: Mapping[str, Mapping[str, tuple[tuple[int, ...], torch.dtype]]],
+    weights: Mapping[str, Mapping[str, torch.Tensor]],
+) -> None:
+    """Check a file's weights against the model its metadata describes, before loading them.
+
+    :param path: the file (for the message).
+    :param expected: per network, per tensor name, the ``(shape, dtype)`` the model has.
+    :param weights: the file's tensors, as :func:`read_agent_file` returns them.
+    :raises AgentFileError: listing missing, unexpected, misshapen, mistyped and non-finite
+        tensors.
+    """
+    missing, unexpected, wrong = [], [], []
+    for network in sorted(set(expected) | set(weights)):
+        want, have = expected.get(network, {}), weights.get(network, {})
+        missing += [f"{network}.{k}" for k in want if k not in have]
+        unexpected += [f"{network}.{k}" for k in have if k not in want]
+        for key in want.keys() & have.keys():
+            problem = _tensor_problem(f"{network}.{key}", have[key], *want[key])
+            if problem:
+                wrong.append(problem)
+    problems = []
+    if missing:
+        problems.append(f"missing tensors {_listed(missing)}")
+    if unexpected:
+        problems.append(f"unexpected tensors {_listed(unexpected)}")
+    if wrong:
+        problems.append(_listed(sorted(wrong), "; "))
+    if problems:
+        raise AgentFileError(f"{path}: the weights in model.safetensors do not fit the model "
+                             f"its metadata describes: " + "; ".join(problems))
+
+
+def _same_kind(saved: Any, fresh: Any) -> bool:
+    """Whether a JSON value can stand where the fresh optimizer has ``fresh``."""
+    if fresh is None or isinstance(fresh, bool):
+        return saved is None or isinstance(saved, bool)
+    if isinstance(fresh, (int, float)):
+        return isinstance(saved, (int, float)) and not isinstance(saved, bool)
+    if isinstance(fresh, (list, tuple)):
+        return (isinstance(saved, list) and len(saved) == len(fresh)
+                and all(_same_kind(s, f) for s, f in zip(saved, fresh, strict=True)))
+    return isinstance(saved, type(fresh))
+
+
+def check_optimizer(
+    path: str | Path,
+    name: str,
+    optimizer: torch.optim.Optimizer,
+    tensors: Mapping[str, torch.Tensor],
+    param_groups: Any,
+) -> None:
+    """Check one optimizer's saved state against the optimizer it will be loaded into.
+
+    :param path: the file (for the message).
+    :param name: the optimizer's name in the file.
+    :param optimizer: the freshly built optimizer.
+    :param tensors: all optimizer tensors of the file (other optimizers' are ignored).
+    :param param_groups: the saved ``param_groups`` of this optimizer.
+    :raises AgentFileError: naming the first problem found.
+    """
+    fresh = optimizer.state_dict()["param_groups"]
+
+    def fail(problem: str) -> AgentFileError:
+        return AgentFileError(f"{path}: the state of optimizer {name!r} is malformed: {problem}")
+
+    if not isinstance(param_groups, list) or len(param_groups) != len(fresh):
+        raise fail(f"want {len(fresh)} parameter groups, the file has "
+                   f"{len(param_groups) if isinstance(param_groups, list) else param_groups!r}")
+    for index, (saved, group) in enumerate(zip(param_groups, fresh, strict=True)):
+        if not isinstance(saved, dict) or saved.get("params") != group["params"]:
+            raise fail(f"parameter group {index} does not list the model's parameters")
+        for key in saved.keys() & group.keys():
+            if key != "params" and not _same_kind(saved[key], group[key]):
+                raise fail(f"parameter group {index}: {key}={saved[key]!r} is not a valid value")
+    shapes = [tuple(p.shape) for group in optimizer.param_groups for p in group["params"]]
+    prefix = f"{name}."
+    for key, value in tensors.items():
+        if not key.startswith(prefix):
+            continue
+        index, _, field = key[len(prefix):].partition(".")
+        if not index.isdigit() or int(index) >= len(shapes) or not field:
+            raise fail(f"tensor {key!r} names no parameter of the model")
+        # Per-parameter state is either a scalar (Adam's step) or shaped like the parameter.
+        shape = () if value.dim() == 0 else shapes[int(index)]
+        problem = _tensor_problem(key, value, shape, None)
+        if problem is None and not value.is_floating_point():
+            problem = f"{key} has dtype {value.dtype}, not a floating-point type"
+        if problem:
+            raise fail(problem)
+
+
 def optimizer_state(
     name: str, tensors: Mapping[str, torch.Tensor], param_groups: list[dict[str, Any]]
 ) -> dict[str, Any]:
-    """Rebuild one optimizer's ``state_dict`` from the file's pieces."""
+    """Rebuild one optimizer's ``state_dict`` from the file's pieces.
+
+    :param name: the optimizer's name in the file.
+    :param tensors: all optimizer tensors of the file.
+    :param param_groups: this optimizer's saved ``param_groups``.
+    """
     state: dict[int, dict[str, torch.Tensor]] = {}
     prefix = f"{name}."
     for key, value in tensors.items():

@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["flatten_batch", "flat_dim", "batch_size_of", "space_to_json", "space_from_json"]
+__all__ = ["flatten_batch", "flat_dim", "flat_column_names", "batch_size_of", "space_to_json",
+           "space_from_json"]
 
 
 def _check_supported(space: spaces.Space) -> None:
@@ -33,46 +34,104 @@ def flat_dim(space: spaces.Space) -> int:
     return int(spaces.flatdim(space))
 
 
-def batch_size_of(space: spaces.Space, observation: Any) -> int | None:
-    """``None`` if ``observation`` is one observation of ``space``, else its batch size.
+def flat_column_names(space: spaces.Space, name: str = "observations") -> list[str]:
+    """Per column of a flattened observation, the part of ``space`` it comes from.
 
-    :raises ValueError: if the shape fits neither one observation nor a batch of them.
+    :param space: a Box or (nested) Dict of Box.
+    :param name: the name of the whole observation, e.g. ``"observations"``.
+    :return: ``flat_dim(space)`` names like ``"observations['achieved_goal']"``.
     """
     if isinstance(space, spaces.Dict):
-        key, child = next(iter(space.spaces.items()))
-        if not isinstance(observation, Mapping) or key not in observation:
-            raise ValueError(f"expected a dict observation with keys {list(space.spaces)}")
-        return batch_size_of(child, observation[key])
-    shape = np.shape(observation)
+        return [column for key, child in space.spaces.items()
+                for column in flat_column_names(child, f"{name}[{key!r}]")]
+    return [name] * flat_dim(space)
+
+
+def _as_numeric_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a numeric array; strings, objects and ragged nestings are a clear error."""
+    try:
+        array = np.asarray(value)
+    except ValueError as error:  # numpy refuses ragged nestings
+        raise ValueError(f"{name} is not a rectangular array of numbers ({error})") from None
+    if array.dtype.kind not in "biuf":
+        raise ValueError(
+            f"{name} has dtype {array.dtype}; observations must be arrays of numbers "
+            "(bool, int or float)"
+        )
+    return array
+
+
+def _batch_sizes(space: spaces.Space, observation: Any, name: str) -> dict[str, int | None]:
+    """Per Box leaf of ``space`` (named like ``observation['goal']``): None or batch size."""
+    if isinstance(space, spaces.Dict):
+        if not isinstance(observation, Mapping):
+            raise ValueError(f"{name} must be a dict with keys {list(space.spaces)}, got "
+                             f"{type(observation).__name__}")
+        missing = [k for k in space.spaces if k not in observation]
+        if missing:
+            raise ValueError(f"{name} is missing keys {missing} of {list(space.spaces)}")
+        sizes: dict[str, int | None] = {}
+        for key, child in space.spaces.items():
+            sizes.update(_batch_sizes(child, observation[key], f"{name}[{key!r}]"))
+        return sizes
+    _check_supported(space)
+    shape = _as_numeric_array(name, observation).shape
     if shape == space.shape:
-        return None
+        return {name: None}
     if shape[1:] == space.shape:
-        return shape[0]
+        return {name: shape[0]}
     raise ValueError(
-        f"observation of shape {shape} fits neither {space} nor a batch of it "
+        f"{name} has shape {shape}, which fits neither {space} nor a batch of it "
         f"(expected {space.shape} or (n, *{space.shape}))"
     )
 
 
-def flatten_batch(space: spaces.Space, observations: Any) -> np.ndarray:
+def batch_size_of(space: spaces.Space, observation: Any) -> int | None:
+    """``None`` if ``observation`` is one observation of ``space``, else its batch size.
+
+    :param space: the observation space (Box or Dict of Box, nested Dicts allowed).
+    :param observation: one observation or a batch; Dict observations as mappings of arrays.
+    :raises ValueError: naming the part at fault, if a part is not numeric, a Dict key is
+        missing, a shape fits neither one observation nor a batch, or the parts of a Dict
+        observation disagree on the batch size.
+    """
+    sizes = _batch_sizes(space, observation, "observation")
+    if len(set(sizes.values())) > 1:
+        described = ", ".join(f"{k}: {'unbatched' if n is None else f'batch of {n}'}"
+                              for k, n in sizes.items())
+        raise ValueError(f"the parts of the observation disagree on the batch size ({described})")
+    return next(iter(sizes.values()))
+
+
+def flatten_batch(space: spaces.Space, observations: Any, name: str = "observation") -> np.ndarray:
     """Flatten a batch of observations to a ``(n, flat_dim)`` float32 array.
 
     :param space: the observation space (Box or Dict of Box, nested Dicts allowed).
     :param observations: an array ``(n, *space.shape)`` for a Box, or a mapping of such arrays
         (each with the same leading ``n``) for a Dict.
+    :param name: what to call the observations in error messages.
+    :raises ValueError: naming the part at fault, if a part is not numeric, has the wrong shape,
+        or a Dict key is missing.
     """
     if isinstance(space, spaces.Dict):
         if not isinstance(observations, Mapping):
-            raise ValueError(f"expected a dict observation with keys {list(space.spaces)}")
+            raise ValueError(f"{name} must be a dict with keys {list(space.spaces)}, got "
+                             f"{type(observations).__name__}")
         missing = [k for k in space.spaces if k not in observations]
         if missing:
-            raise ValueError(f"observation is missing keys {missing} of {list(space.spaces)}")
-        parts = [flatten_batch(child, observations[k]) for k, child in space.spaces.items()]
+            raise ValueError(f"{name} is missing keys {missing} of {list(space.spaces)}")
+        parts = [flatten_batch(child, observations[k], f"{name}[{k!r}]")
+                 for k, child in space.spaces.items()]
+        lengths = {len(part) for part in parts}
+        if len(lengths) > 1:
+            raise ValueError(f"the parts of {name} have different batch sizes {sorted(lengths)}")
         return np.concatenate(parts, axis=1)
-    if not isinstance(space, spaces.Box):
-        _check_supported(space)
-    array = np.asarray(observations, dtype=np.float32)
-    return array.reshape(array.shape[0], -1)
+    _check_supported(space)
+    array = _as_numeric_array(name, observations)
+    if array.ndim == 0 or array.shape[1:] != space.shape:
+        raise ValueError(f"{name} has shape {array.shape}, expected (n, *{space.shape}) "
+                         f"for {space}")
+    return array.astype(np.float32, copy=False).reshape(len(array), -1)
 
 
 def space_to_json(space: spaces.Space) -> dict[str, Any]:

@@ -8,7 +8,8 @@ states, actions, sub-goals, returns-to-go and timesteps are zero there and ``mas
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from collections.abc import Mapping
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import torch
@@ -117,3 +118,34 @@ class WindowSampler:
     def sample(self, batch_size: int = 64) -> Batch:
         """A batch of ``batch_size`` random windows."""
         return self.windows(self._last_steps(batch_size))
+
+    def get_rng_state(self) -> dict[str, Any]:
+        """The state of the sampler's generator, as plain JSON data (to resume training)."""
+        return self.rng.bit_generator.state
+
+    @staticmethod
+    def check_rng_state(state: Any) -> None:
+        """Check that ``state`` is a generator state :meth:`set_rng_state` accepts.
+
+        :param state: a value returned by :meth:`get_rng_state`, perhaps read from a file.
+        :raises ValueError: if it is not.
+        """
+        _set_generator_state(np.random.default_rng(), state)
+
+    def set_rng_state(self, state: Mapping[str, Any]) -> None:
+        """Continue from a state returned by :meth:`get_rng_state`.
+
+        :param state: numpy's ``bit_generator.state`` of a generator of the sampler's kind.
+        :raises ValueError: if ``state`` is not such a state.
+        """
+        _set_generator_state(self.rng, state)
+
+
+def _set_generator_state(generator: np.random.Generator, state: Any) -> None:
+    kind = type(generator.bit_generator).__name__
+    if not isinstance(state, Mapping) or state.get("bit_generator") != kind:
+        raise ValueError(f"not a {kind} generator state: {state!r:.200}")
+    try:
+        generator.bit_generator.state = dict(state)
+    except (TypeError, KeyError, OverflowError) as error:
+        raise ValueError(f"malformed {kind} state ({type(error).__name__}: {error})") from None

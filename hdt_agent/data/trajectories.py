@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from gymnasium import spaces
 
-from hdt_agent.spaces import flat_dim, flatten_batch
+from hdt_agent.spaces import flat_column_names, flat_dim, flatten_batch
 from hdt_agent.subgoals import label_subgoals
 
 __all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset", "ZOO_MAKE_HINT"]
@@ -60,14 +60,32 @@ def load_minari_dataset(dataset_id: str):
         ) from None
 
 
-def _check_finite(name: str, values: np.ndarray, step_starts: np.ndarray) -> None:
-    bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+def _check_finite(name: str, values: np.ndarray, starts: np.ndarray,
+                  columns: list[str] | None = None) -> None:
+    """Raise naming the field (the Dict key, with ``columns``), episode and step of the first
+    NaN or inf in ``values``, whose episode ``e`` starts at row ``starts[e]``."""
+    finite = np.isfinite(values.reshape(len(values), -1))
+    bad = ~finite.all(axis=1)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        episode = int(np.searchsorted(step_starts, row, side="right") - 1)
+        if columns is not None:
+            name = columns[int(np.flatnonzero(~finite[row])[0])]
+        episode = int(np.searchsorted(starts, row, side="right") - 1)
         raise ValueError(
-            f"{name} contain NaN or inf: episode {episode}, step {row - step_starts[episode]}"
+            f"{name} contain NaN or inf: episode {episode}, step {row - starts[episode]}"
         )
+
+
+def _as_flags(name: str, values: Any, where: str = "") -> np.ndarray:
+    """Termination or truncation flags as bools; NaN or values other than 0/1 are an error
+    (``np.asarray(nan, bool)`` would silently be True)."""
+    array = np.asarray(values)
+    if array.dtype != bool:
+        numeric = array.dtype.kind in "biuf"
+        if not numeric or not np.isin(array, (0, 1)).all():
+            raise ValueError(f"{where}{name} must be booleans (or 0/1), got values like "
+                             f"{array.reshape(-1)[:5].tolist()}")
+    return array.astype(bool)
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,7 +154,9 @@ class TrajectoryDataset:
         set_(self, "step_starts", step_starts)
         set_(self, "obs_starts", step_starts[:-1] + np.arange(len(lengths)))
         obs_starts_all = np.concatenate(([0], np.cumsum(lengths + 1)))
-        _check_finite("observations", self.observations, obs_starts_all)
+        _check_finite("observations", self.observations, obs_starts_all,
+                      None if isinstance(self.observation_space, spaces.Box)
+                      else flat_column_names(self.observation_space))
         _check_finite("actions", self.actions, step_starts)
         _check_finite("rewards", self.rewards, step_starts)
         mean = self.observations.mean(axis=0, dtype=np.float64)
@@ -176,7 +196,8 @@ class TrajectoryDataset:
                 )
             for name, out in (("terminations", terms), ("truncations", truncs)):
                 flags = episode.get(name)
-                flags = np.zeros(T, bool) if flags is None else np.asarray(flags, bool)
+                flags = (np.zeros(T, bool) if flags is None
+                         else _as_flags(name, flags, f"episode {index}: "))
                 if flags.shape != (T,):
                     raise ValueError(f"episode {index}: {name} has shape {flags.shape}, want {T}")
                 out.append(flags)
@@ -282,8 +303,9 @@ class TrajectoryDataset:
         """
         observations = np.asarray(observations, dtype=np.float32)
         n = len(observations)
-        terminations = np.asarray(terminations, bool)
-        truncations = np.zeros(n, bool) if truncations is None else np.asarray(truncations, bool)
+        terminations = _as_flags("terminations", terminations)
+        truncations = (np.zeros(n, bool) if truncations is None
+                       else _as_flags("truncations", truncations))
         if n == 0:
             raise ValueError("the dataset is empty: it needs at least one step")
         for name, array in (("actions", actions), ("rewards", rewards),
