@@ -1,4 +1,11 @@
-"""The zoo's command line: ``python -m zoo datasets list|make|info`` and ``quickstart``."""
+"""The zoo's command line.
+
+``python -m zoo datasets list|make|info``   local Minari datasets
+``python -m zoo benchmark``                 HDT vs DT vs BC: train, evaluate, tabulate, plot
+``python -m zoo train|eval``                one run of the benchmark, or its evaluation
+``python -m zoo quickstart``                HDT on goal-observed PointMaze UMaze in a minute
+``python -m zoo wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
+"""
 
 from __future__ import annotations
 
@@ -100,6 +107,60 @@ def _quickstart(args: argparse.Namespace) -> None:
     print(f"saved HDT to {path}")
 
 
+def _ensure_dataset(name: str, steps: int | None, seed: int) -> str:
+    from zoo.datasets import DATASETS, dataset_exists, make_dataset, resolve_dataset_id
+
+    dataset_id = resolve_dataset_id(name)
+    if dataset_id in DATASETS and not dataset_exists(dataset_id):
+        print(f"making {dataset_id} ...")
+        make_dataset(dataset_id, steps=steps, seed=seed)
+    return dataset_id
+
+
+def _train(args: argparse.Namespace) -> None:
+    from zoo.benchmark import RunSpec, run_dir, train_run
+
+    dataset_id = _ensure_dataset(args.dataset, args.dataset_steps, 0)
+    result = train_run(RunSpec(args.algo, dataset_id, args.seed, total_steps=args.steps),
+                       root=args.root, verbose=args.verbose)
+    folder = run_dir(args.root, args.algo, dataset_id, args.seed)
+    print(f"{args.algo} on {dataset_id}, seed {args.seed}: best return "
+          f"{result['best_return']:.2f} (step {result['best_step']}), final "
+          f"{result['final_return']:.2f}; in {folder}")
+
+
+def _eval(args: argparse.Namespace) -> None:
+    from zoo.benchmark import evaluate_run
+
+    mean, std = evaluate_run(args.run, n_episodes=args.episodes, seed=args.seed)
+    print(f"{args.run}: return {mean:.2f} ± {std:.2f} over {args.episodes} episodes")
+
+
+def _benchmark(args: argparse.Namespace) -> None:
+    from tqdm.auto import tqdm
+
+    from zoo.benchmark import RunSpec, summarize, train_run
+
+    datasets = [_ensure_dataset(name, args.dataset_steps, 0) for name in args.datasets]
+    runs = [RunSpec(algo, dataset_id, seed, total_steps=args.steps)
+            for dataset_id in datasets for algo in args.algos for seed in args.seeds]
+    results = []
+    for spec in tqdm(runs, desc="runs", unit="run"):
+        tqdm.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
+        results.append(train_run(spec, root=args.root))
+    command = " ".join(["python -m zoo", *args.argv])
+    path = summarize(results, args.results, command)
+    table = [line for line in path.read_text().splitlines() if line.startswith("|")]
+    print("\n".join(table))
+    print(f"results and learning curves: {path.parent}")
+
+
+def _wrapper_study(args: argparse.Namespace) -> None:
+    from zoo.wrapper_study import main as study
+
+    study(args.rest)
+
+
 class _Policy:
     """Adapts a function to the ``predict`` interface ``evaluate_policy`` calls."""
 
@@ -109,7 +170,8 @@ class _Policy:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point of ``python -m zoo`` and the ``hdt-zoo`` console script."""
-    parser = argparse.ArgumentParser(prog="python -m zoo", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m zoo", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
 
     datasets = commands.add_parser("datasets", help="make and inspect local Minari datasets")
@@ -135,7 +197,43 @@ def main(argv: list[str] | None = None) -> None:
     quick.add_argument("--out", default="logs/quickstart")
     quick.set_defaults(func=_quickstart)
 
+    from zoo.benchmark import ALGOS
+
+    train = commands.add_parser("train", help="train and evaluate one run (resumable)")
+    train.add_argument("--algo", required=True, choices=sorted(ALGOS))
+    train.add_argument("--dataset", required=True, help="Minari dataset id or zoo alias")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--steps", type=int, default=None, help="gradient steps (default: config)")
+    train.add_argument("--dataset-steps", type=int, default=None,
+                       help="size of a zoo dataset made on the way (default: the recipe's)")
+    train.add_argument("--root", default="logs")
+    train.add_argument("--verbose", type=int, default=0)
+    train.set_defaults(func=_train)
+
+    evaluate = commands.add_parser("eval", help="evaluate a run's final model")
+    evaluate.add_argument("run", help="a run folder, e.g. logs/hdt/hdt_pointmaze_medium-v0_seed0")
+    evaluate.add_argument("--episodes", type=int, default=10)
+    evaluate.add_argument("--seed", type=int, default=0)
+    evaluate.set_defaults(func=_eval)
+
+    bench = commands.add_parser(
+        "benchmark", help="train every algo x dataset x seed, then write RESULTS.md and plots")
+    bench.add_argument("--algos", nargs="+", default=["hdt", "dt", "bc"], choices=sorted(ALGOS))
+    bench.add_argument("--datasets", nargs="+", default=["pointmaze-medium"])
+    bench.add_argument("--seeds", nargs="+", type=int, default=[0])
+    bench.add_argument("--steps", type=int, default=None, help="gradient steps (default: config)")
+    bench.add_argument("--dataset-steps", type=int, default=None)
+    bench.add_argument("--root", default="logs")
+    bench.add_argument("--results", default="logs/results")
+    bench.set_defaults(func=_benchmark)
+
+    study = commands.add_parser("wrapper-study", add_help=False,
+                                help="PPO raw vs wrapped env (see python -m zoo.wrapper_study -h)")
+    study.add_argument("rest", nargs=argparse.REMAINDER)
+    study.set_defaults(func=_wrapper_study)
+
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     args.func(args)
 
 

@@ -32,3 +32,21 @@ hdt/pointmaze/umaze-goal-v0:
   total_steps: 2000
   eval_freq: 500
   eval_episodes: 20
+
+# D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
+# Budgets fit the README's main job (all three algorithms in about 15 minutes on 2 CPU
+# cores) and the committed benchmark, not the paper's 100k steps: this machine trains a
+# reference-size model at about 3 steps/s.
+hdt/pointmaze/umaze-v0: &hdt_maze
+  # Half-width model, 2 layers, and a 10x larger learning rate with a short warm-up: a
+  # 3k-step budget never leaves a 10k-step warm-up at 1e-4.
+  embed_dim: 64
+  n_layers: 2
+  batch_size: 32
+  learning_rate: 1.0e-3
+  warmup_steps: 200
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 10
+hdt/pointmaze/medium-v0: *hdt_maze
+hdt/pointmaze/large-v0: *hdt_maze
