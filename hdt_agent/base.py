@@ -53,6 +53,8 @@ from hdt_agent.spaces import (
 
 __all__ = ["OfflineConfig", "OfflineAgent", "RolloutContext", "make_config"]
 
+_MAX_SEED = 2**32 - 1  # numpy's global seed, which set_random_seed also sets, must fit
+
 
 @dataclasses.dataclass
 class OfflineConfig:
@@ -308,7 +310,8 @@ class OfflineAgent:
     # ------------------------------------------------------------------ for subclasses
 
     def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> dict[str, Any]:
-        """JSON-ready facts about the data that the networks depend on (saved with the agent)."""
+        """Facts about the data that the networks depend on, saved with the agent: a flat
+        mapping of names to finite numbers (load refuses anything else)."""
         longest = int(data.episode_lengths.max())
         if isinstance(env, VecEnv):
             spec = env.get_attr("spec")[0]
@@ -479,12 +482,12 @@ class OfflineAgent:
         uninterrupted run of N + M steps with the same seed (same torch version and thread
         count). Likewise the same seed and data give bit-identical weights, and so the same
         evaluation returns on a seeded env. On CUDA the RNG states are saved and restored too,
-        but some GPU kernels are not deterministic by default (the backward pass of the
-        timestep embedding and of attention, cuBLAS reductions), so runs agree closely but
-        not bit for bit; ``torch.use_deterministic_algorithms(True)`` with
-        ``CUBLAS_WORKSPACE_CONFIG=:4096:8`` makes them repeatable on one GPU model at some
-        speed cost. Results never match bit for bit across CPU and GPU, GPU models, or torch
-        versions.
+        but some GPU kernels are not deterministic by default (the backward passes of the
+        timestep embedding and of attention, cuBLAS), so runs agree closely but not bit for
+        bit; ``torch.use_deterministic_algorithms(True)`` with
+        ``CUBLAS_WORKSPACE_CONFIG=:4096:8`` is PyTorch's way to make them repeatable on one
+        GPU model, at some speed cost. Results never match bit for bit across CPU and GPU, GPU
+        models, or torch versions.
         """
         if (not isinstance(total_timesteps, numbers.Integral) or isinstance(total_timesteps, bool)
                 or total_timesteps < 0):
@@ -749,10 +752,11 @@ def _vector(path: str | Path, metadata: Mapping[str, Any], key: str, length: int
     if not (isinstance(value, list) and len(value) == length
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
         raise _metadata_error(path, key, want, value)
-    array = np.asarray(value, dtype=np.float64)
+    with np.errstate(over="ignore"):  # a value beyond float32 becomes inf, refused below
+        array = np.asarray(value, dtype=np.float64).astype(np.float32)
     if not np.isfinite(array).all() or (positive and not (array > 0).all()):
         raise _metadata_error(path, key, want, value)
-    return array.astype(np.float32)
+    return array
 
 
 def _parse_metadata(cls: type, path: str | Path, metadata: Mapping[str, Any]) -> dict[str, Any]:
@@ -787,15 +791,17 @@ def _parse_metadata(cls: type, path: str | Path, metadata: Mapping[str, Any]) ->
     if not isinstance(max_timestep, int) or isinstance(max_timestep, bool) or max_timestep < 1:
         raise _metadata_error(path, "data_stats.max_timestep", "an integer >= 1", max_timestep)
     for key, value in stats.items():
-        if isinstance(value, float) and not np.isfinite(value):
+        if not isinstance(value, (int, float)) or isinstance(value, bool) \
+                or not np.isfinite(value):
             raise _metadata_error(path, f"data_stats.{key}", "a finite number", value)
     parsed["data_stats"] = stats
     parsed["num_timesteps"] = _count(path, metadata, "num_timesteps")
     parsed["n_updates"] = _count(path, metadata, "n_updates")
-    seed = metadata.get("seed")
-    if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
-        raise _metadata_error(path, "seed", "an integer or null", seed)
-    parsed["seed"] = seed
+    try:
+        parsed["seed"] = _check_seed(metadata.get("seed"))
+    except TypeError:
+        raise _metadata_error(path, "seed", f"an integer in [0, {_MAX_SEED}] or null",
+                              metadata.get("seed")) from None
     rng = metadata.get("rng", {})  # absent from files written before resuming was exact
     if not isinstance(rng, dict):
         raise _metadata_error(path, "rng", "a mapping", rng)
@@ -827,9 +833,10 @@ def _episode_starts(episode_start: Any, n: int) -> np.ndarray:
 def _check_seed(seed: Any) -> int | None:
     if seed is None:
         return None
-    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) \
+            and 0 <= seed <= _MAX_SEED:
         return int(seed)
-    raise TypeError(f"seed must be an integer or None, got {seed!r}")
+    raise TypeError(f"seed must be an integer in [0, {_MAX_SEED}] or None, got {seed!r}")
 
 
 def _check_timestep_embedding(data: TrajectoryDataset, max_timestep: int) -> None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import secrets
 import zipfile
 import zlib
 from collections.abc import Mapping, Sequence
@@ -98,8 +98,10 @@ def write_agent_file(
         "optimizer.safetensors": save_tensors(optim_tensors),
         "optimizer.json": json.dumps(optim_groups).encode(),
     }
-    descriptor, partial = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial",
-                                           dir=path.parent)
+    partial = path.with_name(f".{path.name}.{secrets.token_hex(8)}.partial")
+    # os.open with mode 0o666 lets the umask decide the permissions, as for any new file
+    # (mkstemp would make it private).
+    descriptor = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(descriptor, "wb") as file:
             with zipfile.ZipFile(file, "w", compression=zipfile.ZIP_DEFLATED) as archive:
@@ -109,7 +111,7 @@ def write_agent_file(
             os.fsync(file.fileno())
         os.replace(partial, path)
     except BaseException:
-        Path(partial).unlink(missing_ok=True)
+        partial.unlink(missing_ok=True)
         raise
     _sync_folder(path.parent)
     return path

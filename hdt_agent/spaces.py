@@ -155,19 +155,26 @@ def space_to_json(space: spaces.Space) -> dict[str, Any]:
 def space_from_json(data: Mapping[str, Any]) -> spaces.Space:
     """Rebuild a space written by :func:`space_to_json`.
 
+    :param data: the description (e.g. read from an agent file's metadata).
     :raises ValueError: if the description is malformed.
     """
     try:
         kind = data["type"]
         if kind == "Dict":
-            return spaces.Dict({key: space_from_json(child) for key, child in data["spaces"]})
+            children = [(key, space_from_json(child)) for key, child in data["spaces"]]
+            keys = [key for key, _ in children]
+            if not all(isinstance(key, str) for key in keys) or len(set(keys)) != len(keys):
+                raise ValueError(f"Dict keys must be distinct strings, got {keys}")
+            return spaces.Dict(dict(children))
         if kind == "Box":
             shape = tuple(int(n) for n in data["shape"])
+            if any(n < 0 for n in shape):
+                raise ValueError(f"negative dimension in shape {shape}")
             dtype = np.dtype(data["dtype"])
             # json writes +-inf as Infinity/-Infinity, which json.loads reads back as floats.
             low = np.asarray(data["low"], dtype=np.float64).reshape(shape)
             high = np.asarray(data["high"], dtype=np.float64).reshape(shape)
             return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), dtype=dtype)
     except (KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"malformed space description {data!r}: {error}") from error
+        raise ValueError(f"malformed space description {data!r:.200}: {error}") from None
     raise ValueError(f"unsupported space type {kind!r} (expected 'Box' or 'Dict')")

@@ -161,7 +161,8 @@ def test_the_context_running_past_max_timestep_says_what_to_do():
     ({"max_timestep": 0}, ValueError, "max_timestep must be >= 1 or None"),
     ({"sampling": "random"}, ValueError, "sampling must be 'length' or 'uniform'"),
     ({"dropout": "0.1"}, TypeError, r"dropout='0.1' \(want float\)"),
-    ({"seed": "0"}, TypeError, "seed must be an integer or None, got '0'"),
+    ({"seed": "0"}, TypeError, r"seed must be an integer in \[0, 4294967295\] or None, got '0'"),
+    ({"seed": -1}, TypeError, r"seed must be an integer in \[0, 4294967295\] or None, got -1"),
 ])
 def test_hyperparameters_of_the_wrong_type_or_range(hyperparameters, error, expected):
     with pytest.raises(error, match=expected):

@@ -308,7 +308,12 @@ METADATA_CASES = [
     ("num_timesteps", -1, "'num_timesteps' must be an integer >= 0"),
     ("num_timesteps", 1.5, "'num_timesteps' must be an integer >= 0"),
     ("n_updates", "2", "'n_updates' must be an integer >= 0"),
-    ("seed", "0", "'seed' must be an integer or null"),
+    ("seed", "0", r"'seed' must be an integer in \[0, 4294967295\] or null"),
+    ("seed", 2**40, r"'seed' must be an integer in \[0, 4294967295\] or null"),
+    ("data_stats.rtg_scale", "1", "'data_stats.rtg_scale' must be a finite number"),
+    ("state_mean", [0.0, 1e300, 0.0], "'state_mean' must be a list of 3 finite numbers"),
+    ("observation_space", {"type": "Dict", "spaces": [[1, {"type": "Box"}]]},
+     "'observation_space' is invalid"),
     ("rng", [], "'rng' must be a mapping"),
     ("rng.sampler", {"bit_generator": "MT19937"}, "'rng.sampler' is invalid: not a PCG64"),
     ("rng.sampler.state", {"state": "x", "inc": 1}, "'rng.sampler' is invalid: malformed PCG64"),
@@ -433,6 +438,14 @@ def test_a_failing_save_touches_nothing(good_file, tmp_path):
     with pytest.raises(TypeError, match="not JSON serializable"):
         write_agent_file(path, {"bad": object()}, agent.networks, agent.optimizers)
     assert path.read_bytes() == good_file.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["agent.zip"]
+
+
+def test_saved_files_get_the_usual_permissions(good_file, tmp_path):
+    umask = os.umask(0o022)
+    os.umask(umask)
+    path = HDTAgent.load(good_file).save(tmp_path / "agent")
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
     assert sorted(p.name for p in tmp_path.iterdir()) == ["agent.zip"]
 
 
