@@ -187,3 +187,8 @@ def make_dataset(dataset_id: str, steps: int | None = None, seed: int = 0,
         target.parent.mkdir(parents=True, exist_ok=True)
         (Path(scratch) / dataset_id).replace(target)
     return target
+
+
+from zoo.datasets.locomotion import LOCOMOTION_DATASETS  # noqa: E402  (needs DatasetRecipe)
+
+DATASETS.update(LOCOMOTION_DATASETS)
