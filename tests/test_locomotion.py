@@ -116,6 +116,8 @@ def test_hopper_medium_dataset_tiny():
     env.step(episode.actions[0])
     meta = dataset.storage.metadata
     assert meta["ref_min_score"] < meta["ref_max_score"]
-    assert "python -m zoo datasets make hdt/hopper/medium-v0" in meta["description"]
+    command = "python -m zoo datasets make hdt/hopper/medium-v0 --steps 500 --seed 0"
+    assert meta["zoo_command"] == command and command in meta["description"]
+    assert meta["zoo_behaviour_policy"] == "zoo/policies/hopper-medium"
     score = minari.get_normalized_score(dataset, np.array(meta["ref_max_score"]))
     assert score == pytest.approx(1.0)

@@ -24,7 +24,7 @@ from minari.data_collector import EpisodeBuffer
 from tqdm.auto import tqdm
 
 from zoo.behaviour import EVAL_SEED, load_config
-from zoo.datasets import DatasetRecipe
+from zoo.datasets import DatasetRecipe, make_command
 from zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
 from zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
 
@@ -95,8 +95,8 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
                  f"{spec['timesteps']:,} training steps, seed {spec['training']['seed']}, "
                  f"return {returns.get('mean_return', float('nan')):.1f} over "
                  f"{returns.get('episodes', 0)} episodes)")
-    command = f"python -m zoo datasets make {dataset_id} --steps {steps} --seed {seed}"
-    return minari.create_dataset_from_buffers(
+    command = make_command(dataset_id, steps, seed)
+    dataset = minari.create_dataset_from_buffers(
         dataset_id, [_buffer(i, e) for i, e in enumerate(episodes)],
         env=env_id, eval_env=env_id,
         algorithm_name=f"SB3 {spec['algorithm']} behaviour policy, actions sampled from it",
@@ -110,6 +110,12 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
                      f"Made by: {command} (seed {seed})."),
         data_format="hdf5",
     )
+    # The same keys as the other zoo datasets, plus the policy file that acted.
+    dataset.storage.update_metadata({
+        "zoo_command": command, "zoo_seed": seed,
+        "zoo_behaviour_policy": f"zoo/policies/{policy_stem(env_id, level).name}",
+        "zoo_behaviour_return": returns.get("mean_return")})
+    return dataset
 
 
 def _recipe(name: str, env_id: str, level: str) -> DatasetRecipe:
