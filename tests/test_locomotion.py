@@ -73,7 +73,7 @@ def test_run_episodes_exact_budget_and_seeds():
 
 def test_train_stores_snapshot_policies(tmp_path):
     config = yaml.safe_load(open("zoo/configs/behaviour.yml"))
-    config["default"].update(timesteps=1024, eval_freq=512, eval_episodes=2,
+    config["default"].update(timesteps=1024, n_envs=2, eval_freq=512, eval_episodes=2,
                              final_eval_episodes=2, hyperparams={"n_steps": 256,
                                                                  "batch_size": 64})
     path = tmp_path / "behaviour.yml"
