@@ -149,9 +149,14 @@ def test_predict_subgoal_is_a_denormalised_state(trained):
     torch.testing.assert_close(normalised, context.fields["subgoal"][0, -1])
 
 
-def test_context_past_max_timestep_says_what_to_do(umaze_dataset):
-    agent = HDTAgent(umaze_dataset, seed=0, max_timestep=5, **FAST)
-    obs, _ = umaze_env().reset(seed=0)
+def test_context_past_max_timestep_says_what_to_do():
+    # Episodes of 4 steps fit a 5-step timestep embedding; a context that runs on does not.
+    rng = np.random.default_rng(0)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(12, 3)), rng.uniform(-1, 1, (12, 2)), np.zeros(12),
+        terminations=np.arange(12) % 4 == 3, action_space=spaces.Box(-1, 1, (2,)))
+    agent = HDTAgent(data, seed=0, max_timestep=5, **FAST)
+    obs = np.zeros(3)
     for _ in range(5):
         agent.predict(obs)
     with pytest.raises(RuntimeError, match="pass episode_start to predict\\(\\) or call"):
