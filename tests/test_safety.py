@@ -451,25 +451,20 @@ def test_saved_files_get_the_usual_permissions(good_file, tmp_path):
 
 SAVER = textwrap.dedent("""
     import resource, signal, sys
-    import numpy as np, torch
-    from gymnasium import spaces
-    from hdt_agent import HDTAgent, TrajectoryDataset
+    import torch
+    from hdt_agent.save_format import write_agent_file
     torch.set_num_threads(1)
     mode, path = sys.argv[1], sys.argv[2]
-    rng = np.random.default_rng(0)
-    data = TrajectoryDataset.from_arrays(rng.normal(size=(40, 3)), rng.uniform(-1, 1, (40, 2)),
-                                         rng.normal(size=40), np.arange(40) % 20 == 19,
-                                         action_space=spaces.Box(-1, 1, (2,)))
     if mode == "kill":
         # About 120 MB of weights: deflating them takes long enough to be killed halfway.
-        agent = HDTAgent(data, seed=1, embed_dim=512, n_layers=5, max_timestep=40)
+        networks = {"big": torch.nn.Linear(5500, 5500)}
     else:
-        agent = HDTAgent(data, seed=1, embed_dim=128, n_layers=3, max_timestep=40)
+        networks = {"medium": torch.nn.Linear(1000, 1000)}
         # The kernel refuses writes past 1 MB: the save fails partway with an OSError.
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (2**20, 2**20))
     try:
-        agent.save(path)
+        write_agent_file(path, {"algorithm": "HDTAgent"}, networks, {})
     except OSError as error:
         print("failed:", error, flush=True)
 """)
