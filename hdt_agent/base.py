@@ -489,10 +489,12 @@ class OfflineAgent:
         GPU model, at some speed cost. Results never match bit for bit across CPU and GPU, GPU
         models, or torch versions.
         """
-        if (not isinstance(total_timesteps, numbers.Integral) or isinstance(total_timesteps, bool)
-                or total_timesteps < 0):
+        # Whole floats pass, as in SB3, where learn(1e5) is common.
+        if (not isinstance(total_timesteps, numbers.Real) or isinstance(total_timesteps, bool)
+                or not float(total_timesteps).is_integer() or total_timesteps < 0):
             raise ValueError(f"total_timesteps (gradient steps) must be an integer >= 0, got "
                              f"{total_timesteps!r}")
+        total_timesteps = int(total_timesteps)
         if self.sampler is None:
             raise RuntimeError("this agent has no dataset to learn from: pass one to "
                                "load(..., dataset=...) or call set_dataset(...)")

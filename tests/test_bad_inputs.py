@@ -177,9 +177,11 @@ def test_numpy_hyperparameters_become_plain_numbers(tmp_path):
 
 
 def test_bad_learn_arguments(box_agent):
-    for steps in (-1, 1.5, "10"):
+    for steps in (-1, 1.5, "10", float("nan")):
         with pytest.raises(ValueError, match="total_timesteps .* must be an integer >= 0"):
             box_agent.learn(steps)
+    box_agent.learn(2e0)  # a whole float is fine, as in SB3
+    assert box_agent.num_timesteps == 2
 
 
 def test_a_discrete_action_space_in_a_minari_dataset():
