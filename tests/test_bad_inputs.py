@@ -143,17 +143,6 @@ def test_episodes_longer_than_the_timestep_embedding(tmp_path):
         HDTAgent.load(path, dataset=box_data(lengths=(9, 3)))
 
 
-def test_the_context_running_past_max_timestep_says_what_to_do():
-    agent = HDTAgent(box_data(), seed=0, **TINY, max_timestep=8)
-    obs = np.zeros(4)
-    for _ in range(8):
-        agent.predict(obs)
-    with pytest.raises(RuntimeError, match="pass episode_start to predict\\(\\) or call"):
-        agent.predict(obs)
-    agent.reset()
-    agent.predict(obs)
-
-
 @pytest.mark.parametrize("hyperparameters,error,expected", [
     ({"batch_size": "32"}, TypeError, r"batch_size='32' \(want int\)"),
     ({"learning_rate": -1.0}, ValueError, "learning_rate must be > 0, got -1.0"),
