@@ -15,6 +15,7 @@ dataset falls back to D4RL's reference expert return and says so in its descript
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
@@ -36,7 +37,7 @@ LOCOMOTION_ENVS = {"hopper": "Hopper-v5", "halfcheetah": "HalfCheetah-v5",
 REF_EPISODES = 100
 
 
-def _sampling(policy: StoredPolicy):
+def _sampling(policy: StoredPolicy) -> Callable[[np.ndarray], np.ndarray]:
     return lambda obs: policy(obs, deterministic=False)
 
 
