@@ -32,3 +32,11 @@ hdt/pointmaze/umaze-v0: &bc_maze
   eval_episodes: 10
 hdt/pointmaze/medium-v0: *bc_maze
 hdt/pointmaze/large-v0: *bc_maze
+
+hdt/hopper/medium-v0:
+  # The transformers' hopper budget and learning rate.
+  learning_rate: 3.0e-4
+  batch_size: 32
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 5

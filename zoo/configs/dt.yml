@@ -44,3 +44,15 @@ hdt/pointmaze/umaze-v0: &dt_maze
   eval_episodes: 10
 hdt/pointmaze/medium-v0: *dt_maze
 hdt/pointmaze/large-v0: *dt_maze
+
+hdt/hopper/medium-v0:
+  # Locomotion on a 3k-step budget: the maze entries' small model, a gentler learning rate
+  # (dense rewards, 1000-step episodes), and 5 evaluation episodes of up to 1000 steps.
+  embed_dim: 64
+  n_layers: 2
+  batch_size: 32
+  learning_rate: 3.0e-4
+  warmup_steps: 200
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 5
