@@ -15,7 +15,7 @@ import numbers
 import platform
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -585,6 +585,23 @@ class OfflineAgent:
         :param deterministic: accepted for SB3 compatibility; the policies are deterministic.
         :return: ``(actions, state)``; unbatched in, unbatched out.
         """
+        actions, context, batched = self._advance(observation, state, episode_start, self._act)
+        n = context.n_envs
+        actions = actions.cpu().numpy().astype(self.action_space.dtype)
+        actions = np.clip(actions, self.action_space.low, self.action_space.high)
+        actions = actions.reshape(n, *self.action_space.shape)
+        return (actions if batched else actions[0]), context
+
+    def _advance(
+        self,
+        observation: Any,
+        state: RolloutContext | None,
+        episode_start: np.ndarray | None,
+        step: Callable[[RolloutContext, torch.Tensor], torch.Tensor],
+    ) -> tuple[torch.Tensor, RolloutContext, bool]:
+        """Flatten and normalise ``observation``, pick and reset the context, then run
+        ``step(context, states)`` in inference mode; returns its output, the context and
+        whether the input was batched. :meth:`predict` steps with :meth:`_act`."""
         states, batched = self._flatten(observation)
         n = len(states)
         if state is not None:
@@ -602,15 +619,13 @@ class OfflineAgent:
                 "began without notice: pass episode_start to predict() or call agent.reset()"
             )
         for net in self.networks.values():
-            net.eval()
+            if net.training:  # eval() walks every module: only switch when needed
+                net.eval()
         with torch.inference_mode():
-            actions = self._act(context, states)
+            output = step(context, states)
         if state is None:
             self._context = context
-        actions = actions.cpu().numpy().astype(self.action_space.dtype)
-        actions = np.clip(actions, self.action_space.low, self.action_space.high)
-        actions = actions.reshape(n, *self.action_space.shape)
-        return (actions if batched else actions[0]), context
+        return output, context, batched
 
     # ------------------------------------------------------------------ saving
 

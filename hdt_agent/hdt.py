@@ -19,7 +19,6 @@ from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
 from hdt_agent.models import TokenSequenceModel, TrunkConfig
 from hdt_agent.returns import ReturnConditionedMixin, return_stats
-from hdt_agent.spaces import batch_size_of
 
 __all__ = ["HDTConfig", "HDTAgent", "masked_mse"]
 
@@ -133,7 +132,8 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
         return {"rtg": 1, "subgoal": obs_dim, "state": obs_dim,
                 "action": int(np.prod(self.action_space.shape))}
 
-    def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
+    def _propose_subgoal(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
+        """Push the new states and let the high level fill in their sub-goals."""
         if self.uses_returns:
             context.push(state=states, rtg=self._next_returns_to_go(context))
         else:
@@ -141,10 +141,15 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
         f = context.fields
         subgoal = self.networks["high_level"](
             {"state": f["state"], "subgoal": f["subgoal"]}, context.timesteps, context.mask,
-            last_only=True)
-        context.set_last("subgoal", subgoal[:, -1])
+            last_only=True)[:, -1]
+        context.set_last("subgoal", subgoal)
+        return subgoal
+
+    def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
+        self._propose_subgoal(context, states)
         actions = self.networks["low_level"](
-            self._low_level_inputs(f), context.timesteps, context.mask, last_only=True)[:, -1]
+            self._low_level_inputs(context.fields), context.timesteps, context.mask,
+            last_only=True)[:, -1]
         context.set_last("action", actions)
         return actions
 
@@ -156,14 +161,17 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
     ) -> tuple[np.ndarray, RolloutContext]:
         """The high level's sub-goal for ``observation``, as a flat observation vector.
 
-        Advances the context exactly as :meth:`predict` does (the low level acts too, so later
-        sub-goals see the same history), and returns the sub-goal instead of the action, in the
-        dataset's units (de-normalised), flattened like the observation space.
+        Only the high level runs (sub-goals never depend on actions), so this costs about half
+        of :meth:`predict`. The context's actions stay empty: advance one context with either
+        ``predict`` or ``predict_subgoal``, not both.
 
-        :return: ``(subgoals, state)``; (obs_dim,) unbatched, (n, obs_dim) batched.
+        :param observation: one observation or a batch, as for :meth:`predict`.
+        :param state: the context from the previous call (``None``: the agent's own).
+        :param episode_start: per env, True where a new episode begins.
+        :return: ``(subgoals, state)``: in the dataset's units (de-normalised), flattened like
+            the observation space; (obs_dim,) unbatched, (n, obs_dim) batched.
         """
-        single = batch_size_of(self.observation_space, observation) is None
-        _, context = self.predict(observation, state, episode_start)
-        subgoal = context.fields["subgoal"][:, -1] * self.state_std + self.state_mean
-        subgoal = subgoal.cpu().numpy()
-        return (subgoal[0] if single else subgoal), context
+        subgoal, context, batched = self._advance(observation, state, episode_start,
+                                                  self._propose_subgoal)
+        subgoal = (subgoal * self.state_std + self.state_mean).cpu().numpy()
+        return (subgoal if batched else subgoal[0]), context
