@@ -348,6 +348,10 @@ class OfflineAgent:
                             f"{type(env).__name__}" + (f": use gymnasium.make({env!r})"
                                                        if isinstance(env, str) else ""))
         if not isinstance(env, VecEnv):
+            if _nested_dict(env.observation_space):
+                # SB3's VecEnvs take one level of Dict only (Kitchen nests two): act on the
+                # flat vector, which is what the networks see anyway.
+                env = gym.wrappers.FlattenObservation(env)
             env = DummyVecEnv([lambda: Monitor(env)])
         self._check_spaces(env.observation_space, env.action_space)
         return env
@@ -355,7 +359,9 @@ class OfflineAgent:
     def _check_spaces(self, observation_space: spaces.Space, action_space: spaces.Space,
                       what: str = "the env") -> None:
         problems = []
-        if observation_space != self.observation_space:
+        flat_ok = _nested_dict(self.observation_space) and (
+            observation_space == spaces.flatten_space(self.observation_space))
+        if observation_space != self.observation_space and not flat_ok:
             problems.append(f"observation space {observation_space} != the agent's "
                             f"{self.observation_space}")
         if action_space != self.action_space:
@@ -538,11 +544,13 @@ class OfflineAgent:
     # ------------------------------------------------------------------ acting
 
     def _flatten(self, observation: Any) -> tuple[torch.Tensor, bool]:
-        n = batch_size_of(self.observation_space, observation)
-        batched = n is not None
-        if not batched:
-            observation = _add_batch_axis(self.observation_space, observation)
-        flat = flatten_batch(self.observation_space, observation)
+        if _nested_dict(self.observation_space) and not isinstance(observation, Mapping):
+            flat, batched = _already_flat(self.observation_space, observation)
+        else:
+            batched = batch_size_of(self.observation_space, observation) is not None
+            if not batched:
+                observation = _add_batch_axis(self.observation_space, observation)
+            flat = flatten_batch(self.observation_space, observation)
         finite = np.isfinite(flat).all(axis=1)
         if not finite.all():
             where = f" (env {int(np.argmin(finite))})" if batched else ""
@@ -866,6 +874,23 @@ def _check_timestep_embedding(data: TrajectoryDataset, max_timestep: int) -> Non
             f"covers only {max_timestep} (max_timestep={max_timestep}): set max_timestep >= "
             f"{longest}, or leave it None to cover the data and the env's time limit"
         )
+
+
+def _nested_dict(space: spaces.Space) -> bool:
+    return isinstance(space, spaces.Dict) and any(
+        isinstance(child, spaces.Dict) for child in space.spaces.values())
+
+
+def _already_flat(space: spaces.Space, observation: Any) -> tuple[np.ndarray, bool]:
+    """A nested-Dict observation that a FlattenObservation wrapper already flattened."""
+    dim = flat_dim(space)
+    flat = np.asarray(observation, dtype=np.float32)
+    if flat.shape == (dim,):
+        return flat[None], False
+    if flat.ndim == 2 and flat.shape[1] == dim:
+        return flat, True
+    raise ValueError(f"observation of shape {flat.shape} is neither a dict for {space} nor its "
+                     f"flattened vector ({dim},) or a batch (n, {dim}) of them")
 
 
 def _add_batch_axis(space: spaces.Space, observation: Any) -> Any:

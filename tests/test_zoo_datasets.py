@@ -283,7 +283,9 @@ def train_and_evaluate(dataset_id: str) -> None:
     agent = HDTAgent.from_minari(dataset_id, seed=0, **TINY_HDT)
     agent.learn(2)
     dataset = minari.load_dataset(dataset_id)
-    assert agent.get_env().observation_space == dataset.observation_space
+    # Nested Dicts (Kitchen) arrive flattened; one-level Dicts and Boxes as they are.
+    assert agent.get_env().observation_space in (
+        dataset.observation_space, gym.spaces.flatten_space(dataset.observation_space))
     # One short episode on the recovered eval env (its own time limit shortened).
     agent.set_env(dataset.recover_environment(eval_env=True, max_episode_steps=20))
     _, lengths = evaluate_policy(agent, agent.get_env(), n_eval_episodes=1,
@@ -336,11 +338,8 @@ def test_official_kitchen_id_loads_trains_and_evaluates_in_a_plain_loop():
     assert truncated
 
 
-@pytest.mark.xfail(raises=NotImplementedError, strict=True,
-                   reason="SB3's DummyVecEnv rejects nested Dict observation spaces, and "
-                          "OfflineAgent._wrap_env (hdt_agent/base.py) wraps the recovered env "
-                          "in one; the fix belongs in hdt_agent")
 def test_official_kitchen_id_through_from_minari():
+    # SB3's VecEnvs reject nested Dicts: the agent flattens Kitchen's eval env and acts on it.
     train_and_evaluate(write_kitchen_dataset())
 
 
