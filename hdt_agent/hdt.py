@@ -18,7 +18,7 @@ import torch
 from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
 from hdt_agent.models import TokenSequenceModel, TrunkConfig
-from hdt_agent.returns import ReturnConditionedMixin, return_stats
+from hdt_agent.returns import ReturnConditionedMixin
 
 __all__ = ["HDTConfig", "HDTAgent", "masked_mse"]
 
@@ -67,16 +67,6 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
 
     config_class = HDTConfig
     default_log_name = "HDT"
-
-    @property
-    def uses_returns(self) -> bool:
-        """Whether the low level also sees returns-to-go (the paper's Table 2 variant)."""
-        return self.config.use_returns
-
-    def _data_stats(self, data: TrajectoryDataset, config: HDTConfig, env: Any) -> dict[str, Any]:
-        stats = super()._data_stats(data, config, env)
-        return {**stats, **return_stats(config.target_return, config.rtg_scale,
-                                        stats["max_return"])}
 
     def _low_level_inputs(self, fields: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         names = ("rtg", "subgoal", "state", "action") if self.uses_returns else (

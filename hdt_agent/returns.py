@@ -59,11 +59,20 @@ def resolve_target_return(target: float | str, max_return: float) -> float:
 class ReturnConditionedMixin:
     """Gives an :class:`~hdt_agent.base.OfflineAgent` returns-to-go that count down at test time.
 
-    The subclass sets :attr:`uses_returns`, keeps a context field ``"rtg"`` of width 1, and calls
-    :meth:`_next_returns_to_go` in its ``_act`` before pushing the new step.
+    The agent's config has ``use_returns``, ``target_return`` and ``rtg_scale``; the agent keeps
+    a context field ``"rtg"`` of width 1 and calls :meth:`_next_returns_to_go` in its ``_act``
+    before pushing the new step.
     """
 
-    uses_returns: bool = True
+    @property
+    def uses_returns(self) -> bool:
+        """Whether the policy is conditioned on returns-to-go (``config.use_returns``)."""
+        return self.config.use_returns
+
+    def _data_stats(self, data, config, env) -> dict[str, Any]:
+        stats = super()._data_stats(data, config, env)
+        return {**stats, **return_stats(config.target_return, config.rtg_scale,
+                                        stats["max_return"])}
 
     def _wrap_env(self, env):
         wrapped = super()._wrap_env(env)

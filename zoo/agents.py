@@ -9,7 +9,6 @@ MLP with two hidden layers.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 import numpy as np
 import torch
@@ -19,7 +18,7 @@ from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
 from hdt_agent.hdt import masked_mse
 from hdt_agent.models import TokenSequenceModel, TrunkConfig
-from hdt_agent.returns import ReturnConditionedMixin, return_stats
+from hdt_agent.returns import ReturnConditionedMixin
 
 __all__ = ["DTConfig", "DTAgent", "BCConfig", "BCAgent"]
 
@@ -65,16 +64,6 @@ class DTAgent(ReturnConditionedMixin, OfflineAgent):
 
     config_class = DTConfig
     default_log_name = "DT"
-
-    @property
-    def uses_returns(self) -> bool:
-        """False for the returns-free variant (tokens s_t, a_t)."""
-        return self.config.use_returns
-
-    def _data_stats(self, data: TrajectoryDataset, config: DTConfig, env: Any) -> dict[str, Any]:
-        stats = super()._data_stats(data, config, env)
-        return {**stats, **return_stats(config.target_return, config.rtg_scale,
-                                        stats["max_return"])}
 
     def _context_widths(self) -> dict[str, int]:
         widths = {"rtg": 1, "state": int(self.state_mean.shape[0]),
