@@ -61,15 +61,20 @@ def _as_numeric_array(name: str, value: Any) -> np.ndarray:
     return array
 
 
+def _check_keys(space: spaces.Dict, observation: Any, name: str) -> None:
+    """``observation`` must be a mapping holding every key of the Dict ``space``."""
+    if not isinstance(observation, Mapping):
+        raise ValueError(f"{name} must be a dict with keys {list(space.spaces)}, got "
+                         f"{type(observation).__name__}")
+    missing = [k for k in space.spaces if k not in observation]
+    if missing:
+        raise ValueError(f"{name} is missing keys {missing} of {list(space.spaces)}")
+
+
 def _batch_sizes(space: spaces.Space, observation: Any, name: str) -> dict[str, int | None]:
     """Per Box leaf of ``space`` (named like ``observation['goal']``): None or batch size."""
     if isinstance(space, spaces.Dict):
-        if not isinstance(observation, Mapping):
-            raise ValueError(f"{name} must be a dict with keys {list(space.spaces)}, got "
-                             f"{type(observation).__name__}")
-        missing = [k for k in space.spaces if k not in observation]
-        if missing:
-            raise ValueError(f"{name} is missing keys {missing} of {list(space.spaces)}")
+        _check_keys(space, observation, name)
         sizes: dict[str, int | None] = {}
         for key, child in space.spaces.items():
             sizes.update(_batch_sizes(child, observation[key], f"{name}[{key!r}]"))
@@ -114,12 +119,7 @@ def flatten_batch(space: spaces.Space, observations: Any, name: str = "observati
         or a Dict key is missing.
     """
     if isinstance(space, spaces.Dict):
-        if not isinstance(observations, Mapping):
-            raise ValueError(f"{name} must be a dict with keys {list(space.spaces)}, got "
-                             f"{type(observations).__name__}")
-        missing = [k for k in space.spaces if k not in observations]
-        if missing:
-            raise ValueError(f"{name} is missing keys {missing} of {list(space.spaces)}")
+        _check_keys(space, observations, name)
         parts = [flatten_batch(child, observations[k], f"{name}[{k!r}]")
                  for k, child in space.spaces.items()]
         lengths = {len(part) for part in parts}
