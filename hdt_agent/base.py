@@ -369,6 +369,14 @@ class OfflineAgent:
         if problems:
             raise ValueError(f"{what} does not match the agent: " + "; ".join(problems))
 
+    def wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
+        """``env`` as the VecEnv this agent evaluates on (spaces checked; a return-conditioned
+        agent can read its rewards), e.g. for ``EvalCallback``; ``get_env()`` is one already.
+
+        :param env: a ``gym.Env`` or a ``VecEnv`` with the agent's spaces.
+        """
+        return self._wrap_env(env)
+
     def set_env(self, env: gym.Env | VecEnv) -> None:
         """Use ``env`` (checked against the agent's spaces) for evaluation and callbacks."""
         self.env = self._wrap_env(env)

@@ -83,13 +83,6 @@ class ReturnConditionedMixin:
         self._reward_memories.add(wrapped)
         return wrapped
 
-    def wrap_env(self, env) -> VecEnv:
-        """``env`` as a VecEnv whose rewards this agent can read, e.g. for ``EvalCallback``.
-
-        :param env: a ``gym.Env`` or a ``VecEnv`` with the agent's spaces.
-        """
-        return self._wrap_env(env)
-
     def predict(self, observation, state=None, episode_start=None, deterministic=True,
                 reward: float | np.ndarray | None = None):
         """As :meth:`OfflineAgent.predict`; ``reward`` is what the previous action earned (per

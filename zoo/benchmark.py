@@ -79,7 +79,7 @@ def run_dir(root: str | Path, algo: str, dataset: str, seed: int) -> Path:
 
 def _eval_env(dataset, n_envs: int, agent: OfflineAgent) -> VecEnv:
     env = DummyVecEnv([lambda: Monitor(dataset.recover_environment(eval_env=True))] * n_envs)
-    return agent.wrap_env(env) if hasattr(agent, "wrap_env") else env
+    return agent.wrap_env(env)
 
 
 class EvaluationLog(BaseCallback):
