@@ -8,8 +8,11 @@ synthetic batches: batch 64, K=20, embed 128, 3 layers, 1 head, dropout 0.1, Ada
 Training: our HDT (both levels per step), our DT (the same trunk with return tokens), the peer's
 single DT, and two peer DTs updated per step (the proxy for HDT's two levels). Acting: whole
 rollouts (context growing from 1 to past K) at batch 1, 10 and 100; ours through
-``HDTAgent.predict``, the peer re-running its padded context each step (two DTs for HDT).
-Prints medians with min/max over repeats, the ratios ours/peer and the torch thread count.
+``HDTAgent.predict`` with the sliding window (``context_keep=K``, the default: both levels
+recomputed over the last K steps every step) and with the key/value cache
+(``context_keep=K/2``), the peer re-running its padded context each step (two DTs for HDT).
+Prints medians with min/max over repeats, the ratios ours/peer, the issue's targets met or
+missed, and the torch thread count.
 """
 
 from __future__ import annotations
@@ -119,11 +122,12 @@ def train_case(case: str, steps: int, repeats: int) -> list[float]:
 def act_case(case: str, batch: int, repeats: int) -> list[float]:
     rng = np.random.default_rng(0)
     observations = rng.normal(size=(EPISODE_STEPS, batch, OBS)).astype(np.float32)
-    if case == "hdt":
+    if case in ("hdt", "hdt_cached"):
         from benchmarks.bench_agent import synthetic_dataset
         from hdt_agent import HDTAgent
 
-        agent = HDTAgent(synthetic_dataset(20_000), seed=0, device="cpu")
+        agent = HDTAgent(synthetic_dataset(20_000), seed=0, device="cpu",
+                         context_keep=K // 2 if case == "hdt_cached" else None)
 
         def rollout():
             state = None
@@ -194,7 +198,7 @@ def main() -> None:
 
     def show(label: str, result: dict, unit: str) -> None:
         v = result["values"]
-        print(f"  {label:34s} {statistics.median(v):8.2f} {unit} (min {min(v):.2f}, "
+        print(f"  {label:44s} {statistics.median(v):8.2f} {unit} (min {min(v):.2f}, "
               f"max {max(v):.2f})  peak RSS {result['peak_rss_mb']:.0f} MB")
 
     print(f"torch {torch.__version__}, {args.threads} threads, CPU, batch {B}, K={K}, "
@@ -204,16 +208,33 @@ def main() -> None:
     for name, result in train.items():
         show(name, result, "steps/s")
     med = {k: statistics.median(r["values"]) for k, r in train.items()}
+    targets = {
+        "HDT train steps/s >= 2.0x peer two-DT": med["hdt"] / med["peer_2dt"] >= 2.0,
+        "DT train steps/s >= 1.5x peer DT": med["dt"] / med["peer_dt"] >= 1.5,
+        "HDT training peak RSS <= peer two-DT": (train["hdt"]["peak_rss_mb"]
+                                                 <= train["peer_2dt"]["peak_rss_mb"]),
+    }
     print(f"  ratio HDT / peer two-DT proxy: {med['hdt'] / med['peer_2dt']:.2f}x (target 2.0x)")
     print(f"  ratio DT / peer DT:            {med['dt'] / med['peer_dt']:.2f}x (target 1.5x)")
     print(f"acting, whole {EPISODE_STEPS}-step rollouts (ms per env step, lower is better)")
+    cached_ms = {}
     for batch in (1, 10, 100):
-        ours, peer = measure(f"act:hdt@{batch}"), measure(f"act:peer@{batch}")
-        show(f"HDT predict, batch {batch}", ours, "ms")
-        show(f"peer two DTs, batch {batch}", peer, "ms")
-        o, p = statistics.median(ours["values"]), statistics.median(peer["values"])
-        print(f"  batch {batch}: {batch / o * 1e3:,.0f} vs {batch / p * 1e3:,.0f} env steps/s, "
-              f"ratio {p / o:.2f}x")
+        runs = {label: measure(f"act:{case}@{batch}") for label, case in (
+            ("HDT predict, sliding window", "hdt"),
+            ("HDT predict, KV cache keep K/2", "hdt_cached"), ("peer two DTs", "peer"))}
+        for label, result in runs.items():
+            show(f"{label}, batch {batch}", result, "ms")
+        o, c, p = (statistics.median(r["values"]) for r in runs.values())
+        cached_ms[batch] = c
+        print(f"  batch {batch}: env steps/s sliding {batch / o * 1e3:,.0f}, cached "
+              f"{batch / c * 1e3:,.0f}, peer {batch / p * 1e3:,.0f}; ratio to peer "
+              f"{p / o:.2f}x sliding, {p / c:.2f}x cached")
+    targets["HDT predict (cached) <= 1 ms per env step at batch 1"] = cached_ms[1] <= 1.0
+    targets["HDT predict (cached) >= 5,000 env steps/s at batch 100"] = (
+        100 / cached_ms[100] * 1e3 >= 5000)
+    print("targets (issue: performance against the DT peer)")
+    for name, met in targets.items():
+        print(f"  {'met   ' if met else 'MISSED'} {name}")
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from stable_baselines3.common.utils import configure_logger, get_device, set_ran
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
+from hdt_agent.models import KVCache
 from hdt_agent.save_format import (
     AgentFileError,
     check_optimizer,
@@ -62,6 +63,8 @@ class OfflineConfig:
 
     batch_size: int = 64  # windows per gradient step
     context_length: int = 20  # K, steps per window and in the rollout context
+    # Steps a full rollout context restarts from (RolloutContext); None: K, the sliding window.
+    context_keep: int | None = None
     learning_rate: float = 1e-4  # AdamW
     weight_decay: float = 1e-4  # AdamW
     warmup_steps: int = 10_000  # linear learning-rate warm-up, in gradient steps
@@ -76,6 +79,9 @@ class OfflineConfig:
                     "learning_rate": self.learning_rate, "grad_clip": self.grad_clip}
         non_negative = {"weight_decay": self.weight_decay, "warmup_steps": self.warmup_steps}
         problems = [f"{k} must be > 0, got {v!r}" for k, v in positive.items() if not v > 0]
+        if self.context_keep is not None and not 1 <= self.context_keep <= self.context_length:
+            problems.append(f"context_keep must be between 1 and context_length "
+                            f"{self.context_length}, got {self.context_keep!r}")
         problems += [f"{k} must be >= 0, got {v!r}" for k, v in non_negative.items()
                      if not v >= 0]
         if self.max_timestep is not None and self.max_timestep < 1:
@@ -144,26 +150,41 @@ def make_config(config_class: type, hyperparameters: Mapping[str, Any]):
 
 
 class RolloutContext:
-    """The last K steps of every env's episode, as tensors, left-padded like training windows.
+    """Every env's recent steps, as tensors, left-padded like training windows.
 
     This is the recurrent ``state`` that :meth:`OfflineAgent.predict` takes and returns, SB3's
     convention for recurrent policies: pass it back on the next call, with ``episode_start``
     marking envs whose episode just began.
 
+    The context grows from an episode's first step to K steps; the step after that starts it
+    again from the last ``keep`` steps. ``keep = K`` is the classic sliding window of the last
+    K steps, recomputed every step. A smaller ``keep`` lets the networks reuse their cached
+    keys and values until the next restart (a context of ``keep`` to K steps, each a prefix of
+    a training window), which is several times cheaper per step.
+
     :param n_envs: number of parallel envs.
     :param context_length: K.
     :param widths: per field name, its width (e.g. ``{"state": 4, "subgoal": 4, "action": 2}``).
     :param device: where the tensors live.
+    :param keep: steps a full context restarts from, 1 to K (default K).
     """
 
     def __init__(self, n_envs: int, context_length: int, widths: Mapping[str, int],
-                 device: torch.device) -> None:
+                 device: torch.device, keep: int | None = None) -> None:
+        keep = context_length if keep is None else keep
+        if not 1 <= keep <= context_length:
+            raise ValueError(f"keep must be between 1 and the context length {context_length}, "
+                             f"got {keep}")
         self.n_envs = n_envs
+        self.keep = keep
         self.fields = {k: torch.zeros(n_envs, context_length, w, device=device)
                        for k, w in widths.items()}
         self.timesteps = torch.zeros(n_envs, context_length, dtype=torch.long, device=device)
         self.mask = torch.zeros(n_envs, context_length, dtype=torch.bool, device=device)
         self.t = torch.zeros(n_envs, dtype=torch.long, device=device)  # next step's timestep
+        self.length = np.zeros(n_envs, dtype=np.int64)  # steps in each env's context
+        self.fresh = np.ones(n_envs, dtype=bool)  # context (re)started at the last push
+        self.caches: dict[str, KVCache] = {}  # per network, filled by its act()
 
     def reset(self, envs: np.ndarray) -> None:
         """Clear the history of the envs where ``envs`` (bool, (n_envs,)) is True."""
@@ -173,6 +194,7 @@ class RolloutContext:
         self.timesteps[index] = 0
         self.mask[index] = False
         self.t[index] = 0
+        self.length[envs] = 0
 
     def push(self, **values: torch.Tensor) -> None:
         """Start a new step: shift history left and write the given fields (others zero)."""
@@ -184,6 +206,13 @@ class RolloutContext:
         self.mask[:] = self.mask.roll(-1, dims=1)
         self.mask[:, -1] = True
         self.t += 1
+        K = self.mask.shape[1]
+        restart = self.length == K
+        self.fresh = restart | (self.length == 0)
+        self.length = np.where(restart, self.keep, self.length + 1)
+        if self.keep < K and restart.any():
+            rows = torch.as_tensor(np.flatnonzero(restart), device=self.mask.device)
+            self.mask[rows, :K - self.keep] = False
 
     def set_last(self, name: str, value: torch.Tensor) -> None:
         """Fill field ``name`` of the current step (e.g. the sub-goal once predicted)."""
@@ -339,6 +368,16 @@ class OfflineAgent:
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         """Push the normalised ``states`` (n, obs_dim) into ``context``; return actions."""
         raise NotImplementedError
+
+    def _predict_current(self, name: str, context: RolloutContext,
+                         inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Sequence network ``name``'s prediction for the context's current step, (n, out),
+        through the network's key/value cache kept in the context."""
+        net = self.networks[name]
+        if name not in context.caches:
+            context.caches[name] = net.new_cache(context.n_envs, context.mask.shape[1])
+        return net.act(inputs, context.timesteps, context.mask, context.fresh,
+                       context.caches[name])
 
     # ------------------------------------------------------------------ env and data
 
@@ -625,7 +664,7 @@ class OfflineAgent:
         context = self._context if state is None else state
         if context is None or context.n_envs != n:
             context = RolloutContext(n, self.config.context_length, self._context_widths(),
-                                     self.device)
+                                     self.device, keep=self.config.context_keep)
         if episode_start is not None:
             context.reset(_episode_starts(episode_start, n))
         max_t = self.data_stats["max_timestep"]

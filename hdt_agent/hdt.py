@@ -129,17 +129,15 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
         else:
             context.push(state=states)
         f = context.fields
-        subgoal = self.networks["high_level"](
-            {"state": f["state"], "subgoal": f["subgoal"]}, context.timesteps, context.mask,
-            last_only=True)[:, -1]
+        subgoal = self._predict_current("high_level", context,
+                                        {"state": f["state"], "subgoal": f["subgoal"]})
         context.set_last("subgoal", subgoal)
         return subgoal
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         self._propose_subgoal(context, states)
-        actions = self.networks["low_level"](
-            self._low_level_inputs(context.fields), context.timesteps, context.mask,
-            last_only=True)[:, -1]
+        actions = self._predict_current("low_level", context,
+                                        self._low_level_inputs(context.fields))
         context.set_last("action", actions)
         return actions
 

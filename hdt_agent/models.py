@@ -16,17 +16,24 @@ DT, no return  (s_t, a_t)                  s_t             a_t
 
 The low level uses the standard DT order with a_t after s_t: the authors' code feeds
 (g_t, s_t, a_{t-1}), which hides the latest action from later steps for no gain.
+
+Acting goes through :meth:`TokenSequenceModel.act`, which keeps every layer's keys and values
+in a :class:`KVCache` so that a step embeds and attends only its new tokens. A cache is exact
+only while the context grows, so a rollout context that reaches K steps restarts from its last
+few (``context_keep`` in :class:`~hdt_agent.base.RolloutContext`); between restarts each step
+costs a few tokens instead of K steps.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel"]
+__all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel", "KVCache"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +43,43 @@ class TrunkConfig:
     n_heads: int = 1  # attention heads (embed_dim must divide by it)
     dropout: float = 0.1  # on embeddings, attention weights and residual branches
     max_timestep: int = 1000  # episode steps the timestep embedding covers
+
+
+def additive_mask(allowed: torch.Tensor) -> torch.Tensor:
+    """A boolean attention mask as the float one attention adds (0 or -inf), built once per
+    forward rather than converted again in every layer."""
+    return torch.zeros(allowed.shape, device=allowed.device).masked_fill_(~allowed, float("-inf"))
+
+
+@dataclass
+class LayerKV:
+    """One layer's cached keys and values, (B, nh, S, hs), and the slots new tokens fill."""
+
+    keys: torch.Tensor
+    values: torch.Tensor
+    slots: torch.Tensor  # (m,) int64: where the m new tokens' keys and values go
+
+
+class KVCache:
+    """Every layer's keys and values of a rollout context, for a batch of envs.
+
+    The slots form a ring of K step groups shared by all envs (every env advances one step per
+    call): group ``(step) % K`` holds that step's tokens in token order. Attention ignores the
+    order of keys, so only ``valid`` (B, K * tokens_per_step) says which slots are in an env's
+    context.
+    """
+
+    def __init__(self, n_envs: int, context_length: int, tokens_per_step: int,
+                 config: TrunkConfig, device: torch.device) -> None:
+        slots = context_length * tokens_per_step
+        hs = config.embed_dim // config.n_heads
+        shape = (n_envs, config.n_heads, slots, hs)
+        self.keys = [torch.zeros(shape, device=device) for _ in range(config.n_layers)]
+        self.values = [torch.zeros(shape, device=device) for _ in range(config.n_layers)]
+        self.valid = torch.zeros(n_envs, slots, dtype=torch.bool, device=device)
+        self.context_length = context_length
+        self.tokens_per_step = tokens_per_step
+        self.group = -1  # ring group of the current step
 
 
 class CausalSelfAttention(nn.Module):
@@ -51,8 +95,9 @@ class CausalSelfAttention(nn.Module):
         self.resid_dropout = nn.Dropout(config.dropout)
 
     def forward(self, x: torch.Tensor, attn_mask: torch.Tensor,
-                rows: torch.Tensor | None = None) -> torch.Tensor:
-        """Attend from every token, or only from the tokens at positions ``rows``."""
+                rows: torch.Tensor | None = None, kv: LayerKV | None = None) -> torch.Tensor:
+        """Attend from every token, or only from the tokens at positions ``rows``. With
+        ``kv``, x's keys and values first go into the cache and attention spans the cache."""
         B, L, C = x.shape
         hs = C // self.n_heads
         q, k, v = self.qkv(x).split(C, dim=2) if rows is None else (
@@ -60,6 +105,9 @@ class CausalSelfAttention(nn.Module):
             *F.linear(x, self.qkv.weight[C:], self.qkv.bias[C:]).split(C, dim=2))
         q = q.view(B, -1, self.n_heads, hs).transpose(1, 2)  # (B, nh, Lq, hs)
         k, v = (t.view(B, L, self.n_heads, hs).transpose(1, 2) for t in (k, v))  # (B, nh, L, hs)
+        if kv is not None:
+            kv.keys[:, :, kv.slots], kv.values[:, :, kv.slots] = k, v
+            k, v = kv.keys, kv.values
         y = F.scaled_dot_product_attention(  # (B, nh, Lq, hs)
             q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
         )
@@ -87,12 +135,12 @@ class Block(nn.Module):
         self.mlp = MLP(config)
 
     def forward(self, x: torch.Tensor, attn_mask: torch.Tensor,
-                rows: torch.Tensor | None = None) -> torch.Tensor:
+                rows: torch.Tensor | None = None, kv: LayerKV | None = None) -> torch.Tensor:
         """With ``rows``, only those tokens' outputs are computed (keys see every token)."""
         if rows is None:
-            x = x + self.attn(self.ln_1(x), attn_mask)
+            x = x + self.attn(self.ln_1(x), attn_mask, kv=kv)
         else:
-            x = x[:, rows] + self.attn(self.ln_1(x), attn_mask[:, :, rows], rows)
+            x = x[:, rows] + self.attn(self.ln_1(x), attn_mask[:, :, rows], rows, kv)
         return x + self.mlp(self.ln_2(x))
 
 
@@ -119,11 +167,18 @@ class CausalTransformer(nn.Module):
         L = tokens.shape[1]
         causal = torch.ones(L, L, dtype=torch.bool, device=tokens.device).tril()
         eye = torch.eye(L, dtype=torch.bool, device=tokens.device)
-        attn_mask = (causal & (token_mask[:, None, :] | eye))[:, None]  # (B, 1, L, L)
+        attn_mask = additive_mask(causal & (token_mask[:, None, :] | eye))[:, None]  # (B,1,L,L)
+        return self.run(tokens, attn_mask, rows)
+
+    def run(self, tokens: torch.Tensor, attn_mask: torch.Tensor, rows: torch.Tensor | None,
+            kv: list[LayerKV] | None = None) -> torch.Tensor:
+        """The blocks on ``tokens`` under an additive (B, 1, L, L or S) mask, optionally through
+        per-layer caches ``kv`` (then the mask's columns are the cache's slots)."""
+        kv = kv or [None] * len(self.blocks)
         x = self.drop(tokens)
-        for block in self.blocks[:-1]:
-            x = block(x, attn_mask)
-        return self.ln_f(self.blocks[-1](x, attn_mask, rows))
+        for block, layer_kv in zip(self.blocks[:-1], kv[:-1], strict=True):
+            x = block(x, attn_mask, kv=layer_kv)
+        return self.ln_f(self.blocks[-1](x, attn_mask, rows, kv[-1]))
 
 
 class TokenSequenceModel(nn.Module):
@@ -172,15 +227,101 @@ class TokenSequenceModel(nn.Module):
         """:param inputs: per token name, (B, K, width). :param timesteps: (B, K) int64.
         :param mask: (B, K) bool, True on real steps. :param last_only: predict only for the
         last step (acting). :return: (B, K, out_dim), or (B, 1, out_dim) with ``last_only``."""
-        B, K = timesteps.shape
+        K = timesteps.shape[1]
         n = len(self.token_names)
-        time = self.embed_timestep(timesteps)  # (B, K, C)
-        tokens = torch.stack([self.embed[k](inputs[k]) + time for k in self.token_names], dim=2)
-        tokens = self.embed_ln(tokens.reshape(B, K * n, -1))  # (B, K*n, C): step-major order
+        tokens = self._embed(inputs, timesteps)
         token_mask = mask.repeat_interleave(n, dim=1)
         steps = torch.arange(K - 1 if last_only else 0, K, device=tokens.device)
-        h = self.trunk(tokens, token_mask, rows=steps * n + self.read_index)  # (B, K or 1, C)
+        return self._read(self.trunk(tokens, token_mask, rows=steps * n + self.read_index))
+
+    def _embed(self, inputs: dict[str, torch.Tensor], timesteps: torch.Tensor) -> torch.Tensor:
+        """(B, K * n, C) tokens in step-major order."""
+        B, K = timesteps.shape
+        time = self.embed_timestep(timesteps)  # (B, K, C)
+        tokens = torch.stack([self.embed[k](inputs[k]) + time for k in self.token_names], dim=2)
+        return self.embed_ln(tokens.reshape(B, K * len(self.token_names), -1))
+
+    def _read(self, h: torch.Tensor) -> torch.Tensor:
         out = self.head(h)
         if self.squash:
             out = self.out_centre + self.out_half_range * torch.tanh(out)
         return out
+
+    def new_cache(self, n_envs: int, context_length: int) -> KVCache:
+        """An empty cache for :meth:`act` on ``n_envs`` envs and a K-step context."""
+        return KVCache(n_envs, context_length, len(self.token_names), self.trunk.config,
+                       self.head.weight.device)
+
+    def act(
+        self,
+        inputs: dict[str, torch.Tensor],
+        timesteps: torch.Tensor,
+        mask: torch.Tensor,
+        fresh: np.ndarray,
+        cache: KVCache,
+    ) -> torch.Tensor:
+        """The last step's prediction, equal to ``forward(..., last_only=True)[:, -1]``.
+
+        Call once per env step with the context's window (``inputs``, ``timesteps``, ``mask``
+        as for :meth:`forward`, the current step last; tokens after the read token of the
+        current step are not used). Envs whose context continues the previous call's by one
+        step run only their new tokens against the cache; envs marked ``fresh`` (a new episode
+        or a restarted context) recompute their whole context into it.
+
+        :param fresh: (B,) bool, True where the context does not extend the previous call's.
+        :param cache: this model's cache for these envs, from :meth:`new_cache`.
+        :return: (B, out_dim).
+        """
+        n, r = len(self.token_names), self.read_index
+        K = cache.context_length
+        cache.group = (cache.group + 1) % K
+        out = torch.empty(mask.shape[0], self.head.out_features, device=mask.device)
+        fresh_rows, continuing = np.flatnonzero(fresh), np.flatnonzero(~fresh)
+        if len(continuing):
+            # New tokens: the previous step's tokens after its read token, then the current
+            # step's up to its read token, which is last.
+            rows = slice(None) if len(continuing) == len(fresh) else continuing
+            tokens = self._embed({k: v[rows, -2:] for k, v in inputs.items()},
+                                 timesteps[rows, -2:])
+            slots = (torch.arange(n, device=mask.device) + (cache.group - 1) * n + r + 1) % (K * n)
+            out[continuing] = self._extend(
+                cache, continuing, tokens[:, r + 1:n + r + 1], slots, cache.valid,
+                torch.ones(len(continuing), n, dtype=torch.bool, device=mask.device))
+        if len(fresh_rows):
+            steps = int(mask[fresh_rows].sum(1).max())
+            m = steps * n - (n - r - 1)  # the context's tokens up to the current read token
+            tokens = self._embed({k: v[fresh_rows, -steps:] for k, v in inputs.items()},
+                                 timesteps[fresh_rows, -steps:])[:, :m]
+            slots = (torch.arange(m, device=mask.device) + (cache.group + 1 - steps) * n) % (K * n)
+            real = mask[fresh_rows, -steps:].repeat_interleave(n, dim=1)[:, :m]
+            out[fresh_rows] = self._extend(cache, fresh_rows, tokens, slots,
+                                           torch.zeros_like(cache.valid), real)
+        return out
+
+    def _extend(self, cache: KVCache, rows: np.ndarray, tokens: torch.Tensor,
+                slots: torch.Tensor, keep: torch.Tensor, real: torch.Tensor) -> torch.Tensor:
+        """Run ``tokens`` (b, m, C) of envs ``rows`` into ``slots`` of the cache, attending to
+        the kept slots (``keep``, (B, S), updated in place) and causally to each other (``real``,
+        (b, m): which new tokens are real steps; padded ones attend to themselves only, as in
+        forward). Slots outside an env's context are never valid: a fresh context starts from
+        no valid slot, and a continuing one only adds its new tokens."""
+        whole = len(rows) == cache.valid.shape[0]
+        index = torch.as_tensor(rows, device=tokens.device)
+        keep = keep if whole else keep[index]
+        m = len(slots)
+        causal = torch.ones(m, m, dtype=torch.bool, device=tokens.device).tril()
+        eye = torch.eye(m, dtype=torch.bool, device=tokens.device)
+        attn_mask = keep[:, None, :].repeat(1, m, 1)  # (b, m, S)
+        attn_mask[:, :, slots] = causal & (real[:, None, :] | eye)
+        layers = [LayerKV(k if whole else k[index], v if whole else v[index], slots)
+                  for k, v in zip(cache.keys, cache.values, strict=True)]
+        h = self.trunk.run(tokens, additive_mask(attn_mask)[:, None],
+                           torch.tensor([m - 1], device=tokens.device), layers)
+        keep[:, slots] = real
+        if whole:
+            cache.valid = keep
+        else:
+            cache.valid[index] = keep
+            for layer, k, v in zip(layers, cache.keys, cache.values, strict=True):
+                k[index], v[index] = layer.keys, layer.values
+        return self._read(h[:, 0])

@@ -229,3 +229,49 @@ def test_not_an_agent_file(tmp_path):
     path.write_bytes(b"not a zip")
     with pytest.raises(AgentFileError, match="not a zip archive"):
         HDTAgent.load(path)
+
+
+@pytest.mark.parametrize("keep", [None, 1, 3])
+def test_predict_equals_both_levels_run_on_the_defined_context(keep):
+    """The cached rollout against the straightforward one: at every step both transformers run
+    on the context as RolloutContext defines it (from the episode's start up to K steps, then
+    restarted from the last ``keep``), rebuilt here from plain lists."""
+    K = 5
+    rng = np.random.default_rng(0)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(80, 3)), rng.uniform(-1, 1, (80, 2)), rng.normal(size=80),
+        terminations=np.arange(80) % 40 == 39, action_space=spaces.Box(-1, 1, (2,)))
+    agent = HDTAgent(data, seed=0, context_length=K, context_keep=keep, embed_dim=16,
+                     n_layers=2, dropout=0.0)
+    high, low = agent.networks["high_level"], agent.networks["low_level"]
+    mean, std = agent.state_mean, agent.state_std
+    states, subgoals, actions, length = [], [], [], 0
+    for t in range(23):
+        obs = rng.normal(size=3).astype(np.float32)
+        action, _ = agent.predict(obs, episode_start=np.array([t == 0]))
+        length = (keep or K) if length == K else length + 1
+        states.append((torch.as_tensor(obs) - mean) / std)
+        pad = K - length
+        timesteps = torch.cat([torch.zeros(pad, dtype=torch.long),
+                               torch.arange(t + 1 - length, t + 1)])[None]
+        mask = (torch.arange(K) >= pad)[None]
+        with torch.no_grad():
+            g = high({"state": _window(states, 3, t, length, K),
+                      "subgoal": _window(subgoals, 3, t, length, K)}, timesteps, mask,
+                     last_only=True)[0, -1]
+            subgoals.append(g)
+            a = low({"subgoal": _window(subgoals, 3, t, length, K),
+                     "state": _window(states, 3, t, length, K),
+                     "action": _window(actions, 2, t, length, K)}, timesteps, mask,
+                    last_only=True)[0, -1]
+            actions.append(a)
+        np.testing.assert_allclose(action, a.numpy(), atol=1e-5, rtol=1e-5)
+
+
+def _window(rows, width, t, length, K):
+    """Steps t+1-length .. t of a per-step list, left-padded to K and zero where not yet known
+    (the current step's action)."""
+    known = rows[t + 1 - length:t + 1]
+    known = torch.stack(known) if known else torch.zeros(0, width)
+    return torch.cat([torch.zeros(K - length, width), known,
+                      torch.zeros(length - len(known), width)])[None]

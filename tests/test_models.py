@@ -80,3 +80,55 @@ def test_tanh_head_respects_bounds():
     with torch.no_grad():
         out = net(x, t, mask)
     assert (out[..., 0].abs() <= 2).all() and (out[..., 1] >= 0).all() and (out[..., 1] <= 1).all()
+
+
+def rollout(net, n_envs, K, keep, steps, reset_rate, seed, device="cpu"):
+    """Drive ``act`` through a rollout with random episode starts; at every step compare it
+    with ``forward`` on the same window (the straightforward computation)."""
+    from hdt_agent.base import RolloutContext
+
+    g = torch.Generator().manual_seed(seed)
+    context = RolloutContext(n_envs, K, TOKENS, torch.device(device), keep=keep)
+    cache = net.new_cache(n_envs, K)
+    worst, kinds = 0.0, set()
+    for t in range(steps):
+        starts = (torch.rand(n_envs, generator=g) < reset_rate).numpy() | (t == 0)
+        context.reset(starts)
+        context.push(state=torch.randn(n_envs, 5, generator=g).to(device),
+                     subgoal=torch.randn(n_envs, 5, generator=g).to(device))
+        kinds.add((bool(context.fresh.any()), bool(context.fresh.all())))
+        with torch.inference_mode():
+            fast = net.act(context.fields, context.timesteps, context.mask, context.fresh, cache)
+            expected = net(context.fields, context.timesteps, context.mask, last_only=True)[:, -1]
+        worst = max(worst, (fast - expected).abs().max().item())
+        context.set_last("action", fast)
+    return worst, kinds
+
+
+def test_cached_act_equals_forward_on_the_same_context():
+    """Every restart length, mixed batches of fresh and continuing envs, episode starts."""
+    net = model()
+    for keep in (1, 3, 6):
+        worst, kinds = rollout(net, n_envs=5, K=6, keep=keep, steps=40, reset_rate=0.1, seed=keep)
+        assert worst < 1e-5, (keep, worst)
+        assert {(True, False), (False, False)} <= kinds  # mixed and all-continuing calls ran
+
+
+def test_cached_act_single_env_long_episode():
+    net = model()
+    worst, kinds = rollout(net, n_envs=1, K=6, keep=2, steps=60, reset_rate=0.0, seed=0)
+    assert worst < 1e-5 and kinds == {(True, True), (False, False)}
+
+
+def test_context_restarts_from_keep_steps():
+    from hdt_agent.base import RolloutContext
+
+    context = RolloutContext(1, 4, {"state": 1}, torch.device("cpu"), keep=2)
+    lengths, fresh = [], []
+    for t in range(9):
+        context.push(state=torch.full((1, 1), float(t)))
+        lengths.append(int(context.mask.sum()))
+        fresh.append(bool(context.fresh[0]))
+    assert lengths == [1, 2, 3, 4, 2, 3, 4, 2, 3]
+    assert fresh == [True, False, False, False, True, False, False, True, False]
+    assert context.fields["state"][0, -2:, 0].tolist() == [7.0, 8.0]  # the last two steps

@@ -19,15 +19,17 @@ SPACE = spaces.Dict({"position": spaces.Box(-np.inf, np.inf, (2,)),
                      "goal": spaces.Box(-np.inf, np.inf, (1,))})
 
 
-@pytest.fixture(scope="module")
-def agent():
-    """Untrained (random weights), so its actions depend on every token of the context."""
+@pytest.fixture(scope="module", params=[None, 2], ids=["sliding", "keep2"])
+def agent(request):
+    """Untrained (random weights), so its actions depend on every token of the context; with
+    the sliding window and with a context that restarts from 2 steps (key/value cache)."""
     rng = np.random.default_rng(0)
     episodes = [{"observations": {k: rng.normal(size=(T + 1, *s.shape)) for k, s in SPACE.items()},
                  "actions": rng.uniform(-1, 1, (T, 2)), "rewards": rng.normal(size=T)}
                 for T in (6, 9)]
     data = TrajectoryDataset.from_episodes(episodes, SPACE, spaces.Box(-1, 1, (2,)))
-    return HDTAgent(data, seed=0, context_length=K, embed_dim=16, n_layers=2, dropout=0.0)
+    return HDTAgent(data, seed=0, context_length=K, embed_dim=16, n_layers=2, dropout=0.0,
+                    context_keep=request.param)
 
 
 def observation(rng, n, key_order):
@@ -40,7 +42,8 @@ def single_env_actions(agent, observations, starts):
     actions, context = [], None
     for obs, start in zip(observations, starts, strict=True):
         if context is None or start:
-            context = RolloutContext(1, K, agent._context_widths(), agent.device)
+            context = RolloutContext(1, K, agent._context_widths(), agent.device,
+                                     keep=agent.config.context_keep)
         action, context = agent.predict(obs, state=context)
         actions.append(action)
     return np.array(actions)

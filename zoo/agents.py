@@ -98,8 +98,7 @@ class DTAgent(ReturnConditionedMixin, OfflineAgent):
             context.push(state=states, rtg=self._next_returns_to_go(context))
         else:
             context.push(state=states)
-        actions = self.networks["policy"](context.fields, context.timesteps, context.mask,
-                                          last_only=True)[:, -1]
+        actions = self._predict_current("policy", context, context.fields)
         context.set_last("action", actions)
         return actions
 
