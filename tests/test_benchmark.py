@@ -64,6 +64,24 @@ def test_summary_table_and_curves(umaze_dataset, tmp_path):
     assert (tmp_path / "results" / "curve_test_pointmaze_umaze-v0.png").stat().st_size > 1000
 
 
+def test_paper_shaped_tables_put_ours_beside_the_papers(tmp_path):
+    def result(algo, dataset, best, seed):
+        return {"algo": algo, "dataset": dataset, "seed": seed, "steps": 10, "best_return": best,
+                "best_step": 10, "final_return": best, "curve": [[10, best]]}
+
+    hopper = "hdt/hopper/medium-v0"
+    results = [result("hdt", hopper, 100.0, 0), result("hdt", hopper, 300.0, 1),
+               result("dt", hopper, 50.0, 0), result("dt-noreturn", hopper, 7.0, 0),
+               result("bc", "other/set-v0", 1.0, 0)]
+    text = summarize(results, tmp_path, "pytest").read_text()
+    assert ("| hdt/hopper/medium-v0 | Hopper medium | 200.0 ± 100.0 (2) [3071] | "
+            "50.0 ± 0.0 (1) [2557] | - [1969] |") in text
+    assert ("| hdt/hopper/medium-v0 | Hopper medium | 50.0 ± 0.0 (1) [2557] | - [2303] | "
+            "- [2036] | 7.0 ± 0.0 (1) [300] |") in text
+    assert "Table 2" not in text  # only one of its algorithms ran
+    assert "other/set-v0 | -" not in text  # a dataset with one algorithm gets no comparison
+
+
 def test_unknown_algorithm():
     with pytest.raises(KeyError, match="unknown algorithm 'gpt'"):
         train_run(RunSpec("gpt", DATASET))

@@ -50,6 +50,63 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
 }
 
 
+# The paper's best returns (Correia & Alexandre, best evaluation over 100k steps) for the tasks
+# our datasets mirror: its Table 3 (HDT, DT, BC), Table 1 (DT's desired return: the dataset's
+# best, half of it, 10000, none) and Table 2 (HDT without and with desired returns, the best).
+PAPER_TASKS = {"hdt/pointmaze/medium-v0": "Maze 2D medium", "hdt/hopper/medium-v0": "Hopper medium",
+               "hdt/halfcheetah/medium-v0": "Half-Cheetah medium",
+               "hdt/walker2d/medium-v0": "Walker 2D medium", "hdt/ant/medium-v0": "Ant medium"}
+PAPER_TABLES: list[tuple[str, dict[str, str], dict[str, dict[str, float]]]] = [
+    ("Table 3: HDT against DT and BC", {"hdt": "HDT", "dt": "DT", "bc": "BC"}, {
+        "Maze 2D medium": {"hdt": 188, "dt": 68, "bc": 37},
+        "Hopper medium": {"hdt": 3071, "dt": 2557, "bc": 1969},
+        "Half-Cheetah medium": {"hdt": 5205, "dt": 5095, "bc": 5198},
+        "Walker 2D medium": {"hdt": 3879, "dt": 3711, "bc": 3723},
+        "Ant medium": {"hdt": 3993, "dt": 3943, "bc": 3952}}),
+    ("Table 1: does DT rely on desired returns?",
+     {"dt": "DT, best return", "dt-half": "DT, half", "dt-10000": "DT, 10000",
+      "dt-noreturn": "DT w/o returns"}, {
+        "Hopper medium": {"dt": 2557, "dt-half": 2303, "dt-10000": 2036, "dt-noreturn": 300},
+        "Half-Cheetah medium": {"dt": 5092, "dt-half": 5095, "dt-10000": 4953,
+                                "dt-noreturn": 47},
+        "Walker 2D medium": {"dt": 3711, "dt-half": 3619, "dt-10000": 3100,
+                             "dt-noreturn": 149}}),
+    ("Table 2: does HDT replace desired returns?",
+     {"hdt": "HDT", "hdt-rtg": "HDT with desired returns (best)"}, {
+        "Hopper medium": {"hdt": 3071, "hdt-rtg": 1198},
+        "Half-Cheetah medium": {"hdt": 5205, "hdt-rtg": 5002},
+        "Walker 2D medium": {"hdt": 3879, "hdt-rtg": 3516}}),
+    ("Sub-goal selector ablation (not in the paper)",
+     {"hdt": "reward rate (paper)", "hdt-fixed": "fixed horizon", "hdt-final": "final state"},
+     {}),
+]
+
+
+def _paper_tables(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    """The paper's tables, in its shape, for the datasets where two or more of a table's
+    algorithms ran: best return, mean ± std over seeds (n), the paper's in brackets."""
+    lines = []
+    for title, columns, paper in PAPER_TABLES:
+        rows = []
+        for dataset_id in sorted({d for d, _ in groups}):
+            if sum((dataset_id, algo) in groups for algo in columns) < 2:
+                continue
+            task = PAPER_TASKS.get(dataset_id, "-")
+            cells = []
+            for algo in columns:
+                runs = groups.get((dataset_id, algo))
+                best = np.array([r["best_return"] for r in runs]) if runs else None
+                ours = f"{best.mean():.1f} ± {best.std():.1f} ({len(runs)})" if runs else "-"
+                theirs = paper.get(task, {}).get(algo)
+                cells.append(ours + (f" [{theirs:g}]" if theirs is not None else ""))
+            rows.append(f"| {dataset_id} | {task} | " + " | ".join(cells) + " |")
+        if rows:
+            lines += ["", f"### {title}", "",
+                      "| dataset | paper's task | " + " | ".join(columns.values()) + " |",
+                      "|---|---|" + "---|" * len(columns), *rows]
+    return lines
+
+
 @dataclasses.dataclass(frozen=True)
 class RunSpec:
     """One training run and its evaluation protocol.
@@ -250,6 +307,12 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
         lines.append(f"| {dataset_id} | {algo} | {len(runs)} | {runs[0]['steps']} | "
                      f"{best.mean():.2f} ± {best.std():.2f} | {final.mean():.2f} ± "
                      f"{final.std():.2f} | {normalised} |")
+    paper_tables = _paper_tables(groups)
+    if paper_tables:
+        lines += ["", "## In the paper's shape", "",
+                  "Best return during training, mean ± std over seeds (number of seeds); the "
+                  "paper's value, at 100k steps, in brackets where it has the task."]
+        lines += paper_tables
     for dataset_id in sorted({d for d, _ in groups}):
         figure, axis = plt.subplots(figsize=(6, 4))
         for (d, algo), runs in sorted(groups.items()):
