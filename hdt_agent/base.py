@@ -734,20 +734,24 @@ class OfflineAgent:
         :param env: evaluation env; checked against the saved spaces.
         :param device: where to put the networks.
         :param dataset: demonstrations to continue training on (optional).
-        :param kwargs: ``verbose``, ``tensorboard_log``.
+        :param kwargs: ``verbose``, ``tensorboard_log``, and ``context_keep``, which sets how
+            the agent acts (see :class:`RolloutContext`) in place of the saved value.
         :raises FileNotFoundError: if there is no such file.
         :raises AgentFileError: on a file that is not a readable agent of this class, naming
             what is wrong.
         :raises ValueError: if ``env`` or ``dataset`` does not match the agent's spaces.
         """
-        unknown = sorted(set(kwargs) - {"verbose", "tensorboard_log"})
+        unknown = sorted(set(kwargs) - {"verbose", "tensorboard_log", "context_keep"})
         if unknown:
             raise TypeError(f"unexpected arguments {unknown} for {cls.__name__}.load; the "
                             "hyper-parameters come from the file")
         metadata, weights, optim_tensors, optim_groups = read_agent_file(path)
         fields = _parse_metadata(cls, path, metadata)
+        config = fields["config"]
+        if "context_keep" in kwargs:
+            config = dataclasses.replace(config, context_keep=kwargs["context_keep"])
         agent = cls.__new__(cls)
-        agent._setup_fields(fields["config"], fields["observation_space"],
+        agent._setup_fields(config, fields["observation_space"],
                             fields["action_space"], fields["state_mean"], fields["state_std"],
                             fields["data_stats"], fields["seed"], device,
                             kwargs.get("verbose", 0), kwargs.get("tensorboard_log"))

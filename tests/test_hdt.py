@@ -117,6 +117,28 @@ def test_save_load_gives_identical_predictions(trained, tmp_path):
         assert torch.equal(loaded.optimizers[name].state_dict()["state"][0]["exp_avg"], before)
 
 
+def test_load_with_a_cached_context(trained, tmp_path):
+    """context_keep on load changes how the agent acts, not its weights: it acts as an agent
+    built with that setting, and differs from the sliding window once the context restarts."""
+    path = trained.save(tmp_path / "hdt")
+    K = trained.config.context_length
+    cached = HDTAgent.load(path, device="cpu", context_keep=K // 2)
+    assert cached.config.context_keep == K // 2 and trained.config.context_keep is None
+    env = umaze_env()
+    env.action_space.seed(0)
+    observations = [env.reset(seed=0)[0]]
+    for _ in range(K + 4):
+        observations.append(env.step(env.action_space.sample())[0])
+    sliding, keep_half = [], []
+    for agent, out in ((trained, sliding), (cached, keep_half)):
+        agent.reset()
+        out += [agent.predict(obs)[0] for obs in observations]
+    np.testing.assert_allclose(keep_half[:K], sliding[:K], atol=1e-5)  # same until the restart
+    assert np.abs(np.array(keep_half[K:]) - np.array(sliding[K:])).max() > 1e-4
+    with pytest.raises(ValueError, match="context_keep must be between 1 and context_length"):
+        HDTAgent.load(path, context_keep=K + 1)
+
+
 def test_load_onto_mismatched_env_fails_clearly(trained, tmp_path):
     path = trained.save(tmp_path / "hdt.zip")
     with pytest.raises(ValueError, match="observation space .* != the agent's"):
