@@ -19,3 +19,8 @@ fi
 target="."
 [[ -n "$EXTRAS" ]] && target=".[$EXTRAS]"
 .venv/bin/python -m pip install --quiet -e "$target"
+if [[ ",$EXTRAS," == *",dev,"* ]]; then
+  # imitation (the BC cross-check in tests/test_zoo_agents.py) pins old gymnasium and SB3;
+  # its BC runs on ours, so it goes in without its dependencies.
+  .venv/bin/python -m pip install --quiet --no-deps "imitation==1.0.1"
+fi

@@ -98,3 +98,23 @@ def test_target_returns():
     best = float(agent.dataset.episode_returns().max())
     assert agent.data_stats["target_return"] == pytest.approx(best / 2)
     assert agent.data_stats["rtg_scale"] == 100
+
+
+def test_our_bc_and_imitations_bc_both_learn_the_same_data(umaze_dataset):
+    """The cross-check against imitation's BC: same transitions, steps, width, learning rate;
+    on clean expert data both must beat the random policy by far, so neither is broken."""
+    pytest.importorskip("imitation")
+    from zoo.imitation_check import compare_bc, imitation_transitions
+
+    data = TrajectoryDataset.from_minari(umaze_dataset)
+    transitions = imitation_transitions(data)
+    assert len(transitions) == len(data)
+    first = data.episode(0)
+    np.testing.assert_array_equal(transitions.obs[: len(first.actions)], first.observations[:-1])
+    np.testing.assert_array_equal(transitions.next_obs[len(first.actions) - 1],
+                                  first.observations[-1])
+    results = compare_bc("test/pointmaze/umaze-v0", steps=400, episodes=10, n_envs=5,
+                         learning_rate=1e-3, dropout=0.0, batch_size=64, hidden_size=64)
+    print(results)
+    for name, (mean, _) in results.items():
+        assert mean >= 0.6, (name, results)  # random actions: 0.15 to 0.4 success here

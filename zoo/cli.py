@@ -5,6 +5,7 @@
 ``python -m zoo train|eval``                one run of the benchmark, or its evaluation
 ``python -m zoo quickstart``                HDT on goal-observed PointMaze UMaze in a minute
 ``python -m zoo wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
+``python -m zoo bc-check``                  our BC against imitation's BC on the same data
 """
 
 from __future__ import annotations
@@ -155,6 +156,16 @@ def _benchmark(args: argparse.Namespace) -> None:
     print(f"results and learning curves: {path.parent}")
 
 
+def _bc_check(args: argparse.Namespace) -> None:
+    from zoo.imitation_check import compare_bc
+
+    dataset_id = _ensure_dataset(args.dataset, None, 0)
+    results = compare_bc(dataset_id, steps=args.steps, seed=args.seed, episodes=args.episodes)
+    print(f"BC on {dataset_id}, seed {args.seed}, {args.episodes} evaluation episodes each:")
+    for name, (mean, std) in results.items():
+        print(f"  {name:10s} return {mean:.2f} ± {std:.2f}")
+
+
 def _wrapper_study(args: argparse.Namespace) -> None:
     from zoo.wrapper_study import main as study
 
@@ -226,6 +237,13 @@ def main(argv: list[str] | None = None) -> None:
     bench.add_argument("--root", default="logs")
     bench.add_argument("--results", default="logs/results")
     bench.set_defaults(func=_benchmark)
+
+    check = commands.add_parser("bc-check", help="our BC against imitation's BC, same data")
+    check.add_argument("--dataset", default="pointmaze-umaze", help="Minari id or zoo alias")
+    check.add_argument("--steps", type=int, default=None, help="gradient steps (default: config)")
+    check.add_argument("--seed", type=int, default=0)
+    check.add_argument("--episodes", type=int, default=20)
+    check.set_defaults(func=_bc_check)
 
     study = commands.add_parser("wrapper-study", add_help=False,
                                 help="PPO raw vs wrapped env (see python -m zoo.wrapper_study -h)")
