@@ -1,10 +1,11 @@
 """HDTAgent speed: training steps/s and predict ms per env step, at the reference sizes.
 
-    .venv/bin/python benchmarks/bench_agent.py [--threads 2] [--train-steps 100]
+    .venv/bin/python benchmarks/bench_agent.py [--threads 2] [--train-steps 100] [--context-keep 10]
 
 Synthetic data (obs 17, action 6, 1000-step episodes), the reference hyper-parameters
 (batch 64, K=20, embed 128, 3 layers, 1 head), both levels updated every step. ``predict`` is
-timed over whole rollouts of 100 steps (context growing from 1 to past K) at batch 1 and 100.
+timed over whole rollouts of 100 steps (context growing from 1 to past K) at batch 1 and 100,
+with the sliding window (default) or a context that restarts from ``--context-keep`` steps.
 """
 
 import argparse
@@ -61,15 +62,17 @@ def main() -> None:
     parser.add_argument("--train-steps", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--rollout", type=int, default=100)
+    parser.add_argument("--context-keep", type=int, default=None)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    agent = HDTAgent(synthetic_dataset(), seed=0, device="cpu")
+    agent = HDTAgent(synthetic_dataset(), seed=0, device="cpu", context_keep=args.context_keep)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device cpu")
     print(f"HDT train (both levels), batch 64, K=20: "
           f"{summary(time_training(agent, args.train_steps, args.repeats))} steps/s")
     for batch in (1, 100):
         ms = time_predict(agent, batch, args.rollout, args.repeats)
-        print(f"HDT predict, batch {batch:3d}: {summary(ms)} ms per call, "
+        print(f"HDT predict, batch {batch:3d}, context_keep {args.context_keep}: "
+              f"{summary(ms)} ms per call, "
               f"{batch / statistics.median(ms) * 1e3:,.0f} env steps/s")
 
 
