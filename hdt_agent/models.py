@@ -57,7 +57,16 @@ class LayerKV:
 
     keys: torch.Tensor
     values: torch.Tensor
-    slots: torch.Tensor  # (m,) int64: where the m new tokens' keys and values go
+    slots: slice | torch.Tensor  # where the m new tokens' keys and values go
+
+
+def _ring_slots(start: int, m: int, size: int, device: torch.device) -> slice | torch.Tensor:
+    """Slots ``start, start + 1, ...`` (m of them) of a ring of ``size``: a slice unless they
+    wrap around, since writing through a slice is a plain copy."""
+    start %= size
+    if start + m <= size:
+        return slice(start, start + m)
+    return (torch.arange(m, device=device) + start) % size
 
 
 class KVCache:
@@ -275,40 +284,47 @@ class TokenSequenceModel(nn.Module):
         n, r = len(self.token_names), self.read_index
         K = cache.context_length
         cache.group = (cache.group + 1) % K
-        out = torch.empty(mask.shape[0], self.head.out_features, device=mask.device)
         fresh_rows, continuing = np.flatnonzero(fresh), np.flatnonzero(~fresh)
+        parts = []
         if len(continuing):
             # New tokens: the previous step's tokens after its read token, then the current
             # step's up to its read token, which is last.
             rows = slice(None) if len(continuing) == len(fresh) else continuing
             tokens = self._embed({k: v[rows, -2:] for k, v in inputs.items()},
                                  timesteps[rows, -2:])
-            slots = (torch.arange(n, device=mask.device) + (cache.group - 1) * n + r + 1) % (K * n)
-            out[continuing] = self._extend(
-                cache, continuing, tokens[:, r + 1:n + r + 1], slots, cache.valid,
-                torch.ones(len(continuing), n, dtype=torch.bool, device=mask.device))
+            parts.append((continuing, self._extend(
+                cache, continuing, tokens[:, r + 1:n + r + 1],
+                _ring_slots((cache.group - 1) * n + r + 1, n, K * n, mask.device), cache.valid,
+                torch.ones(len(continuing), n, dtype=torch.bool, device=mask.device))))
         if len(fresh_rows):
             steps = int(mask[fresh_rows].sum(1).max())
             m = steps * n - (n - r - 1)  # the context's tokens up to the current read token
             tokens = self._embed({k: v[fresh_rows, -steps:] for k, v in inputs.items()},
                                  timesteps[fresh_rows, -steps:])[:, :m]
-            slots = (torch.arange(m, device=mask.device) + (cache.group + 1 - steps) * n) % (K * n)
             real = mask[fresh_rows, -steps:].repeat_interleave(n, dim=1)[:, :m]
-            out[fresh_rows] = self._extend(cache, fresh_rows, tokens, slots,
-                                           torch.zeros_like(cache.valid), real)
+            parts.append((fresh_rows, self._extend(
+                cache, fresh_rows, tokens,
+                _ring_slots((cache.group + 1 - steps) * n, m, K * n, mask.device),
+                torch.zeros_like(cache.valid), real)))
+        if len(parts) == 1:
+            return parts[0][1]
+        out = torch.empty(mask.shape[0], self.head.out_features, device=mask.device)
+        for rows, value in parts:
+            out[rows] = value
         return out
 
     def _extend(self, cache: KVCache, rows: np.ndarray, tokens: torch.Tensor,
-                slots: torch.Tensor, keep: torch.Tensor, real: torch.Tensor) -> torch.Tensor:
+                slots: slice | torch.Tensor, keep: torch.Tensor,
+                real: torch.Tensor) -> torch.Tensor:
         """Run ``tokens`` (b, m, C) of envs ``rows`` into ``slots`` of the cache, attending to
         the kept slots (``keep``, (B, S), updated in place) and causally to each other (``real``,
         (b, m): which new tokens are real steps; padded ones attend to themselves only, as in
         forward). Slots outside an env's context are never valid: a fresh context starts from
         no valid slot, and a continuing one only adds its new tokens."""
         whole = len(rows) == cache.valid.shape[0]
-        index = torch.as_tensor(rows, device=tokens.device)
+        index = None if whole else torch.as_tensor(rows, device=tokens.device)
         keep = keep if whole else keep[index]
-        m = len(slots)
+        m = tokens.shape[1]
         causal = torch.ones(m, m, dtype=torch.bool, device=tokens.device).tril()
         eye = torch.eye(m, dtype=torch.bool, device=tokens.device)
         attn_mask = keep[:, None, :].repeat(1, m, 1)  # (b, m, S)
