@@ -33,9 +33,7 @@ def imitation_transitions(data: TrajectoryDataset) -> Any:
     """Every step of ``data`` as ``imitation.data.types.Transitions`` (flat observations)."""
     from imitation.data import types
 
-    # Each episode stores T+1 observations, so step i of episode e is observation i + e.
-    episode = np.repeat(np.arange(data.num_episodes), data.episode_lengths)
-    index = np.arange(len(data)) + episode
+    index = data.observation_rows()
     return types.Transitions(
         obs=data.observations[index], acts=data.actions, infos=np.array([{}] * len(data)),
         next_obs=data.observations[index + 1], dones=data.terminations | data.truncations)

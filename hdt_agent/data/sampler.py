@@ -68,11 +68,8 @@ class WindowSampler:
         self.sampling = sampling
         self.device = torch.device(device)
         self.rng = np.random.default_rng(seed)
-        self._episode_of_step = np.repeat(
-            np.arange(dataset.num_episodes), dataset.episode_lengths
-        )
-        # Row of each step's own state in dataset.observations (T+1 rows per episode).
-        self._state_rows = np.arange(len(dataset)) + self._episode_of_step
+        self._episode_of_step = dataset.episode_of_step()
+        self._state_rows = dataset.observation_rows()
         self._timesteps = np.arange(len(dataset)) - dataset.step_starts[self._episode_of_step]
         self._subgoal_rows = subgoal_indices
         self._rtg = dataset.returns_to_go() / rtg_scale

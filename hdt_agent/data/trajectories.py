@@ -375,6 +375,16 @@ class TrajectoryDataset:
         for index in range(self.num_episodes):
             yield self.episode(index)
 
+    def episode_of_step(self) -> np.ndarray:
+        """``(len(self),)`` int64: the episode each step belongs to."""
+        return np.repeat(np.arange(self.num_episodes), self.episode_lengths)
+
+    def observation_rows(self) -> np.ndarray:
+        """``(len(self),)`` int64: the row of each step's own observation in
+        :attr:`observations` (each episode has one row more than steps, so step i of episode e
+        is row i + e); the next observation is the row after it."""
+        return np.arange(len(self)) + self.episode_of_step()
+
     def episode_returns(self) -> np.ndarray:
         """Undiscounted return of every episode, float64."""
         return np.add.reduceat(self.rewards.astype(np.float64), self.step_starts[:-1])
@@ -382,7 +392,7 @@ class TrajectoryDataset:
     def returns_to_go(self) -> np.ndarray:
         """Per step, the undiscounted reward from that step to the end of its episode."""
         rewards = self.rewards.astype(np.float64)
-        episode_of_step = np.repeat(np.arange(self.num_episodes), self.episode_lengths)
+        episode_of_step = self.episode_of_step()
         # Reverse cumulative sum within episodes: total-to-end minus the part before the step.
         cumsum = np.cumsum(rewards)
         end_total = cumsum[self.step_starts[1:] - 1][episode_of_step]
