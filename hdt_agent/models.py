@@ -87,7 +87,6 @@ class KVCache:
         self.values = [torch.zeros(shape, device=device) for _ in range(config.n_layers)]
         self.valid = torch.zeros(n_envs, slots, dtype=torch.bool, device=device)
         self.context_length = context_length
-        self.tokens_per_step = tokens_per_step
         self.group = -1  # ring group of the current step
 
 

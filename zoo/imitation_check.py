@@ -15,7 +15,9 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+import torch
 from gymnasium.wrappers import FlattenObservation
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
@@ -24,7 +26,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hdt_agent import TrajectoryDataset, load_minari_dataset
 from zoo.agents import BCAgent
-from zoo.config import load_hyperparameters
+from zoo.config import load_budget, load_hyperparameters
 
 __all__ = ["imitation_transitions", "train_imitation_bc", "compare_bc"]
 
@@ -42,7 +44,6 @@ def imitation_transitions(data: TrajectoryDataset) -> Any:
 def train_imitation_bc(data: TrajectoryDataset, steps: int, batch_size: int,
                        learning_rate: float, hidden_size: int, seed: int) -> ActorCriticPolicy:
     """imitation's BC with an SB3 policy of two ``hidden_size`` layers; returns the policy."""
-    import gymnasium as gym
     from imitation.algorithms import bc
     from imitation.util import logger as imitation_logger
 
@@ -70,10 +71,6 @@ def compare_bc(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
     :param hyperparameters: BC hyper-parameters in place of the config's (both learners).
     :return: ``{"ours": (mean, std), "imitation": (mean, std)}`` episode returns.
     """
-    import torch
-
-    from zoo.config import load_budget
-
     try:
         import imitation  # noqa: F401
     except ImportError:
