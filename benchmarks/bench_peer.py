@@ -208,14 +208,15 @@ def main() -> None:
     for name, result in train.items():
         show(name, result, "steps/s")
     med = {k: statistics.median(r["values"]) for k, r in train.items()}
+    hdt_ratio, dt_ratio = med["hdt"] / med["peer_2dt"], med["dt"] / med["peer_dt"]
     targets = {
-        "HDT train steps/s >= 2.0x peer two-DT": med["hdt"] / med["peer_2dt"] >= 2.0,
-        "DT train steps/s >= 1.5x peer DT": med["dt"] / med["peer_dt"] >= 1.5,
+        "HDT train steps/s >= 2.0x peer two-DT": hdt_ratio >= 2.0,
+        "DT train steps/s >= 1.5x peer DT": dt_ratio >= 1.5,
         "HDT training peak RSS <= peer two-DT": (train["hdt"]["peak_rss_mb"]
                                                  <= train["peer_2dt"]["peak_rss_mb"]),
     }
-    print(f"  ratio HDT / peer two-DT proxy: {med['hdt'] / med['peer_2dt']:.2f}x (target 2.0x)")
-    print(f"  ratio DT / peer DT:            {med['dt'] / med['peer_dt']:.2f}x (target 1.5x)")
+    print(f"  ratio HDT / peer two-DT proxy: {hdt_ratio:.2f}x (target 2.0x)")
+    print(f"  ratio DT / peer DT:            {dt_ratio:.2f}x (target 1.5x)")
     print(f"acting, whole {EPISODE_STEPS}-step rollouts (ms per env step, lower is better)")
     cached_ms = {}
     for batch in (1, 10, 100):
