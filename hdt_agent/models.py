@@ -33,7 +33,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel", "KVCache"]
+__all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel", "KVCache", "Dropout"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,32 @@ def additive_mask(allowed: torch.Tensor) -> torch.Tensor:
     """A boolean attention mask as the float one attention adds (0 or -inf), built once per
     forward rather than converted again in every layer."""
     return torch.zeros(allowed.shape, device=allowed.device).masked_fill_(~allowed, float("-inf"))
+
+
+class Dropout(nn.Dropout):
+    """``nn.Dropout`` with a cheaper mask on CPU, the same distribution up to rounding.
+
+    ``bernoulli_`` draws every element on its own: about 3 ms for one 64x60x128 activation on
+    the reference CPU, a sixth of a training step over a step's ten dropouts. Here one 64-bit
+    draw gives four elements 16 random bits each, which with the backward costs about half. The
+    drop probability is rounded to a multiple of 2**-16 and the kept values are scaled by the
+    rounded keep probability, so the expectation stays exact. Other devices use ``nn.Dropout``.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or not 0 < self.p < 1 or x.device.type != "cpu":
+            return super().forward(x)
+        return x * self.keep_scale(x.shape, x.dtype, x.device)
+
+    def keep_scale(self, shape: torch.Size, dtype: torch.dtype,
+                   device: torch.device) -> torch.Tensor:
+        """A random mask of ``shape``: 0 where dropped, 1 / keep probability where kept."""
+        n = shape.numel()
+        # random_() with no range leaves the top bit 0, which would bias every fourth lane.
+        bits = torch.empty(-(-n // 4), dtype=torch.int64, device=device).random_(-2**63, 2**63 - 1)
+        dropped = round(self.p * 2**16)
+        kept = bits.view(torch.int16)[:n].view(shape) >= dropped - 2**15
+        return kept.to(dtype).mul_(2**16 / (2**16 - dropped))
 
 
 @dataclass
@@ -99,11 +125,11 @@ class CausalSelfAttention(nn.Module):
         self.n_heads = config.n_heads
         self.qkv = nn.Linear(config.embed_dim, 3 * config.embed_dim)  # fused q, k, v
         self.proj = nn.Linear(config.embed_dim, config.embed_dim)
-        self.dropout = config.dropout
-        self.resid_dropout = nn.Dropout(config.dropout)
+        self.attn_dropout = Dropout(config.dropout)
+        self.resid_dropout = Dropout(config.dropout)
 
     def forward(self, x: torch.Tensor, attn_mask: torch.Tensor,
-                rows: torch.Tensor | None = None, kv: LayerKV | None = None) -> torch.Tensor:
+                rows: slice | None = None, kv: LayerKV | None = None) -> torch.Tensor:
         """Attend from every token, or only from the tokens at positions ``rows``. With
         ``kv``, x's keys and values first go into the cache and attention spans the cache."""
         B, L, C = x.shape
@@ -116,9 +142,14 @@ class CausalSelfAttention(nn.Module):
         if kv is not None:
             kv.keys[:, :, kv.slots], kv.values[:, :, kv.slots] = k, v
             k, v = kv.keys, kv.values
-        y = F.scaled_dot_product_attention(  # (B, nh, Lq, hs)
-            q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
-        )
+        if self.training and self.attn_dropout.p and x.device.type == "cpu":
+            # What sdpa computes on CPU when it drops attention weights, with Dropout's mask.
+            weights = (q @ k.transpose(-2, -1) * hs**-0.5 + attn_mask).softmax(dim=-1)
+            y = self.attn_dropout(weights) @ v
+        else:
+            y = F.scaled_dot_product_attention(  # (B, nh, Lq, hs)
+                q, k, v, attn_mask=attn_mask,
+                dropout_p=self.attn_dropout.p if self.training else 0.0)
         y = y.transpose(1, 2).reshape(B, -1, C)
         return self.resid_dropout(self.proj(y))
 
@@ -128,7 +159,7 @@ class MLP(nn.Module):
         super().__init__()
         self.fc = nn.Linear(config.embed_dim, 4 * config.embed_dim)
         self.proj = nn.Linear(4 * config.embed_dim, config.embed_dim)
-        self.dropout = nn.Dropout(config.dropout)
+        self.dropout = Dropout(config.dropout)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.dropout(self.proj(F.gelu(self.fc(x))))
@@ -143,7 +174,7 @@ class Block(nn.Module):
         self.mlp = MLP(config)
 
     def forward(self, x: torch.Tensor, attn_mask: torch.Tensor,
-                rows: torch.Tensor | None = None, kv: LayerKV | None = None) -> torch.Tensor:
+                rows: slice | None = None, kv: LayerKV | None = None) -> torch.Tensor:
         """With ``rows``, only those tokens' outputs are computed (keys see every token)."""
         if rows is None:
             x = x + self.attn(self.ln_1(x), attn_mask, kv=kv)
@@ -162,15 +193,16 @@ class CausalTransformer(nn.Module):
     def __init__(self, config: TrunkConfig) -> None:
         super().__init__()
         self.config = config
-        self.drop = nn.Dropout(config.dropout)
+        self.drop = Dropout(config.dropout)
         self.blocks = nn.ModuleList(Block(config) for _ in range(config.n_layers))
         self.ln_f = nn.LayerNorm(config.embed_dim)
 
     def forward(self, tokens: torch.Tensor, token_mask: torch.Tensor,
-                rows: torch.Tensor | None = None) -> torch.Tensor:
+                rows: slice | None = None) -> torch.Tensor:
         """:param tokens: (B, L, C) embedded tokens. :param token_mask: (B, L) True = real.
-        :param rows: positions whose outputs are wanted (default all). The last block computes
-            only those, since nothing reads the others; earlier blocks need every token.
+        :param rows: a slice of the positions whose outputs are wanted (default all). The last
+            block computes only those, since nothing reads the others; earlier blocks need every
+            token.
         :return: (B, L or len(rows), C)."""
         L = tokens.shape[1]
         causal = torch.ones(L, L, dtype=torch.bool, device=tokens.device).tril()
@@ -178,7 +210,7 @@ class CausalTransformer(nn.Module):
         attn_mask = additive_mask(causal & (token_mask[:, None, :] | eye))[:, None]  # (B,1,L,L)
         return self.run(tokens, attn_mask, rows)
 
-    def run(self, tokens: torch.Tensor, attn_mask: torch.Tensor, rows: torch.Tensor | None,
+    def run(self, tokens: torch.Tensor, attn_mask: torch.Tensor, rows: slice | None,
             kv: list[LayerKV] | None = None) -> torch.Tensor:
         """The blocks on ``tokens`` under an additive (B, 1, L, L or S) mask, optionally through
         per-layer caches ``kv`` (then the mask's columns are the cache's slots)."""
@@ -239,8 +271,9 @@ class TokenSequenceModel(nn.Module):
         n = len(self.token_names)
         tokens = self._embed(inputs, timesteps)
         token_mask = mask.repeat_interleave(n, dim=1)
-        steps = torch.arange(K - 1 if last_only else 0, K, device=tokens.device)
-        return self._read(self.trunk(tokens, token_mask, rows=steps * n + self.read_index))
+        first = (K - 1) * n if last_only else 0  # a slice: the read tokens stay a view
+        rows = slice(first + self.read_index, None, n)
+        return self._read(self.trunk(tokens, token_mask, rows=rows))
 
     def _embed(self, inputs: dict[str, torch.Tensor], timesteps: torch.Tensor) -> torch.Tensor:
         """(B, K * n, C) tokens in step-major order."""
@@ -330,8 +363,7 @@ class TokenSequenceModel(nn.Module):
         attn_mask[:, :, slots] = causal & (real[:, None, :] | eye)
         layers = [LayerKV(k if whole else k[index], v if whole else v[index], slots)
                   for k, v in zip(cache.keys, cache.values, strict=True)]
-        h = self.trunk.run(tokens, additive_mask(attn_mask)[:, None],
-                           torch.tensor([m - 1], device=tokens.device), layers)
+        h = self.trunk.run(tokens, additive_mask(attn_mask)[:, None], slice(m - 1, m), layers)
         keep[:, slots] = real
         if whole:
             cache.valid = keep

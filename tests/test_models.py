@@ -1,8 +1,9 @@
 """The transformer: fast paths equal the straightforward computation; masks do what they say."""
 
+import pytest
 import torch
 
-from hdt_agent.models import TokenSequenceModel, TrunkConfig
+from hdt_agent.models import Dropout, TokenSequenceModel, TrunkConfig
 
 TOKENS = {"subgoal": 5, "state": 5, "action": 2}
 
@@ -132,3 +133,47 @@ def test_context_restarts_from_keep_steps():
     assert lengths == [1, 2, 3, 4, 2, 3, 4, 2, 3]
     assert fresh == [True, False, False, False, True, False, False, True, False]
     assert context.fields["state"][0, -2:, 0].tolist() == [7.0, 8.0]  # the last two steps
+
+
+def test_dropout_mask_drops_p_in_every_lane_and_keeps_the_expectation():
+    """Each of the four 16-bit lanes of a 64-bit draw drops p of its elements (an unranged
+    random_() would leave every fourth element kept), and the kept ones are scaled so that the
+    mean is unchanged; the gradient is the same mask."""
+    torch.manual_seed(0)
+    drop = Dropout(0.1).train()
+    x = torch.ones(1_000_000, requires_grad=True)
+    y = drop(x)
+    y.sum().backward()
+    dropped = (y == 0).float().view(-1, 4).mean(0)
+    sigma = (0.1 * 0.9 / 250_000) ** 0.5
+    assert ((dropped - 0.1).abs() < 5 * sigma).all(), dropped
+    p = round(0.1 * 2**16) / 2**16
+    assert y.unique().tolist() == pytest.approx([0.0, 1 / (1 - p)])
+    assert abs(y.mean().item() - 1) < 5 * sigma / 0.9
+    torch.testing.assert_close(x.grad, y.detach())
+    assert drop.eval()(x) is x and Dropout(0.0).train()(x) is x
+
+
+def test_dropout_reproducible_from_torch_seed():
+    drop = Dropout(0.3).train()
+    x = torch.randn(7, 13)
+    torch.manual_seed(5)
+    a = drop(x)
+    torch.manual_seed(5)
+    torch.testing.assert_close(drop(x), a)
+    assert not torch.equal(drop(x), a)
+
+
+def test_training_attention_path_equals_sdpa():
+    """In training on CPU attention is computed by hand so that Dropout draws its mask; with
+    a drop probability that rounds to zero every dropout keeps everything, so training mode
+    must equal eval mode (sdpa) on the same inputs."""
+    torch.manual_seed(0)
+    config = TrunkConfig(embed_dim=32, n_layers=3, n_heads=2, dropout=2**-18, max_timestep=100)
+    net = TokenSequenceModel(TOKENS, "state", 2, config)
+    x, t, mask = inputs()
+    mask[0, :2] = False
+    with torch.no_grad():
+        trained = net.train()(x, t, mask)
+        evaluated = net.eval()(x, t, mask)
+    torch.testing.assert_close(trained, evaluated, rtol=1e-5, atol=1e-5)
