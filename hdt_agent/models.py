@@ -62,7 +62,9 @@ class Dropout(nn.Dropout):
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if not self.training or not 0 < self.p < 1 or x.device.type != "cpu":
+        if not self.training:  # acting: skip even F.dropout's call
+            return x
+        if not 0 < self.p < 1 or x.device.type != "cpu":
             return super().forward(x)
         return x * self.keep_scale(x.shape, x.dtype, x.device)
 
