@@ -1,7 +1,7 @@
 """Our HDT and DT against HuggingFace's ``DecisionTransformerModel``, side by side, one run.
 
     .venv/bin/python -m pip install "transformers>=4.40"     # benchmark-only (extra: bench)
-    .venv/bin/python benchmarks/bench_peer.py [--threads 2] [--repeats 5]
+    .venv/bin/python -m benchmarks.bench_peer [--threads 2] [--repeats 5] [--rounds 3]
 
 Every case runs in its own fresh process (so peak RSS is that case's own), on the same
 synthetic batches: batch 64, K=20, embed 128, 3 layers, 1 head, dropout 0.1, AdamW, grad clip.
@@ -11,8 +11,10 @@ rollouts (context growing from 1 to past K) at batch 1, 10 and 100; ours through
 ``HDTAgent.predict`` with the sliding window (``context_keep=K``, the default: both levels
 recomputed over the last K steps every step) and with the key/value cache
 (``context_keep=K/2``), the peer re-running its padded context each step (two DTs for HDT).
-Prints medians with min/max over repeats, the ratios ours/peer, the issue's targets met or
-missed, and the torch thread count.
+The training cases run in ``--rounds`` rounds, ours right beside the peer's in each, and each
+ratio ours/peer is the median of the rounds' ratios: this machine's speed drifts too much between
+minutes for cases timed minutes apart to compare. Prints medians with min/max over repeats, the
+ratios, the issue's targets met or missed, and the torch thread count.
 """
 
 from __future__ import annotations
@@ -183,6 +185,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=3, help="training rounds, ours and peer's")
     parser.add_argument("--train-steps", type=int, default=10)
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -203,20 +206,35 @@ def main() -> None:
 
     print(f"torch {torch.__version__}, {args.threads} threads, CPU, batch {B}, K={K}, "
           f"embed {EMBED}, {LAYERS} layers, {args.repeats} repeats")
-    print("training (steps/s, higher is better)")
-    train = {name: measure(f"train:{name}") for name in ("hdt", "peer_2dt", "dt", "peer_dt")}
+    print(f"training (steps/s, higher is better; {args.rounds} rounds of the four cases, "
+          "each ratio within a round)")
+    # This machine's speed drifts by a third over minutes, so ours and the peer's are timed
+    # back to back in every round and compared within it.
+    rounds = [{name: measure(f"train:{name}") for name in ("hdt", "peer_2dt", "dt", "peer_dt")}
+              for _ in range(args.rounds)]
+    train = {name: {"values": [v for r in rounds for v in r[name]["values"]],
+                    "peak_rss_mb": max(r[name]["peak_rss_mb"] for r in rounds)}
+             for name in rounds[0]}
     for name, result in train.items():
         show(name, result, "steps/s")
-    med = {k: statistics.median(r["values"]) for k, r in train.items()}
-    hdt_ratio, dt_ratio = med["hdt"] / med["peer_2dt"], med["dt"] / med["peer_dt"]
+
+    def ratios(ours: str, peer: str) -> list[float]:
+        return [statistics.median(r[ours]["values"]) / statistics.median(r[peer]["values"])
+                for r in rounds]
+
+    hdt_ratios, dt_ratios = ratios("hdt", "peer_2dt"), ratios("dt", "peer_dt")
+    hdt_ratio, dt_ratio = statistics.median(hdt_ratios), statistics.median(dt_ratios)
     targets = {
         "HDT train steps/s >= 2.0x peer two-DT": hdt_ratio >= 2.0,
         "DT train steps/s >= 1.5x peer DT": dt_ratio >= 1.5,
         "HDT training peak RSS <= peer two-DT": (train["hdt"]["peak_rss_mb"]
                                                  <= train["peer_2dt"]["peak_rss_mb"]),
     }
-    print(f"  ratio HDT / peer two-DT proxy: {hdt_ratio:.2f}x (target 2.0x)")
-    print(f"  ratio DT / peer DT:            {dt_ratio:.2f}x (target 1.5x)")
+    for label, value, per_round, target in (
+            ("HDT / peer two-DT proxy", hdt_ratio, hdt_ratios, "2.0x"),
+            ("DT / peer DT", dt_ratio, dt_ratios, "1.5x")):
+        print(f"  ratio {label + ':':24s} {value:.2f}x, rounds "
+              f"{', '.join(f'{x:.2f}' for x in per_round)} (target {target})")
     print(f"acting, whole {EPISODE_STEPS}-step rollouts (ms per env step, lower is better)")
     cached_ms = {}
     for batch in (1, 10, 100):
