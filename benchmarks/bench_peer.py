@@ -208,8 +208,6 @@ def main() -> None:
           f"embed {EMBED}, {LAYERS} layers, {args.repeats} repeats")
     print(f"training (steps/s, higher is better; {args.rounds} rounds of the four cases, "
           "each ratio within a round)")
-    # This machine's speed drifts by a third over minutes, so ours and the peer's are timed
-    # back to back in every round and compared within it.
     rounds = [{name: measure(f"train:{name}") for name in ("hdt", "peer_2dt", "dt", "peer_dt")}
               for _ in range(args.rounds)]
     train = {name: {"values": [v for r in rounds for v in r[name]["values"]],
