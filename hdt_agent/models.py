@@ -61,22 +61,26 @@ class Dropout(nn.Dropout):
     rounded keep probability, so the expectation stays exact. Other devices use ``nn.Dropout``.
     """
 
+    def draws_own_mask(self, x: torch.Tensor) -> bool:
+        """Whether this call on ``x`` uses the cheaper mask rather than ``nn.Dropout``'s."""
+        return self.training and 0 < self.p < 1 and x.device.type == "cpu"
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not self.training:  # acting: skip even F.dropout's call
             return x
-        if not 0 < self.p < 1 or x.device.type != "cpu":
+        if not self.draws_own_mask(x):
             return super().forward(x)
-        return x * self.keep_scale(x.shape, x.dtype, x.device)
+        return x * self._keep_scale(x)
 
-    def keep_scale(self, shape: torch.Size, dtype: torch.dtype,
-                   device: torch.device) -> torch.Tensor:
-        """A random mask of ``shape``: 0 where dropped, 1 / keep probability where kept."""
-        n = shape.numel()
+    def _keep_scale(self, x: torch.Tensor) -> torch.Tensor:
+        """A random mask shaped like ``x``: 0 where dropped, 1 / keep probability where kept."""
+        n = x.numel()
         # random_() with no range leaves the top bit 0, which would bias every fourth lane.
-        bits = torch.empty(-(-n // 4), dtype=torch.int64, device=device).random_(-2**63, 2**63 - 1)
+        bits = torch.empty(-(-n // 4), dtype=torch.int64, device=x.device)
+        bits.random_(-2**63, 2**63 - 1)
         dropped = round(self.p * 2**16)
-        kept = bits.view(torch.int16)[:n].view(shape) >= dropped - 2**15
-        return kept.to(dtype).mul_(2**16 / (2**16 - dropped))
+        kept = bits.view(torch.int16)[:n].view(x.shape) >= dropped - 2**15
+        return kept.to(x.dtype).mul_(2**16 / (2**16 - dropped))
 
 
 @dataclass
@@ -144,7 +148,7 @@ class CausalSelfAttention(nn.Module):
         if kv is not None:
             kv.keys[:, :, kv.slots], kv.values[:, :, kv.slots] = k, v
             k, v = kv.keys, kv.values
-        if self.training and self.attn_dropout.p and x.device.type == "cpu":
+        if self.attn_dropout.draws_own_mask(x):
             # What sdpa computes on CPU when it drops attention weights, with Dropout's mask.
             weights = (q @ k.transpose(-2, -1) * hs**-0.5 + attn_mask).softmax(dim=-1)
             y = self.attn_dropout(weights) @ v
