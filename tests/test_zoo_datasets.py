@@ -147,12 +147,49 @@ def test_hdt_trains_and_evaluates_on_a_zoo_maze_dataset():
     train_and_evaluate(dataset_id)
 
 
+def test_d4rl_planner_arrives_within_solve_thresh_of_cell_centres():
+    # D4RL's waypoint controller: an episode ends only within 0.1 of its target cell's centre
+    # (or at the time limit); the old planner switched targets anywhere within 0.5.
+    env = gym.make(d4rl_env_id("medium"))
+    maze = env.unwrapped.maze
+    centres = np.array([maze.cell_rowcol_to_xy(np.array(c)) for c in env.unwrapped.free_cells])
+    buffers = collect_d4rl_steps(env, 20_000, noise=0.0, seed=0)
+    arrived = [b for b in buffers if len(b.rewards) < MAZE2D["medium"][3]][:-1]
+    assert len(arrived) >= 0.9 * (len(buffers) - 1)
+    ends = np.array([b.observations[-1][:2] for b in arrived])
+    nearest = np.linalg.norm(ends[:, None] - centres[None], axis=2).min(axis=1)
+    assert nearest.max() < 0.1
+
+
+def test_eval_env_resets_like_d4rl_including_the_goal_cell():
+    # D4RL's reset_model: any free cell, the goal's own included, centre +- 0.1, velocity
+    # N(0, 0.1).
+    env = gym.make(d4rl_env_id("medium"))
+    base = env.unwrapped
+    cells, speeds = set(), []
+    for seed in range(400):
+        obs, _ = env.reset(seed=seed)
+        cell = min(base.free_cells, key=lambda c: np.linalg.norm(
+            base.maze.cell_rowcol_to_xy(c) - obs[:2]))
+        assert np.all(np.abs(obs[:2] - base.maze.cell_rowcol_to_xy(cell)) <= 0.1)
+        cells.add(tuple(cell))
+        speeds.append(obs[2:])
+    assert cells == {tuple(c) for c in base.free_cells}
+    assert tuple(base.target_cell) in cells
+    assert np.std(speeds) == pytest.approx(0.1, rel=0.2)
+    first, _ = env.reset(seed=7)
+    again, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(first, again)
+
+
 @pytest.mark.slow
-def test_medium_data_matches_the_design_numbers():
-    # DESIGN.md: Medium, noise 0.5, 200k steps -> about 1,600 episodes averaging 3.5 reward.
+def test_medium_data_matches_d4rl_statistics():
+    # Issue 13: D4RL's planner rules on this maze give episodes of about 162 steps averaging
+    # about 3 reward; the paper's table has 168 steps and 4 reward for maze2d-medium.
     buffers = collect_d4rl_steps(gym.make(d4rl_env_id("medium")), 200_000, seed=0)
     returns = np.array([sum(b.rewards) for b in buffers])
-    assert 1400 <= len(buffers) <= 2000
+    lengths = np.array([len(b.rewards) for b in buffers])
+    assert 140 <= lengths.mean() <= 190
     assert 2.5 <= returns.mean() <= 4.5
 
 

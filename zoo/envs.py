@@ -70,8 +70,10 @@ def maze2d_reward(distance: np.ndarray | float, reward_type: str) -> np.ndarray:
 class PointMazeD4RL(gym.Env):
     """PointMaze with D4RL maze2d's evaluation task: 4-D observation, one fixed target.
 
-    Resets put the point in a random free cell away from the target (Gymnasium-Robotics' reset,
-    with its position noise); the episode never terminates, the registered time limit ends it.
+    Resets follow D4RL's ``reset_model`` (``d4rl/pointmaze/maze_model.py``): a random free cell,
+    the target's own cell included, its centre plus uniform noise of up to 0.1 per axis, and a
+    velocity drawn from N(0, 0.1). The episode never terminates; the registered time limit ends
+    it.
     ``info["success"]`` says whether the point is within :data:`SUCCESS_RADIUS` of the target.
 
     :param maze: ``umaze``, ``medium`` or ``large``.
@@ -95,21 +97,30 @@ class PointMazeD4RL(gym.Env):
         self.maze = self.maze_env.maze
         self.target_cell = np.array(target_cell)
         self.target = self.maze.cell_rowcol_to_xy(self.target_cell)
+        self.free_cells = [np.array((r, c)) for r, row in enumerate(layout)
+                           for c, cell in enumerate(row) if cell != 1]
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
         self.action_space = self.maze_env.action_space
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Start in a random free cell (or ``options["reset_cell"]``); the target stays fixed."""
+        """Start near the centre of a random free cell (or of ``options["reset_cell"]``), at a
+        small random velocity, as D4RL's maze2d; the target stays fixed."""
         super().reset(seed=seed)
         reset_cell = (options or {}).get("reset_cell")
-        obs, _ = self.maze_env.reset(
+        if reset_cell is None:
+            reset_cell = self.free_cells[self.np_random.integers(len(self.free_cells))]
+        self.maze_env.reset(
             seed=seed, options={"goal_cell": self.target_cell, "reset_cell": reset_cell})
         # PointMaze jitters its goal; D4RL's evaluation target is the cell centre exactly.
         self.maze_env.goal = self.target.copy()
         self.maze_env.update_target_site_pos()
-        position = obs["observation"]
-        return position, {"success": self._distance(position) <= SUCCESS_RADIUS}
+        point = self.maze_env.point_env
+        position = self.maze.cell_rowcol_to_xy(np.asarray(reset_cell))
+        point.set_state(position + self.np_random.uniform(-0.1, 0.1, 2),
+                        self.np_random.normal(0.0, 0.1, 2))
+        obs, _ = point._get_obs()
+        return obs, {"success": self._distance(obs) <= SUCCESS_RADIUS}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Move the point; reward against the fixed target; never terminates."""

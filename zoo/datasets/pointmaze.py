@@ -29,9 +29,9 @@ import gymnasium_robotics
 import numpy as np
 from minari.data_collector import EpisodeBuffer
 
-from zoo.envs import SUCCESS_RADIUS, d4rl_env_id, maze2d_reward
+from zoo.envs import d4rl_env_id, maze2d_reward
 
-__all__ = ["MAZE_ENV_IDS", "REFERENCE_SEED", "MazeExpert", "collect_d4rl_steps",
+__all__ = ["MAZE_ENV_IDS", "REFERENCE_SEED", "MazeExpert", "WaypointPlanner", "collect_d4rl_steps",
            "collect_expert_episodes", "collect_expert_steps", "expert_episodes", "make_env",
            "reference_distances", "reference_scores"]
 
@@ -196,54 +196,104 @@ def collect_expert_steps(
     return buffers
 
 
-def _random_target(expert: MazeExpert, rng: np.random.Generator,
-                   position: np.ndarray) -> np.ndarray:
-    """A random free cell's centre, jittered like PointMaze's goals, not already reached."""
-    cells = sorted(expert.free)
-    while True:
-        row, col = cells[rng.integers(len(cells))]
-        target = expert.maze.cell_rowcol_to_xy(np.array([row, col])) + rng.uniform(-0.25, 0.25, 2)
-        if np.linalg.norm(target - position) > SUCCESS_RADIUS:
-            return target
+class WaypointPlanner:
+    """D4RL maze2d's data planner (``d4rl/pointmaze/waypoint_controller.py``), on our maze.
+
+    For a new target it lays waypoints along a shortest cell path: the centre of each cell after
+    the start, shifted by up to 0.2 per axis (one corner's direction, as D4RL's ``- U(0, 1) *
+    0.2``), and the target cell's centre exactly. It steers with the PD law ``10 * (waypoint -
+    position) - velocity`` and moves on to the next waypoint only within ``solve_thresh`` of the
+    current one while slow, so it slows at every waypoint and decelerates into the target; the
+    target counts as reached within ``solve_thresh`` of it at a displacement below
+    ``vel_thresh`` per step (D4RL's test).
+
+    :param expert: the maze's BFS (its cells and shortest paths).
+    :param rng: draws the waypoint shifts.
+    :param solve_thresh: arrival distance at waypoints and target (D4RL: 0.1).
+    :param vel_thresh: largest displacement per step that counts as arrived (D4RL: 0.1).
+    """
+
+    def __init__(self, expert: MazeExpert, rng: np.random.Generator, solve_thresh: float = 0.1,
+                 vel_thresh: float = 0.1) -> None:
+        self.expert = expert
+        self.rng = rng
+        self.solve_thresh = solve_thresh
+        self.vel_thresh = vel_thresh
+        self.target = np.zeros(2)
+        self.waypoints: list[np.ndarray] = []
+        self._previous = np.zeros(2)
+
+    def new_target(self, position: np.ndarray, target_cell: tuple[int, int]) -> None:
+        """Plan from ``position`` to the centre of ``target_cell``."""
+        expert = self.expert
+        self.target = expert._centres[target_cell]
+        cell, waypoints = expert._cell(position), []
+        while cell != target_cell:
+            cell = expert._next_cell(cell, target_cell)
+            centre = expert._centres[cell]
+            waypoints.append(centre if cell == target_cell
+                             else centre + np.array([-1.0, 1.0]) * self.rng.uniform(0, 0.2, 2))
+        self.waypoints = waypoints or [self.target]
+        self._previous = position.copy()
+
+    def act(self, position: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The noiseless action and whether the target has been reached (then the action
+        holds the point on the target)."""
+        slow = np.linalg.norm(position - self._previous) < self.vel_thresh
+        self._previous = position.copy()
+        solved = np.linalg.norm(position - self.target) < self.solve_thresh and slow
+        waypoint = self.target if solved else self.waypoints[0]
+        if (not solved and len(self.waypoints) > 1
+                and np.linalg.norm(position - waypoint) < self.solve_thresh and slow):
+            self.waypoints.pop(0)
+        action = 10.0 * (waypoint - position) - velocity
+        return np.clip(action, -1.0, 1.0), solved
 
 
 def collect_d4rl_steps(env: gym.Env, n_steps: int, noise: float = 0.5,
                        seed: int = 0) -> list[EpisodeBuffer]:
     """D4RL maze2d-style data: one continuing run to random targets, cut into episodes.
 
-    The expert drives to a random target; on arrival (within 0.5) a new target is drawn and the
-    point goes on from where it is, as D4RL's generator did. An episode of the data ends at
-    each arrival, or after the env's time limit without one (D4RL's timeouts); both are
-    truncations, never terminations, since the task itself never ends. Rewards are the env's,
-    i.e. against its fixed evaluation target, not the target the expert was driving to.
+    :class:`WaypointPlanner` drives to the centre of a random free cell (D4RL: a random empty
+    cell, jittered by 0.1 and then rounded back to the cell by its planner); on arrival a new
+    target is drawn and the point goes on from where it is, as D4RL's generator did. Actions get
+    Gaussian noise and are clipped to [-1, 1]. An episode of the data ends at each arrival, or
+    after the env's time limit without one (D4RL's timeouts); both are truncations, never
+    terminations, since the task itself never ends. Rewards are the env's, i.e. against its
+    fixed evaluation target, not the target the planner was driving to.
 
     :param env: a :class:`zoo.envs.PointMazeD4RL` made with ``gym.make`` (its time limit sets
         the longest episode; the run itself ignores it).
     :param n_steps: transitions in total (the last episode is cut there).
-    :param noise: the expert's Gaussian action noise (D4RL used 0.5).
-    :param seed: seeds the one reset, the targets and the action noise.
+    :param noise: the planner's Gaussian action noise (D4RL used 0.5).
+    :param seed: seeds the one reset, the targets, the waypoints and the action noise.
     """
     from tqdm.auto import tqdm
 
     base = env.unwrapped
     longest = env.spec.max_episode_steps if env.spec is not None else None
     rng = np.random.default_rng(seed)
-    expert = MazeExpert(base, noise=noise, seed=seed + 1)
+    expert = MazeExpert(base)
+    planner = WaypointPlanner(expert, rng)
+    noise_rng = np.random.default_rng(seed + 1)
+    cells = sorted(expert.free)
     obs, _ = base.reset(seed=seed)
     buffers: list[EpisodeBuffer] = []
     total = 0
     with tqdm(total=n_steps, desc="collecting", unit="step") as bar:
         while total < n_steps:
-            target = _random_target(expert, rng, obs[:2])
+            planner.new_target(obs[:2], cells[rng.integers(len(cells))])
             observations, actions, rewards = [obs], [], []
             while True:
-                action = expert.act(obs[:2], obs[2:], target)
-                obs, reward, _, _, _ = base.step(action)
+                action, reached = planner.act(obs[:2], obs[2:])
+                if reached and actions:
+                    break
+                action = np.clip(action + noise_rng.normal(0.0, noise, 2), -1.0, 1.0)
+                obs, reward, _, _, _ = base.step(action.astype(np.float32))
                 observations.append(obs)
-                actions.append(action)
+                actions.append(action.astype(np.float32))
                 rewards.append(reward)
-                if (np.linalg.norm(obs[:2] - target) <= SUCCESS_RADIUS
-                        or len(actions) == longest or total + len(actions) == n_steps):
+                if len(actions) == longest or total + len(actions) == n_steps:
                     break
             steps = len(actions)
             buffers.append(EpisodeBuffer(
