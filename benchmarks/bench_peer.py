@@ -66,7 +66,7 @@ def peer_actions(model, b: dict[str, torch.Tensor]) -> torch.Tensor:
 
 
 def train_case(case: str, steps: int, repeats: int) -> list[float]:
-    from hdt_agent.hdt import masked_mse
+    from hdt_agent.sequence import masked_mse
     from hdt_agent.models import TokenSequenceModel, TrunkConfig
 
     batch = synthetic_batch()

@@ -369,16 +369,6 @@ class OfflineAgent:
         """Push the normalised ``states`` (n, obs_dim) into ``context``; return actions."""
         raise NotImplementedError
 
-    def _predict_current(self, name: str, context: RolloutContext,
-                         inputs: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Sequence network ``name``'s prediction for the context's current step, (n, out),
-        through the network's key/value cache kept in the context."""
-        net = self.networks[name]
-        if name not in context.caches:
-            context.caches[name] = net.new_cache(context.n_envs, context.mask.shape[1])
-        return net.act(inputs, context.timesteps, context.mask, context.fresh,
-                       context.caches[name])
-
     # ------------------------------------------------------------------ env and data
 
     def _wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
@@ -640,7 +630,17 @@ class OfflineAgent:
         :param deterministic: accepted for SB3 compatibility; the policies are deterministic.
         :return: ``(actions, state)``; unbatched in, unbatched out.
         """
-        actions, context, batched = self._advance(observation, state, episode_start, self._act)
+        return self._predict_with(self._act, observation, state, episode_start)
+
+    def _predict_with(
+        self,
+        act: Callable[[RolloutContext, torch.Tensor], torch.Tensor],
+        observation: Any,
+        state: RolloutContext | None,
+        episode_start: np.ndarray | None,
+    ) -> tuple[np.ndarray, RolloutContext]:
+        """:meth:`predict` with ``act`` in place of :meth:`_act` (e.g. an oracle sub-goal)."""
+        actions, context, batched = self._advance(observation, state, episode_start, act)
         n = context.n_envs
         actions = actions.cpu().numpy().astype(self.action_space.dtype)
         actions = np.clip(actions, self.action_space.low, self.action_space.high)

@@ -15,37 +15,51 @@ from typing import Any
 import numpy as np
 import torch
 
-from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
+from hdt_agent.base import RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
-from hdt_agent.models import TokenSequenceModel, TrunkConfig
+from hdt_agent.models import TokenSequenceModel
 from hdt_agent.returns import ReturnConditionedMixin
+from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig, masked_mse
 
-__all__ = ["HDTConfig", "HDTAgent", "masked_mse"]
+__all__ = ["HDTConfig", "HDTAgent"]
+
+
+HIGH_LEVEL_STEPS = ("all", "rewarded")
 
 
 @dataclasses.dataclass
-class HDTConfig(OfflineConfig):
+class HDTConfig(SequenceConfig):
     """HDT's hyper-parameters; defaults are the original DT's and the HDT authors'."""
 
-    embed_dim: int = 128  # token width of both transformers
-    n_layers: int = 3  # blocks per transformer
-    n_heads: int = 1  # attention heads
-    dropout: float = 0.1  # embeddings, attention and residuals
     subgoal_method: str = "reward_rate"  # selector name, see hdt_agent.subgoals.SELECTORS
     subgoal_options: dict[str, Any] = dataclasses.field(default_factory=dict)  # e.g. hold=False
+    # "rewarded": the high level learns only from steps with reward still to come, the low
+    # level from every step (with "reward_rate_hindsight" labels: reach any labelled state).
+    high_level_steps: str = "all"
+    # The low level sees the sub-goal as its offset from the current state (g - s): reaching
+    # a state then looks the same wherever it is, e.g. braking onto a sub-goal from any side.
+    relative_subgoal: bool = False
+    # The state dimensions a sub-goal holds (None: all), e.g. [0, 1] for PointMaze's position:
+    # the velocity a planner happened to pass a state with is no part of where to go.
+    subgoal_dims: list[int] | None = None
     # The paper's "HDT with desired returns" (Table 2): a returns-to-go token in the low level.
     use_returns: bool = False
     target_return: float | str = "max"  # with use_returns: a number, "max" or "half"
     rtg_scale: float | None = None  # returns-to-go divisor; None: the dataset's best return
 
+    def __post_init__(self) -> None:
+        if self.subgoal_dims is not None and (
+                not self.subgoal_dims or len(set(self.subgoal_dims)) != len(self.subgoal_dims)
+                or not all(isinstance(d, int) and d >= 0 for d in self.subgoal_dims)):
+            raise ValueError(f"bad hyper-parameters for HDTConfig: subgoal_dims must be distinct "
+                             f"state indices >= 0, got {self.subgoal_dims!r}")
+        if self.high_level_steps not in HIGH_LEVEL_STEPS:
+            raise ValueError(f"bad hyper-parameters for HDTConfig: high_level_steps must be one "
+                             f"of {HIGH_LEVEL_STEPS}, got {self.high_level_steps!r}")
+        super().__post_init__()
 
-def masked_mse(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Mean squared error over the real (unpadded) steps of a batch of windows."""
-    squared = ((prediction - target) ** 2).mean(dim=-1)  # (B, K)
-    return (squared * mask).sum() / mask.sum()
 
-
-class HDTAgent(ReturnConditionedMixin, OfflineAgent):
+class HDTAgent(ReturnConditionedMixin, SequenceAgent):
     """Hierarchical Decision Transformer with Stable-Baselines3's verbs.
 
     :param dataset: demonstrations (Minari id or dataset, :class:`TrajectoryDataset`, or
@@ -68,28 +82,34 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
     config_class = HDTConfig
     default_log_name = "HDT"
 
-    def _low_level_inputs(self, fields: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        names = ("rtg", "subgoal", "state", "action") if self.uses_returns else (
-            "subgoal", "state", "action")
-        return {name: fields[name] for name in names}
+    @property
+    def subgoal_dim(self) -> int:
+        """Width of a sub-goal: ``len(subgoal_dims)``, or the flat observation's width."""
+        dims = self.config.subgoal_dims
+        return int(self.state_mean.shape[0]) if dims is None else len(dims)
 
-    def _trunk_config(self) -> TrunkConfig:
-        c = self.config
-        return TrunkConfig(embed_dim=c.embed_dim, n_layers=c.n_layers, n_heads=c.n_heads,
-                           dropout=c.dropout, max_timestep=self.data_stats["max_timestep"])
+    def _subgoal_part(self, states: torch.Tensor) -> torch.Tensor:
+        """The sub-goal dimensions of states (..., obs_dim)."""
+        dims = self.config.subgoal_dims
+        return states if dims is None else states[..., dims]
 
     def _build_networks(self) -> dict[str, torch.nn.Module]:
         obs_dim = int(self.state_mean.shape[0])
+        dims = self.config.subgoal_dims
+        if dims is not None and max(dims) >= obs_dim:
+            raise ValueError(f"subgoal_dims {dims} name a dimension beyond the {obs_dim}-wide "
+                             "flat observation")
+        goal_dim = self.subgoal_dim
         act_dim = int(np.prod(self.action_space.shape))
         low, high = self.action_space.low.reshape(-1), self.action_space.high.reshape(-1)
         bounded = bool(np.all(np.isfinite(low)) and np.all(np.isfinite(high)))
         trunk = self._trunk_config()
-        low_tokens = self._context_widths()
+        low_tokens = self._policy_tokens(self._context_widths())
         if not self.uses_returns:
             del low_tokens["rtg"]
         return {
             "high_level": TokenSequenceModel(
-                {"state": obs_dim, "subgoal": obs_dim}, "state", obs_dim, trunk),
+                {"state": obs_dim, "subgoal": goal_dim}, "state", goal_dim, trunk),
             "low_level": TokenSequenceModel(
                 low_tokens, "state", act_dim, trunk,
                 out_low=torch.as_tensor(low, dtype=torch.float32) if bounded else None,
@@ -102,24 +122,37 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
                              rtg_scale=self.data_stats["rtg_scale"],
                              sampling=self.config.sampling, seed=self.seed, device=self.device)
 
-    def _train_step(self, batch: Batch) -> dict[str, float]:
-        high, low = self.networks["high_level"], self.networks["low_level"]
-        predicted_subgoals = high({"state": batch.states, "subgoal": batch.subgoals},
-                                  batch.timesteps, batch.mask)
-        high_loss = masked_mse(predicted_subgoals, batch.subgoals, batch.mask)
-        high_norm = self._update("high_level", high_loss)
+    def _level_batches(self, batch: Batch, training: bool = True) -> dict[str, LevelBatch]:
+        timesteps = self._model_timesteps(batch.timesteps, batch.mask)
+        high_mask = batch.mask
+        if self.config.high_level_steps == "rewarded":
+            high_mask = batch.mask & (batch.returns_to_go[..., 0] > 0)
+        subgoals = self._subgoal_part(batch.subgoals)
         # Teacher forcing: the low level learns from the labelled sub-goals, not predictions.
-        predicted_actions = low(self._low_level_inputs(
-            {"rtg": batch.returns_to_go, "subgoal": batch.subgoals, "state": batch.states,
-             "action": batch.actions}), batch.timesteps, batch.mask)
-        low_loss = masked_mse(predicted_actions, batch.actions, batch.mask)
-        low_norm = self._update("low_level", low_loss)
-        return {"high_level_loss": high_loss.item(), "low_level_loss": low_loss.item(),
-                "high_level_grad_norm": high_norm, "low_level_grad_norm": low_norm}
+        low_inputs = self._low_level_inputs(
+            {"rtg": batch.returns_to_go, "subgoal": subgoals, "state": batch.states,
+             "action": batch.actions}, training)
+        return {
+            "high_level": LevelBatch({"state": batch.states, "subgoal": subgoals},
+                                     timesteps, subgoals, high_mask, batch.mask),
+            "low_level": LevelBatch(low_inputs, timesteps, batch.actions, batch.mask,
+                                    batch.mask),
+        }
+
+    def _low_level_inputs(self, fields: dict[str, torch.Tensor],
+                          training: bool = False) -> dict[str, torch.Tensor]:
+        """The low level's tokens from a window's fields: past actions as configured, and the
+        sub-goal as the state itself or, with ``relative_subgoal``, as its offset from the
+        state (zero on padded steps, where both are zero)."""
+        inputs = dict(fields)
+        inputs["action"] = self._past_actions(fields["action"], training)
+        if self.config.relative_subgoal:
+            inputs["subgoal"] = fields["subgoal"] - self._subgoal_part(fields["state"])
+        return {k: inputs[k] for k in self.networks["low_level"].token_names}
 
     def _context_widths(self) -> dict[str, int]:
         obs_dim = int(self.state_mean.shape[0])
-        return {"rtg": 1, "subgoal": obs_dim, "state": obs_dim,
+        return {"rtg": 1, "subgoal": self.subgoal_dim, "state": obs_dim,
                 "action": int(np.prod(self.action_space.shape))}
 
     def _propose_subgoal(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
@@ -129,8 +162,7 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
         else:
             context.push(state=states)
         f = context.fields
-        subgoal = self._predict_current("high_level", context,
-                                        {"state": f["state"], "subgoal": f["subgoal"]})
+        subgoal = self._predict_current("high_level", context, f)
         context.set_last("subgoal", subgoal)
         return subgoal
 
@@ -147,7 +179,8 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
         state: RolloutContext | None = None,
         episode_start: np.ndarray | None = None,
     ) -> tuple[np.ndarray, RolloutContext]:
-        """The high level's sub-goal for ``observation``, as a flat observation vector.
+        """The high level's sub-goal for ``observation``: a flat observation vector, or its
+        ``subgoal_dims`` when the config names them.
 
         Only the high level runs (sub-goals never depend on actions), so this costs about half
         of :meth:`predict`. The context's actions stay empty: advance one context with either
@@ -157,9 +190,10 @@ class HDTAgent(ReturnConditionedMixin, OfflineAgent):
         :param state: the context from the previous call (``None``: the agent's own).
         :param episode_start: per env, True where a new episode begins.
         :return: ``(subgoals, state)``: in the dataset's units (de-normalised), flattened like
-            the observation space; (obs_dim,) unbatched, (n, obs_dim) batched.
+            the observation space; (subgoal_dim,) unbatched, (n, subgoal_dim) batched.
         """
         subgoal, context, batched = self._advance(observation, state, episode_start,
                                                   self._propose_subgoal)
-        subgoal = (subgoal * self.state_std + self.state_mean).cpu().numpy()
+        std, mean = self._subgoal_part(self.state_std), self._subgoal_part(self.state_mean)
+        subgoal = (subgoal * std + mean).cpu().numpy()
         return (subgoal if batched else subgoal[0]), context

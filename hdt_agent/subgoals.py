@@ -28,6 +28,7 @@ __all__ = [
     "SELECTORS",
     "label_subgoals",
     "reward_rate",
+    "reward_rate_hindsight",
     "fixed_horizon",
     "final_state",
 ]
@@ -95,6 +96,54 @@ def reward_rate(rewards: np.ndarray, *, hold: bool = True) -> np.ndarray:
     return labels
 
 
+def reward_rate_hindsight(rewards: np.ndarray, *, fallback: str | int = "final",
+                          hold: bool = True, seed: int = 0) -> np.ndarray:
+    """The paper's rule where reward is still to come, a hindsight state where none is.
+
+    On sparse data most steps have no reward ahead (86% of the episodes of the maze datasets),
+    and there the paper's rule gives every step the next state: a label that says nothing.
+    This selector keeps :func:`reward_rate`'s label on every step whose reward-to-go
+    ``sum(rewards[i:])`` is positive and gives the others a state the episode really reached:
+    its final observation (``fallback="final"``; in D4RL maze2d data, the planner's own target),
+    a uniformly random later state (``"future"``, hindsight experience replay's strategy of that
+    name: sub-goals at every range, drawn with ``seed``), or the state ``fallback`` steps ahead
+    (an int, capped at the final observation). With
+    non-negative rewards the rewarded steps are a prefix of the episode, and their labels are
+    exactly :func:`reward_rate`'s.
+
+    :param rewards: the episode's T rewards.
+    :param fallback: ``"final"``, ``"future"`` or a horizon >= 1 for steps with no reward
+        ahead.
+    :param hold: as for :func:`reward_rate`.
+    :param seed: seeds the ``"future"`` draws (the same rewards and seed give the same labels).
+    :return: int64 array of length T with entries in ``(i, T]``.
+
+    >>> reward_rate_hindsight(np.array([0, 1, 0, 0, 0.0])).tolist()
+    [2, 2, 5, 5, 5]
+    >>> reward_rate_hindsight(np.array([0, 1, 0, 0, 0.0]), fallback=1).tolist()
+    [2, 2, 3, 4, 5]
+    """
+    rewards = np.asarray(rewards, dtype=np.float64)
+    if fallback == "final":
+        hindsight = final_state(rewards)
+    elif fallback == "future":
+        T = len(rewards)
+        steps = np.arange(T)
+        draws = np.random.default_rng(seed).random(T)
+        hindsight = steps + 1 + (draws * (T - steps)).astype(np.int64)
+    elif isinstance(fallback, (int, np.integer)) and not isinstance(fallback, bool):
+        hindsight = fixed_horizon(rewards, horizon=int(fallback))
+    else:
+        raise ValueError(f"fallback must be 'final', 'future' or a horizon >= 1, got "
+                         f"{fallback!r}")
+    reward_to_go = np.cumsum(rewards[::-1])[::-1]
+    rewarded = reward_to_go > 0
+    if not rewarded.any():
+        return hindsight
+    labels = reward_rate(rewards, hold=hold)
+    return np.where(rewarded, labels, hindsight)
+
+
 def fixed_horizon(rewards: np.ndarray, *, horizon: int = 10) -> np.ndarray:
     """The state ``horizon`` steps ahead, capped at the final observation: ``min(i + k, T)``.
 
@@ -114,6 +163,7 @@ def final_state(rewards: np.ndarray) -> np.ndarray:
 
 SELECTORS: dict[str, SubgoalSelector] = {
     "reward_rate": reward_rate,
+    "reward_rate_hindsight": reward_rate_hindsight,
     "fixed_horizon": fixed_horizon,
     "final": final_state,
 }
@@ -125,8 +175,8 @@ def label_subgoals(
     """Label one episode: the index (into its T+1 observations) of each step's sub-goal.
 
     :param rewards: 1-D array of the episode's T rewards (``rewards[t]`` earned on s_t -> s_t+1).
-    :param method: a name from :data:`SELECTORS` (``"reward_rate"``, ``"fixed_horizon"``,
-        ``"final"``) or a callable ``(rewards, **options) -> indices``.
+    :param method: a name from :data:`SELECTORS` (``"reward_rate"``,
+        ``"reward_rate_hindsight"``, ``"fixed_horizon"``, ``"final"``) or a callable ``(rewards, **options) -> indices``.
     :param options: passed to the selector, e.g. ``hold=False`` or ``horizon=25``.
     :return: int64 array of length T; entry i lies in ``(i, T]``.
 

@@ -214,7 +214,7 @@ def test_training_reduces_both_losses(umaze_dataset):
 
 
 def _losses(agent, batch):
-    from hdt_agent.hdt import masked_mse
+    from hdt_agent.sequence import masked_mse
 
     high, low = agent.networks["high_level"].eval(), agent.networks["low_level"].eval()
     with torch.no_grad():
@@ -253,38 +253,51 @@ def test_not_an_agent_file(tmp_path):
         HDTAgent.load(path)
 
 
-@pytest.mark.parametrize("keep", [None, 1, 3])
-def test_predict_equals_both_levels_run_on_the_defined_context(keep):
+@pytest.mark.parametrize("keep, timestep_mode, past_actions, relative", [
+    (None, "episode", "keep", False), (1, "episode", "keep", False),
+    (3, "episode", "keep", False), (None, "window", "keep", True),
+    (3, "window", "remove", True), (None, "episode", "remove", False)])
+def test_predict_equals_both_levels_run_on_the_defined_context(keep, timestep_mode,
+                                                               past_actions, relative):
     """The cached rollout against the straightforward one: at every step both transformers run
     on the context as RolloutContext defines it (from the episode's start up to K steps, then
-    restarted from the last ``keep``), rebuilt here from plain lists."""
+    restarted from the last ``keep``), rebuilt here from plain lists. The episode runs past the
+    longest training episode (40 steps), where "episode" timesteps stay at 39 and "window"
+    timesteps count from the context's first step."""
     K = 5
     rng = np.random.default_rng(0)
     data = TrajectoryDataset.from_arrays(
         rng.normal(size=(80, 3)), rng.uniform(-1, 1, (80, 2)), rng.normal(size=80),
         terminations=np.arange(80) % 40 == 39, action_space=spaces.Box(-1, 1, (2,)))
     agent = HDTAgent(data, seed=0, context_length=K, context_keep=keep, embed_dim=16,
-                     n_layers=2, dropout=0.0)
+                     n_layers=2, dropout=0.0, timestep_mode=timestep_mode,
+                     past_actions=past_actions, relative_subgoal=relative)
     high, low = agent.networks["high_level"], agent.networks["low_level"]
+    assert ("action" in low.token_names) == (past_actions == "keep")
     mean, std = agent.state_mean, agent.state_std
     states, subgoals, actions, length = [], [], [], 0
-    for t in range(23):
+    for t in range(47):
         obs = rng.normal(size=3).astype(np.float32)
         action, _ = agent.predict(obs, episode_start=np.array([t == 0]))
         length = (keep or K) if length == K else length + 1
         states.append((torch.as_tensor(obs) - mean) / std)
         pad = K - length
-        timesteps = torch.cat([torch.zeros(pad, dtype=torch.long),
-                               torch.arange(t + 1 - length, t + 1)])[None]
+        steps = torch.arange(t + 1 - length, t + 1)
+        steps = steps - steps[0] if timestep_mode == "window" else steps.clamp(max=39)
+        timesteps = torch.cat([torch.zeros(pad, dtype=torch.long), steps])[None]
         mask = (torch.arange(K) >= pad)[None]
         with torch.no_grad():
             g = high({"state": _window(states, 3, t, length, K),
                       "subgoal": _window(subgoals, 3, t, length, K)}, timesteps, mask,
                      last_only=True)[0, -1]
             subgoals.append(g)
-            a = low({"subgoal": _window(subgoals, 3, t, length, K),
-                     "state": _window(states, 3, t, length, K),
-                     "action": _window(actions, 2, t, length, K)}, timesteps, mask,
+            low_subgoals = _window(subgoals, 3, t, length, K)
+            if relative:  # offsets from the states; padded steps stay zero
+                low_subgoals = low_subgoals - _window(states, 3, t, length, K)
+            low_inputs = {"subgoal": low_subgoals,
+                          "state": _window(states, 3, t, length, K),
+                          "action": _window(actions, 2, t, length, K)}
+            a = low({k: low_inputs[k] for k in low.token_names}, timesteps, mask,
                     last_only=True)[0, -1]
             actions.append(a)
         np.testing.assert_allclose(action, a.numpy(), atol=1e-5, rtol=1e-5)

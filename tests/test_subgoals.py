@@ -5,7 +5,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hdt_agent.subgoals import SELECTORS, fixed_horizon, label_subgoals, reward_rate
+from hdt_agent.subgoals import (
+    SELECTORS,
+    fixed_horizon,
+    label_subgoals,
+    reward_rate,
+    reward_rate_hindsight,
+)
 
 
 def brute_force_successor(rewards):
@@ -54,6 +60,70 @@ def test_reward_rate_reaches_the_brute_force_maximum_on_floats(rewards):
         # ... and where the maximum is clear, the index itself must match.
         if np.sum(np.isclose(scores, scores.max(), rtol=1e-9, atol=1e-9)) == 1:
             assert j == k
+
+
+def brute_force_hindsight(rewards, fallback, hold):
+    """reward_rate's brute-force label where sum(rewards[i:]) > 0, else the fallback state."""
+    T = len(rewards)
+    paper = brute_force_hold(rewards) if hold else brute_force_successor(rewards)
+    return np.array([paper[i] if sum(rewards[i:]) > 0
+                     else (T if fallback == "final" else min(i + fallback, T))
+                     for i in range(T)])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.integers(0, 2), min_size=1, max_size=60), st.booleans(),
+       st.sampled_from(["final", 1, 3, 25]))
+def test_reward_rate_hindsight_equals_brute_force(rewards, hold, fallback):
+    # Non-negative integer rewards: the sparse setting the selector is for, exact in float64.
+    expected = brute_force_hindsight(rewards, fallback, hold)
+    got = label_subgoals(np.array(rewards, float), "reward_rate_hindsight", fallback=fallback,
+                         hold=hold)
+    np.testing.assert_array_equal(got, expected)
+
+
+@settings(max_examples=200, deadline=None)
+@given(integer_rewards, st.sampled_from(["final", 2]))
+def test_reward_rate_hindsight_keeps_the_papers_labels_where_reward_lies_ahead(rewards, fallback):
+    r = np.array(rewards, float)
+    got = reward_rate_hindsight(r, fallback=fallback)
+    rewarded = np.cumsum(r[::-1])[::-1] > 0
+    np.testing.assert_array_equal(got[rewarded], reward_rate(r)[rewarded])
+    assert np.all(got > np.arange(len(r))) and np.all(got <= len(r))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.integers(0, 1), min_size=1, max_size=60), st.integers(0, 5))
+def test_reward_rate_hindsight_future_draws_later_states_reproducibly(rewards, seed):
+    r = np.array(rewards, float)
+    got = label_subgoals(r, "reward_rate_hindsight", fallback="future", seed=seed)
+    np.testing.assert_array_equal(
+        got, reward_rate_hindsight(r, fallback="future", seed=seed))
+    rewarded = np.cumsum(r[::-1])[::-1] > 0
+    np.testing.assert_array_equal(got[rewarded], reward_rate(r)[rewarded])
+
+
+def test_reward_rate_hindsight_future_is_uniform_over_later_states():
+    # Step i of a reward-free episode of T steps gets each of s_{i+1} .. s_T with chance
+    # 1 / (T - i): over many seeds, step 0 of a 4-step episode sees each of 1..4 about 25%.
+    draws = np.array([reward_rate_hindsight(np.zeros(4), fallback="future", seed=s)[0]
+                      for s in range(4000)])
+    counts = np.bincount(draws, minlength=5)[1:] / len(draws)
+    np.testing.assert_allclose(counts, 0.25, atol=0.03)
+
+
+def test_reward_rate_hindsight_by_hand():
+    # No reward at all: the final state everywhere (reward_rate would give the next state).
+    assert reward_rate_hindsight(np.zeros(4)).tolist() == [4, 4, 4, 4]
+    assert reward_rate(np.zeros(4)).tolist() == [1, 2, 3, 4]
+    # Reward at step 2, then none: the milestone s_3, then the final state s_6.
+    r = np.array([0, 0, 1, 0, 0, 0.0])
+    assert reward_rate_hindsight(r).tolist() == [3, 3, 3, 6, 6, 6]
+    assert reward_rate_hindsight(r, fallback=2).tolist() == [3, 3, 3, 5, 6, 6]
+    with pytest.raises(ValueError, match="fallback must be .final., .future. or a horizon"):
+        reward_rate_hindsight(r, fallback="last")
+    with pytest.raises(ValueError, match="horizon must be >= 1"):
+        reward_rate_hindsight(r, fallback=0)
 
 
 def test_sparse_rewards_by_hand():

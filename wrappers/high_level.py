@@ -59,7 +59,7 @@ class HighLevel:
         if trained_on is not None and trained_on != env_space:
             raise ValueError(f"the high level was trained on observation space {trained_on}, "
                              f"but the env's observation space is {env_space}")
-        self.subgoal_dim = flat_dim(env_space)
+        self.subgoal_dim = getattr(high_level, "subgoal_dim", None) or flat_dim(env_space)
         self.state: Any = None
 
     def _call(self, observations: Any, episode_start: np.ndarray,

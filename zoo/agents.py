@@ -16,9 +16,9 @@ from torch import nn
 
 from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
-from hdt_agent.hdt import masked_mse
-from hdt_agent.models import TokenSequenceModel, TrunkConfig
+from hdt_agent.models import TokenSequenceModel
 from hdt_agent.returns import ReturnConditionedMixin
+from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig, masked_mse
 
 __all__ = ["DTConfig", "DTAgent", "BCConfig", "BCAgent"]
 
@@ -33,19 +33,15 @@ def _action_bounds(agent: OfflineAgent) -> dict[str, torch.Tensor | None]:
 
 
 @dataclasses.dataclass
-class DTConfig(OfflineConfig):
+class DTConfig(SequenceConfig):
     """Decision transformer hyper-parameters (the original DT's defaults)."""
 
-    embed_dim: int = 128
-    n_layers: int = 3
-    n_heads: int = 1
-    dropout: float = 0.1
     use_returns: bool = True  # False: the paper's "DT without desired returns" (Table 1)
     target_return: float | str = "max"  # a number, "max" or "half" of the best dataset return
     rtg_scale: float | None = None  # returns-to-go divisor; None: the dataset's best return
 
 
-class DTAgent(ReturnConditionedMixin, OfflineAgent):
+class DTAgent(ReturnConditionedMixin, SequenceAgent):
     """Decision transformer: tokens (R_t, s_t, a_t), action read from the s_t token.
 
     Returns-to-go start at ``target_return`` and count down with the rewards earned; inside
@@ -73,11 +69,9 @@ class DTAgent(ReturnConditionedMixin, OfflineAgent):
         return widths
 
     def _build_networks(self) -> dict[str, nn.Module]:
-        c = self.config
-        trunk = TrunkConfig(embed_dim=c.embed_dim, n_layers=c.n_layers, n_heads=c.n_heads,
-                            dropout=c.dropout, max_timestep=self.data_stats["max_timestep"])
         widths = self._context_widths()
-        return {"policy": TokenSequenceModel(widths, "state", widths["action"], trunk,
+        return {"policy": TokenSequenceModel(self._policy_tokens(widths), "state",
+                                             widths["action"], self._trunk_config(),
                                              **_action_bounds(self))}
 
     def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
@@ -85,13 +79,13 @@ class DTAgent(ReturnConditionedMixin, OfflineAgent):
                              rtg_scale=self.data_stats["rtg_scale"],
                              sampling=self.config.sampling, seed=self.seed, device=self.device)
 
-    def _train_step(self, batch: Batch) -> dict[str, float]:
-        inputs = {"rtg": batch.returns_to_go, "state": batch.states, "action": batch.actions}
-        predicted = self.networks["policy"](
-            {k: inputs[k] for k in self._context_widths()}, batch.timesteps, batch.mask)
-        loss = masked_mse(predicted, batch.actions, batch.mask)
-        norm = self._update("policy", loss)
-        return {"action_loss": loss.item(), "grad_norm": norm}
+    def _level_batches(self, batch: Batch, training: bool = True) -> dict[str, LevelBatch]:
+        inputs = {"rtg": batch.returns_to_go, "state": batch.states,
+                  "action": self._past_actions(batch.actions, training)}
+        names = self.networks["policy"].token_names
+        return {"policy": LevelBatch({k: inputs[k] for k in names},
+                                     self._model_timesteps(batch.timesteps, batch.mask),
+                                     batch.actions, batch.mask, batch.mask)}
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         if self.uses_returns:
@@ -156,8 +150,7 @@ class BCAgent(OfflineAgent):
     def _train_step(self, batch: Batch) -> dict[str, float]:
         predicted = self.networks["policy"](batch.states)
         loss = masked_mse(predicted, batch.actions, batch.mask)
-        norm = self._update("policy", loss)
-        return {"action_loss": loss.item(), "grad_norm": norm}
+        return {"policy_loss": loss.item(), "policy_grad_norm": self._update("policy", loss)}
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         context.push(state=states)

@@ -1,0 +1,147 @@
+"""Why a sequence policy fails: which inputs it uses, and what it does with a perfect sub-goal.
+
+Three measurements, each cheap next to training:
+
+- :func:`input_reliance`: every network's loss on a fixed set of windows, then again with one
+  token family (sub-goal, state, past actions, returns, timesteps) shuffled across the batch.
+  A family whose shuffling leaves the loss unchanged is ignored. For networks that predict
+  actions, the *copycat* baseline (predict ``a_{t-1}`` for ``a_t``) says whether the policy
+  is doing more than repeating itself.
+- :func:`timestep_coverage`: the share of an evaluation episode's steps whose episode timestep
+  lies beyond every training episode, and what the networks embed there.
+- :class:`OracleSubgoalPolicy`: HDT's low level acting on sub-goals from a function of the
+  observation instead of its high level; with ``evaluate_policy`` it tells whether the low
+  level can follow sub-goals at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+
+from hdt_agent.base import RolloutContext
+from hdt_agent.data import TrajectoryDataset, WindowSampler
+from hdt_agent.sequence import LevelBatch, SequenceAgent, masked_mse
+
+__all__ = ["OracleSubgoalPolicy", "input_reliance", "timestep_coverage"]
+
+ACTION_TARGETS = ("low_level", "policy")  # networks whose target is the action
+
+
+def _shuffled(level: LevelBatch, family: str, permutation: torch.Tensor) -> LevelBatch:
+    if family == "timesteps":
+        return level._replace(timesteps=level.timesteps[permutation])
+    return level._replace(inputs={**level.inputs, family: level.inputs[family][permutation]})
+
+
+def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = None,
+                   n_windows: int = 1024, seed: int = 0) -> dict[str, dict[str, float]]:
+    """Each network's loss with each input family shuffled across windows.
+
+    :param agent: a trained HDT or DT agent.
+    :param dataset: the windows' source; default the agent's own dataset (pass data made with
+        another seed for held-out windows). Sub-goals are labelled as the agent labels them.
+    :param n_windows: windows in the fixed evaluation batch.
+    :param seed: draws the windows and the permutations.
+    :return: per network, ``{"loss": ..., "shuffled:<family>": ..., "copycat": ...}`` (copycat
+        for action networks only: the loss of predicting the previous action, over the steps
+        that have one in their window, beside ``"loss_with_previous"``, the network's loss on
+        those same steps).
+    """
+    data = agent.dataset if dataset is None else agent._as_dataset(dataset)
+    sampler: WindowSampler = agent._make_sampler(data)
+    sampler.rng = np.random.default_rng(seed)
+    batch = sampler.sample(n_windows)
+    permutation = torch.as_tensor(np.random.default_rng(seed + 1).permutation(n_windows),
+                                  device=batch.mask.device)
+    for net in agent.networks.values():
+        net.eval()
+    report: dict[str, dict[str, float]] = {}
+    with torch.inference_mode():
+        for name, level in agent._level_batches(batch, training=False).items():
+            row = {"loss": float(agent._level_loss(name, level))}
+            for family in [*level.inputs, "timesteps"]:
+                row[f"shuffled:{family}"] = float(
+                    agent._level_loss(name, _shuffled(level, family, permutation)))
+            if name in ACTION_TARGETS:
+                previous = level.mask[:, 1:] & level.mask[:, :-1]
+                prediction = agent.networks[name](level.inputs, level.timesteps, level.padding)
+                row["loss_with_previous"] = float(masked_mse(
+                    prediction[:, 1:], level.target[:, 1:], previous))
+                row["copycat"] = float(masked_mse(level.target[:, :-1], level.target[:, 1:],
+                                                  previous))
+            report[name] = row
+    return report
+
+
+def timestep_coverage(agent: SequenceAgent, episode_length: int) -> dict[str, Any]:
+    """How an evaluation episode of ``episode_length`` steps sits against the trained range.
+
+    :param agent: a trained sequence agent.
+    :param episode_length: steps of one evaluation episode (e.g. the env's time limit).
+    :return: ``longest_training_episode``, ``fraction_beyond`` (share of the episode's steps at
+        or past the longest training episode's length), the ``timestep_mode`` and
+        ``largest_embedded`` (the largest timestep the networks embed over such an episode:
+        never beyond the trained range).
+    """
+    longest = int(agent.data_stats["max_episode_length"])
+    K = agent.config.context_length
+    steps = torch.arange(episode_length, device=agent.device)
+    # The context at each step: the last K episode steps, left-padded.
+    windows = steps[:, None] + torch.arange(-K + 1, 1, device=agent.device)
+    mask = windows >= 0
+    embedded = agent._model_timesteps(windows.clamp(min=0) * mask, mask)
+    return {"episode_length": episode_length, "longest_training_episode": longest,
+            "fraction_beyond": max(0, episode_length - longest) / episode_length,
+            "timestep_mode": agent.config.timestep_mode,
+            "largest_embedded": int(embedded[mask].max())}
+
+
+class OracleSubgoalPolicy:
+    """HDT's low level driven by given sub-goals: an SB3-style policy for ``evaluate_policy``.
+
+    :param agent: a trained :class:`~hdt_agent.HDTAgent` (without returns-to-go tokens).
+    :param subgoal: maps one flat observation (the dataset's units) to the state to reach, a
+        flat observation-space vector, e.g. the maze's goal at zero velocity (an agent with
+        ``subgoal_dims`` reads only those dimensions of it).
+
+    Example::
+
+        oracle = OracleSubgoalPolicy(agent, lambda obs: np.r_[goal_xy, 0.0, 0.0])
+        evaluate_policy(oracle, agent.get_env(), n_eval_episodes=10)
+    """
+
+    def __init__(self, agent: SequenceAgent, subgoal: Callable[[np.ndarray], np.ndarray]) -> None:
+        if "low_level" not in getattr(agent, "networks", {}):
+            raise TypeError(f"an oracle sub-goal drives HDT's low level; "
+                            f"{type(agent).__name__} has none")
+        if getattr(agent, "uses_returns", False):
+            raise ValueError("the oracle policy supports HDT without returns-to-go tokens")
+        self.agent = agent
+        self.subgoal = subgoal
+        self.observation_space = agent.observation_space
+        self.action_space = agent.action_space
+
+    def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
+        agent = self.agent
+        raw = (states * agent.state_std + agent.state_mean).cpu().numpy()
+        goals = torch.as_tensor(np.stack([np.asarray(self.subgoal(o), dtype=np.float32)
+                                          for o in raw]), device=states.device)
+        if goals.shape != states.shape:
+            raise ValueError(f"the sub-goal function must return a vector of {states.shape[1]} "
+                             f"numbers, got shape {tuple(goals.shape[1:])}")
+        goals = agent._subgoal_part((goals - agent.state_mean) / agent.state_std)
+        context.push(state=states, subgoal=goals)
+        actions = agent._predict_current("low_level", context,
+                                         agent._low_level_inputs(context.fields))
+        context.set_last("action", actions)
+        return actions
+
+    def predict(self, observation: Any, state: RolloutContext | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, RolloutContext]:
+        """As :meth:`HDTAgent.predict`, with the oracle's sub-goals."""
+        return self.agent._predict_with(self._act, observation, state, episode_start)

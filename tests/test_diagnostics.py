@@ -1,0 +1,98 @@
+"""hdt_agent.diagnostics on data built so that the right answer is known."""
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+from hdt_agent import HDTAgent, TrajectoryDataset
+from hdt_agent.diagnostics import OracleSubgoalPolicy, input_reliance, timestep_coverage
+
+TINY = dict(batch_size=64, context_length=4, embed_dim=32, n_layers=1, dropout=0.0,
+            learning_rate=3e-3, warmup_steps=20, subgoal_method="final")
+
+
+def dataset(actions_of, n_episodes=60, length=12, seed=0):
+    """Episodes of random 2-D states whose final observation is the sub-goal ("final"), with
+    actions from ``actions_of(states, goal, rng)``."""
+    rng = np.random.default_rng(seed)
+    observations, actions = [], []
+    for _ in range(n_episodes):
+        states = rng.uniform(-1, 1, (length + 1, 2))
+        observations.append(states)
+        actions.append(actions_of(states[:-1], states[-1], rng))
+    steps = n_episodes * length
+    return TrajectoryDataset.from_arrays(
+        np.concatenate([o[:-1] for o in observations]), np.concatenate(actions),
+        np.zeros(steps), terminations=np.zeros(steps, bool),
+        truncations=np.arange(steps) % length == length - 1,
+        next_observations=np.concatenate([o[1:] for o in observations]),
+        action_space=spaces.Box(-1, 1, (2,)))
+
+
+def toward_goal(states, goal, rng):
+    return np.clip(0.5 * (goal - states), -1, 1)
+
+
+def random_walk(states, goal, rng):
+    return np.clip(np.cumsum(rng.normal(0, 0.05, states.shape), axis=0)
+                   + rng.uniform(-0.5, 0.5, 2), -1, 1)
+
+
+def test_reliance_shows_a_low_level_that_follows_its_subgoal():
+    agent = HDTAgent(dataset(toward_goal), seed=0, past_actions="remove", **TINY)
+    agent.learn(400)
+    low = input_reliance(agent, n_windows=512)["low_level"]
+    assert set(low) >= {"loss", "shuffled:subgoal", "shuffled:state", "shuffled:timesteps",
+                        "copycat", "loss_with_previous"}
+    assert "shuffled:action" not in low  # removed tokens are not there to shuffle
+    assert low["shuffled:subgoal"] > 3 * low["loss"]
+    assert low["shuffled:state"] > 3 * low["loss"]
+    assert low["copycat"] > 3 * low["loss_with_previous"]
+
+
+def test_reliance_reports_a_copycat():
+    agent = HDTAgent(dataset(random_walk), seed=0, **TINY)
+    agent.learn(400)
+    low = input_reliance(agent, n_windows=512)["low_level"]
+    # The actions drift slowly and depend on nothing else: repeating the last one is almost
+    # exact, the policy learns to do that, and only shuffling past actions hurts it.
+    assert low["copycat"] < 0.05
+    assert low["loss_with_previous"] < 3 * low["copycat"]
+    assert low["shuffled:action"] > 3 * low["loss"]
+    assert low["shuffled:subgoal"] < 1.5 * low["loss"]
+
+
+def test_reliance_is_repeatable_and_leaves_training_mode_alone():
+    agent = HDTAgent(dataset(toward_goal), seed=0, **TINY)
+    agent.learn(5)
+    first, second = input_reliance(agent, seed=3), input_reliance(agent, seed=3)
+    assert first == second
+    assert set(first) == {"high_level", "low_level"}
+    assert set(first["high_level"]) == {"loss", "shuffled:state", "shuffled:subgoal",
+                                        "shuffled:timesteps"}
+
+
+@pytest.mark.parametrize("mode, largest", [("episode", 11), ("window", 3)])
+def test_timestep_coverage_of_an_episode_longer_than_the_data(mode, largest):
+    agent = HDTAgent(dataset(toward_goal, n_episodes=3), seed=0, timestep_mode=mode, **TINY)
+    coverage = timestep_coverage(agent, 48)
+    assert coverage["longest_training_episode"] == 12
+    assert coverage["fraction_beyond"] == pytest.approx(36 / 48)
+    assert coverage["largest_embedded"] == largest  # never an untrained embedding
+
+
+def test_oracle_policy_feeds_the_given_subgoal_to_the_low_level():
+    agent = HDTAgent(dataset(toward_goal, n_episodes=3), seed=0, past_actions="remove", **TINY)
+    goal = np.array([0.3, -0.2])
+    oracle = OracleSubgoalPolicy(agent, lambda obs: goal)
+    obs = np.array([0.5, 0.1])
+    action, context = oracle.predict(obs, episode_start=np.array([True]))
+    norm = lambda x: (torch.as_tensor(x, dtype=torch.float32) - agent.state_mean) / agent.state_std
+    with torch.no_grad():
+        expected = agent.networks["low_level"](
+            {"subgoal": norm(goal)[None, None], "state": norm(obs)[None, None]},
+            torch.zeros(1, 1, dtype=torch.long), torch.ones(1, 1, dtype=torch.bool))[0, -1]
+    np.testing.assert_allclose(action, expected.numpy(), atol=1e-5)
+    with pytest.raises(ValueError, match="must return a vector of 2 numbers"):
+        OracleSubgoalPolicy(agent, lambda obs: np.zeros(3)).predict(obs)
