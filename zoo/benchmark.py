@@ -37,8 +37,13 @@ __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "su
            "run_dir"]
 
 # name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
+# The paper's HDT as its authors describe it (issue 13 keeps it beside the new defaults).
+HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
+             "past_actions": "keep", "action_dropout": 0.0, "relative_subgoal": False,
+             "subgoal_dims": None, "timestep_mode": "episode"}
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
+    "hdt-paper": (HDTAgent, "hdt", HDT_PAPER),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
     "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),

@@ -3,6 +3,7 @@
 ``python -m zoo datasets list|make|info``   local Minari datasets
 ``python -m zoo benchmark``                 HDT vs DT vs BC: train, evaluate, tabulate, plot
 ``python -m zoo train|eval``                one run of the benchmark, or its evaluation
+``python -m zoo diagnose RUN``              which inputs a run's policy uses; oracle sub-goals
 ``python -m zoo quickstart``                HDT on goal-observed PointMaze UMaze in a minute
 ``python -m zoo wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
 ``python -m zoo bc-check``                  our BC against imitation's BC on the same data
@@ -137,6 +138,15 @@ def _eval(args: argparse.Namespace) -> None:
     print(f"{args.run}: return {mean:.2f} ± {std:.2f} over {args.episodes} episodes")
 
 
+def _diagnose(args: argparse.Namespace) -> None:
+    from zoo.diagnose import diagnose_run, format_report
+
+    report = diagnose_run(args.run, episodes=args.episodes, seed=args.seed,
+                          n_windows=args.windows)
+    print(format_report(report))
+    print(f"written to {Path(args.run) / 'diagnose.json'}")
+
+
 def _benchmark(args: argparse.Namespace) -> None:
     from tqdm.auto import tqdm
 
@@ -226,6 +236,14 @@ def main(argv: list[str] | None = None) -> None:
     evaluate.add_argument("--episodes", type=int, default=10)
     evaluate.add_argument("--seed", type=int, default=0)
     evaluate.set_defaults(func=_eval)
+
+    diagnose = commands.add_parser(
+        "diagnose", help="which inputs a run's networks use, copycat baseline, oracle sub-goals")
+    diagnose.add_argument("run", help="a run folder, e.g. logs/hdt/hdt_pointmaze_medium-v0_seed0")
+    diagnose.add_argument("--episodes", type=int, default=10, help="per policy evaluated")
+    diagnose.add_argument("--windows", type=int, default=1024, help="windows for the losses")
+    diagnose.add_argument("--seed", type=int, default=0)
+    diagnose.set_defaults(func=_diagnose)
 
     bench = commands.add_parser(
         "benchmark", help="train every algo x dataset x seed, then write RESULTS.md and plots")

@@ -29,19 +29,20 @@ hdt/pointmaze/umaze-goal-v0:
   eval_episodes: 20
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
-# Budgets fit the README's main job (all three algorithms in about 15 minutes on 2 CPU
-# cores) and the committed benchmark, not the paper's 100k steps: this machine trains a
-# reference-size model at about 3 steps/s.
+# The budget of HDT's maze entry (20k steps, 50 evaluation episodes every 5k).
 hdt/pointmaze/umaze-v0: &dt_maze
-  # The same model and schedule as HDT's maze entry, so the comparison is like for like.
+  # The same model, schedule and budget as HDT's maze entry, and its options that apply to
+  # DT (no past-action tokens, window timesteps), so the comparison is like for like.
   embed_dim: 64
   n_layers: 2
   batch_size: 32
   learning_rate: 1.0e-3
   warmup_steps: 200
-  total_steps: 3000
-  eval_freq: 1000
-  eval_episodes: 10
+  past_actions: remove
+  timestep_mode: window
+  total_steps: 20000
+  eval_freq: 5000
+  eval_episodes: 50
 hdt/pointmaze/medium-v0: *dt_maze
 hdt/pointmaze/large-v0: *dt_maze
 

@@ -34,20 +34,34 @@ hdt/pointmaze/umaze-goal-v0:
   eval_episodes: 20
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
-# Budgets fit the README's main job (all three algorithms in about 15 minutes on 2 CPU
-# cores) and the committed benchmark, not the paper's 100k steps: this machine trains a
-# reference-size model at about 3 steps/s.
+# Budgets fit the committed benchmark on 2 CPU cores (about 20 steps/s for this model on one
+# thread), not the paper's 100k steps. Measured on hdt/pointmaze/medium-v0, seed 0, 5k steps,
+# 10 episodes each (HDT's own return / the low level driven by the goal at zero velocity):
+# every option below against the paper's HDT (0.0 / 0.0); see zoo/results/hierarchy/.
 hdt/pointmaze/umaze-v0: &hdt_maze
   # Half-width model, 2 layers, and a 10x larger learning rate with a short warm-up: a
-  # 3k-step budget never leaves a 10k-step warm-up at 1e-4.
+  # short budget never leaves a 10k-step warm-up at 1e-4.
   embed_dim: 64
   n_layers: 2
   batch_size: 32
   learning_rate: 1.0e-3
   warmup_steps: 200
-  total_steps: 3000
-  eval_freq: 1000
-  eval_episodes: 10
+  # 86% of the episodes earn no reward: hindsight labels (the episode's final state, the
+  # planner's target) there, and the high level learns only where reward lies ahead.
+  subgoal_method: reward_rate_hindsight
+  high_level_steps: rewarded
+  # Past actions kept, the low level copies them (oracle 6.6 vs 38.4 removed).
+  past_actions: remove
+  # Sub-goals are positions, seen as offsets from the state: oracle 38.4 (full state,
+  # absolute) -> 92.0 (offset) -> 210.3 (position offset); HDT 32.5 -> 31.1 -> 125.3.
+  relative_subgoal: true
+  subgoal_dims: [0, 1]
+  # Episodes are cuts of one continuing run, and an eval episode (600 steps) outlasts every
+  # one of them (longest 389): steps since the context's start, not since the cut.
+  timestep_mode: window
+  total_steps: 20000
+  eval_freq: 5000
+  eval_episodes: 50
 hdt/pointmaze/medium-v0: *hdt_maze
 hdt/pointmaze/large-v0: *hdt_maze
 

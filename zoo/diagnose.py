@@ -1,0 +1,118 @@
+"""``python -m zoo diagnose RUN``: why a run's policy does what it does.
+
+Loads a benchmark run's final model and measures, with :mod:`hdt_agent.diagnostics`, which input
+families each network relies on, the copycat baseline, how the eval episode sits against the
+trained timesteps, and, for HDT on the D4RL-style mazes, the low level driven by oracle
+sub-goals instead of its high level:
+
+- ``goal``: the maze's fixed evaluation target at zero velocity;
+- ``next-cell``: the centre of the next cell on the shortest path to it, at zero velocity
+  (the target itself in its own cell).
+
+The report is printed as a table and written to ``RUN/diagnose.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from hdt_agent import load_minari_dataset
+from hdt_agent.diagnostics import OracleSubgoalPolicy, input_reliance, timestep_coverage
+
+__all__ = ["diagnose_run", "maze_oracles", "format_report"]
+
+
+def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+    """Oracle sub-goals for a :class:`zoo.envs.PointMazeD4RL` eval env (4-D observations).
+
+    :param env: the eval env (any wrapper depth).
+    :return: ``{"goal": ..., "next-cell": ...}``, each a function of one observation.
+    """
+    from zoo.datasets.pointmaze import MazeExpert
+
+    base = env.unwrapped
+    target = np.asarray(base.target, dtype=np.float64)
+    expert = MazeExpert(base)
+    goal_cell = expert._cell(target)
+
+    def goal(observation: np.ndarray) -> np.ndarray:
+        return np.r_[target, 0.0, 0.0]
+
+    def next_cell(observation: np.ndarray) -> np.ndarray:
+        here = expert._cell(observation[:2])
+        point = target if here == goal_cell else expert._centres[
+            expert._next_cell(here, goal_cell)]
+        return np.r_[point, 0.0, 0.0]
+
+    return {"goal": goal, "next-cell": next_cell}
+
+
+def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
+                 n_windows: int = 1024) -> dict[str, Any]:
+    """Diagnose a run written by :func:`zoo.benchmark.train_run`; writes ``diagnose.json``.
+
+    :param folder: the run folder (``logs/ALGO/DATASET_seedN``).
+    :param episodes: evaluation episodes for the agent and for each oracle.
+    :param seed: seeds the windows and the evaluation env.
+    :param n_windows: training windows for the input-reliance losses.
+    :return: the report.
+    """
+    from zoo.benchmark import ALGOS, _eval_env
+
+    folder = Path(folder)
+    if not (folder / "final_model.zip").exists():
+        raise FileNotFoundError(f"{folder} holds no final_model.zip: train it first "
+                                "(python -m zoo train ...)")
+    spec = json.loads((folder / "config.json").read_text())["spec"]
+    dataset = load_minari_dataset(spec["dataset"])
+    agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip", dataset=dataset)
+    env = _eval_env(dataset, 1, agent)
+    episode_length = env.get_attr("spec")[0].max_episode_steps
+    report: dict[str, Any] = {"run": str(folder), "algo": spec["algo"],
+                              "dataset": spec["dataset"], "steps": agent.num_timesteps}
+    if hasattr(agent, "_level_batches"):
+        report["reliance"] = input_reliance(agent, n_windows=n_windows, seed=seed)
+        report["timesteps"] = timestep_coverage(agent, episode_length)
+    policies: dict[str, Any] = {"agent": agent}
+    if "low_level" in agent.networks and hasattr(env.envs[0].unwrapped, "target"):
+        for name, subgoal in maze_oracles(env.envs[0]).items():
+            policies[f"oracle:{name}"] = OracleSubgoalPolicy(agent, subgoal)
+    report["returns"] = {}
+    for name, policy in policies.items():
+        env.seed(seed)
+        returns, _ = evaluate_policy(policy, env, n_eval_episodes=episodes,
+                                     return_episode_rewards=True)
+        report["returns"][name] = {"mean": float(np.mean(returns)),
+                                   "std": float(np.std(returns)), "episodes": episodes}
+    (folder / "diagnose.json").write_text(json.dumps(report, indent=2))
+    return report
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The report as plain-text tables."""
+    lines = [f"{report['algo']} on {report['dataset']} after {report['steps']} steps"]
+    for name, row in report.get("reliance", {}).items():
+        lines += ["", f"{name}: loss {row['loss']:.4f} on training windows"]
+        for key, value in row.items():
+            if key.startswith("shuffled:"):
+                lines.append(f"  {key[9:]:<10} shuffled  {value:.4f}  "
+                             f"({value / max(row['loss'], 1e-12):.2f}x)")
+        if "copycat" in row:
+            lines.append(f"  copycat (previous action) {row['copycat']:.4f}; the network on "
+                         f"the same steps {row['loss_with_previous']:.4f}")
+    if "timesteps" in report:
+        t = report["timesteps"]
+        lines += ["", f"timesteps ({t['timestep_mode']}): {t['fraction_beyond']:.0%} of a "
+                  f"{t['episode_length']}-step eval episode lies beyond the longest training "
+                  f"episode ({t['longest_training_episode']}); largest embedded "
+                  f"{t['largest_embedded']}"]
+    lines += ["", "returns"]
+    lines += [f"  {name:<18} {r['mean']:8.2f} ± {r['std']:.2f}  ({r['episodes']} episodes)"
+              for name, r in report["returns"].items()]
+    return "\n".join(lines)
