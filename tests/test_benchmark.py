@@ -85,3 +85,56 @@ def test_paper_shaped_tables_put_ours_beside_the_papers(tmp_path):
 def test_unknown_algorithm():
     with pytest.raises(KeyError, match="unknown algorithm 'gpt'"):
         train_run(RunSpec("gpt", DATASET))
+
+
+def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys):
+    from zoo.cli import main as zoo_main
+    from zoo.datasets import dataset_exists, make_dataset
+    from zoo.diagnose import diagnose_run
+
+    dataset_id = "hdt/pointmaze/umaze-v0"  # D4RL-style: the maze oracles apply
+    if not dataset_exists(dataset_id):
+        make_dataset(dataset_id, steps=2000)
+    train_run(RunSpec("hdt", dataset_id, seed=0, total_steps=4, eval_freq=4, eval_episodes=1,
+                      n_envs=1), root=tmp_path, progress_bar=False)
+    folder = run_dir(tmp_path, "hdt", dataset_id, 0)
+    report = diagnose_run(folder, episodes=1, n_windows=32)
+    assert set(report["reliance"]) == {"high_level", "low_level"}
+    assert {"copycat", "shuffled:subgoal", "shuffled:state"} <= set(report["reliance"]["low_level"])
+    assert report["timesteps"]["episode_length"] == 300
+    assert set(report["returns"]) == {"agent", "oracle:goal", "oracle:next-cell"}
+    assert json.loads((folder / "diagnose.json").read_text()) == report
+    zoo_main(["diagnose", str(folder), "--episodes", "1", "--windows", "16"])
+    printed = capsys.readouterr().out
+    assert "low_level: loss" in printed and "oracle:goal" in printed and "copycat" in printed
+
+
+def test_maze_oracles_point_at_the_goal_and_along_the_shortest_path():
+    import gymnasium as gym
+    import numpy as np
+
+    from zoo.datasets.pointmaze import MazeExpert
+    from zoo.diagnose import maze_oracles
+    from zoo.envs import d4rl_env_id
+
+    env = gym.make(d4rl_env_id("medium"))
+    base = env.unwrapped
+    oracles = maze_oracles(env)
+    np.testing.assert_allclose(oracles["goal"](np.zeros(4)), np.r_[base.target, 0, 0])
+    expert = MazeExpert(base)
+    goal_cell = expert._cell(base.target)
+    for cell in base.free_cells:
+        centre = base.maze.cell_rowcol_to_xy(cell)
+        point = oracles["next-cell"](np.r_[centre, 0.0, 0.0])
+        assert point[2:].tolist() == [0.0, 0.0]
+        if tuple(cell) == goal_cell:
+            np.testing.assert_allclose(point[:2], base.target)
+        else:  # a neighbouring cell's centre
+            assert np.abs(point[:2] - centre).sum() == pytest.approx(1.0)
+
+
+def test_diagnose_needs_a_trained_run(tmp_path):
+    from zoo.diagnose import diagnose_run
+
+    with pytest.raises(FileNotFoundError, match="no final_model.zip: train it first"):
+        diagnose_run(tmp_path)

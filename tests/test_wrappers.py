@@ -245,3 +245,18 @@ def test_high_level_trained_on_another_space_fails_clearly(agent, agent_path):
         SubGoalObservationWrapper(umaze(), agent, distance_indices=[8])
     with pytest.raises(TypeError, match="must be an HDTAgent, a path"):
         SubGoalObservationWrapper(umaze(), 3)
+
+
+def test_subgoals_of_some_state_entries_reach_the_observation_and_the_bonus(umaze_dataset):
+    # Flat PointMaze observations start with achieved_goal (x, y): sub-goals of entries 0-1
+    # are positions, and the bonus compares them with the achieved goal.
+    agent = HDTAgent(umaze_dataset, seed=0, subgoal_dims=[0, 1], **FAST).learn(5)
+    env = SubGoalObservationWrapper(umaze(), agent, bonus_scale=0.25, bonus_threshold=1.0)
+    assert env.observation_space["subgoal"].shape == (2,)
+    obs, _ = env.reset(seed=0)
+    for _ in range(10):
+        obs, _, _, _, info = env.step(env.action_space.sample())
+        distance = np.linalg.norm(obs["achieved_goal"] - obs["subgoal"])
+        assert info["subgoal_bonus"] == (0.25 if distance <= 1.0 else 0.0)
+    with pytest.raises(ValueError, match=r"differ from the state entries \[0, 1\]"):
+        SubGoalObservationWrapper(umaze(), agent, bonus_scale=0.25, distance_indices=[4, 5])

@@ -67,12 +67,16 @@ class SubGoalBonus:
         """Euclidean distances over :attr:`indices`, one per row.
 
         :param flat_states: ``(n, d)`` flat observations.
-        :param subgoals: ``(n, d)`` sub-goals.
+        :param subgoals: ``(n, d)`` sub-goals, or ``(n, len(indices))`` when they hold only
+            those entries.
         """
-        difference = np.asarray(flat_states, np.float32) - np.asarray(subgoals, np.float32)
+        states = np.asarray(flat_states, np.float32)
+        subgoals = np.asarray(subgoals, np.float32)
         if self.indices is not None:
-            difference = difference[:, self.indices]
-        return np.linalg.norm(difference, axis=1)
+            states = states[:, self.indices]
+            if subgoals.shape[1] != len(self.indices):
+                subgoals = subgoals[:, self.indices]
+        return np.linalg.norm(states - subgoals, axis=1)
 
     def rewards(self, distances: np.ndarray) -> np.ndarray:
         """The bonus for each distance: ``scale`` within ``threshold``, else 0 (float32).

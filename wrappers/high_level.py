@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -60,7 +60,22 @@ class HighLevel:
             raise ValueError(f"the high level was trained on observation space {trained_on}, "
                              f"but the env's observation space is {env_space}")
         self.subgoal_dim = getattr(high_level, "subgoal_dim", None) or flat_dim(env_space)
+        # The state entries an agent's sub-goals hold (HDTConfig.subgoal_dims), if only some.
+        self.state_dims = getattr(getattr(high_level, "config", None), "subgoal_dims", None)
         self.state: Any = None
+
+    def distance_indices(self, requested: Sequence[int] | None) -> Sequence[int] | None:
+        """The flat observation entries a sub-goal bonus compares: ``requested``, else the
+        entries the sub-goals hold when they hold only some.
+
+        :raises ValueError: if ``requested`` differs from the entries the sub-goals hold.
+        """
+        if requested is None:
+            return self.state_dims
+        if self.state_dims is not None and list(requested) != list(self.state_dims):
+            raise ValueError(f"distance_indices {list(requested)} differ from the state entries "
+                             f"{self.state_dims} the agent's sub-goals hold")
+        return requested
 
     def _call(self, observations: Any, episode_start: np.ndarray,
               state: Any) -> tuple[np.ndarray, Any]:

@@ -58,7 +58,8 @@ class SubGoalVecEnvWrapper(VecEnvWrapper):
         env_space = venv.observation_space
         self.high_level = HighLevel(high_level, env_space)
         self.layout = SubGoalLayout(env_space, self.high_level.subgoal_dim, mode, subgoal_key)
-        self.bonus = SubGoalBonus(env_space, bonus_scale, bonus_threshold, distance_indices)
+        self.bonus = SubGoalBonus(env_space, bonus_scale, bonus_threshold,
+                                  self.high_level.distance_indices(distance_indices))
         super().__init__(venv, observation_space=self.layout.observation_space)
         self._subgoals: np.ndarray | None = None
 
