@@ -5,6 +5,21 @@ sampled batch update the high level (predict the sub-goal from the states so far
 level (predict the action from sub-goals and states so far), each with its own AdamW. At test
 time the high level predicts a sub-goal every step from its own past predictions, and the low
 level acts on them; no reward or target return is needed.
+
+The defaults are the paper's. On sparse data such as D4RL's maze2d that HDT learns nothing
+(issue 13, measured with :mod:`hdt_agent.diagnostics`): the labels of reward-free episodes are
+"the next state", and the low level copies its past actions instead of following sub-goals.
+The options that make the hierarchy work there, each measured in ``zoo/results/hierarchy/``:
+
+- ``subgoal_method="reward_rate_hindsight"``: the paper's label where reward lies ahead, the
+  episode's final state (a state it really reached) elsewhere;
+- ``high_level_steps="rewarded"``: the high level learns where the reward is, from the steps
+  with reward ahead only, while the low level learns to reach any labelled state from all;
+- ``past_actions="remove"`` (:class:`~hdt_agent.sequence.SequenceConfig`): no action tokens to
+  copy;
+- ``relative_subgoal=True`` and ``subgoal_dims``: the low level sees the sub-goal as an offset
+  from the state, in the dimensions that say where to go (a maze's position);
+- ``timestep_mode="window"`` for data cut from one continuing run.
 """
 
 from __future__ import annotations

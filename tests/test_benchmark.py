@@ -98,7 +98,7 @@ def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys
     train_run(RunSpec("hdt", dataset_id, seed=0, total_steps=4, eval_freq=4, eval_episodes=1,
                       n_envs=1), root=tmp_path, progress_bar=False)
     folder = run_dir(tmp_path, "hdt", dataset_id, 0)
-    report = diagnose_run(folder, episodes=1, n_windows=32)
+    report = diagnose_run(folder, episodes=2, n_windows=32, n_envs=2)
     assert set(report["reliance"]) == {"high_level", "low_level"}
     assert {"copycat", "shuffled:subgoal", "shuffled:state"} <= set(report["reliance"]["low_level"])
     assert report["timesteps"]["episode_length"] == 300

@@ -44,6 +44,14 @@ HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
     "hdt-paper": (HDTAgent, "hdt", HDT_PAPER),
+    # The steps from the paper's HDT to the maze entry's (zoo/results/hierarchy/): hindsight
+    # labels, a reward-only high level and window timesteps, sub-goals whole and absolute ...
+    "hdt-hindsight": (HDTAgent, "hdt", {"relative_subgoal": False, "subgoal_dims": None}),
+    # ... with the past actions kept, ...
+    "hdt-hindsight-keep": (HDTAgent, "hdt", {"relative_subgoal": False, "subgoal_dims": None,
+                                             "past_actions": "keep"}),
+    # ... and seen as offsets from the state; "hdt" then keeps only the position.
+    "hdt-relative": (HDTAgent, "hdt", {"subgoal_dims": None}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
     "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),

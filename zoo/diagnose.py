@@ -54,13 +54,14 @@ def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
 
 
 def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
-                 n_windows: int = 1024) -> dict[str, Any]:
+                 n_windows: int = 1024, n_envs: int = 10) -> dict[str, Any]:
     """Diagnose a run written by :func:`zoo.benchmark.train_run`; writes ``diagnose.json``.
 
     :param folder: the run folder (``logs/ALGO/DATASET_seedN``).
     :param episodes: evaluation episodes for the agent and for each oracle.
     :param seed: seeds the windows and the evaluation env.
     :param n_windows: training windows for the input-reliance losses.
+    :param n_envs: parallel evaluation envs.
     :return: the report.
     """
     from zoo.benchmark import ALGOS, _eval_env
@@ -72,7 +73,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     spec = json.loads((folder / "config.json").read_text())["spec"]
     dataset = load_minari_dataset(spec["dataset"])
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip", dataset=dataset)
-    env = _eval_env(dataset, 1, agent)
+    env = _eval_env(dataset, n_envs, agent)
     episode_length = env.get_attr("spec")[0].max_episode_steps
     report: dict[str, Any] = {"run": str(folder), "algo": spec["algo"],
                               "dataset": spec["dataset"], "steps": agent.num_timesteps}
