@@ -9,7 +9,8 @@ sub-goals instead of its high level:
 - ``next-cell``: the centre of the next cell on the shortest path to it, at zero velocity
   (the target itself in its own cell).
 
-The report is printed as a table and written to ``RUN/diagnose.json``.
+The report is printed as a table and written to ``RUN/diagnose.json``; for HDT on a maze,
+``RUN/rollout.png`` draws one episode with the sub-goals its high level proposed.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from hdt_agent import load_minari_dataset
 from hdt_agent.diagnostics import OracleSubgoalPolicy, input_reliance, timestep_coverage
 
-__all__ = ["diagnose_run", "maze_oracles", "format_report"]
+__all__ = ["diagnose_run", "maze_oracles", "format_report", "plot_maze_rollout"]
 
 
 def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
@@ -51,6 +52,60 @@ def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
         return np.r_[point, 0.0, 0.0]
 
     return {"goal": goal, "next-cell": next_cell}
+
+
+def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0) -> float:
+    """Draw one HDT episode on a D4RL-style maze: walls, the path, and the sub-goal its high
+    level proposed every 10 steps (a line from the point to it). Returns the episode's return.
+
+    :param agent: a trained :class:`~hdt_agent.HDTAgent` whose sub-goals hold the position
+        (its first two entries, with or without ``subgoal_dims``).
+    :param env: a :class:`zoo.envs.PointMazeD4RL` env (not vectorised).
+    :param path: the PNG to write.
+    :param seed: the episode's reset seed.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    base = env.unwrapped
+    obs, _ = env.reset(seed=seed)
+    agent.reset()
+    positions, subgoals, total, done, t = [obs[:2]], [], 0.0, False, 0
+    while not done:
+        action, context = agent.predict(obs, episode_start=np.array([t == 0]))
+        goal = context.fields["subgoal"][0, -1] * agent._subgoal_part(agent.state_std)
+        subgoals.append((goal + agent._subgoal_part(agent.state_mean)).cpu().numpy()[:2])
+        obs, reward, terminated, truncated, _ = env.step(action)
+        positions.append(obs[:2])
+        total += reward
+        done, t = terminated or truncated, t + 1
+    positions, subgoals = np.array(positions), np.array(subgoals)
+    figure, axis = plt.subplots(figsize=(5, 5))
+    scale = base.maze.maze_size_scaling
+    for r, row in enumerate(base.maze.maze_map):
+        for c, cell in enumerate(row):
+            if cell == 1:
+                x, y = base.maze.cell_rowcol_to_xy(np.array([r, c]))
+                axis.add_patch(plt.Rectangle((x - scale / 2, y - scale / 2), scale, scale,
+                                             color="0.35"))
+    axis.add_patch(plt.Circle(base.target, 0.5, color="tab:green", alpha=0.25,
+                              label="reward region"))
+    axis.plot(*positions.T, color="tab:blue", lw=1, label="path")
+    for step in range(0, len(subgoals), 10):
+        axis.plot(*np.stack([positions[step], subgoals[step]]).T, color="tab:orange", lw=0.6,
+                  alpha=0.7)
+    axis.scatter(*subgoals[::10].T, color="tab:orange", s=12, label="sub-goal (every 10 steps)")
+    axis.scatter(*positions[0], color="black", marker="x", label="start")
+    axis.set_aspect("equal")
+    axis.autoscale_view()
+    axis.set_title(f"HDT on {base.maze_name}, reset seed {seed}: return {total:.0f}")
+    axis.legend(loc="upper left", fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return total
 
 
 def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
@@ -91,6 +146,9 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
                                      return_episode_rewards=True)
         report["returns"][name] = {"mean": float(np.mean(returns)),
                                    "std": float(np.std(returns)), "episodes": episodes}
+    if policies.keys() > {"agent"}:
+        report["rollout_return"] = plot_maze_rollout(
+            agent, dataset.recover_environment(eval_env=True), folder / "rollout.png", seed)
     (folder / "diagnose.json").write_text(json.dumps(report, indent=2))
     return report
 
