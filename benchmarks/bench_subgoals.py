@@ -4,7 +4,8 @@
 
 Labels ``episodes x steps`` dense random rewards with the fast method, then a subset with the
 brute-force reference (every j for every i, vectorised per i with numpy), and prints both
-throughputs and their ratio from the same run.
+throughputs and their ratio from the same run. Then it times ``reward_rate`` (held) beside
+``reward_rate_hindsight`` on sparse rewards (2% of steps rewarded, maze-like), in one run.
 """
 
 import argparse
@@ -50,6 +51,16 @@ def main() -> None:
     print(f"brute force:       {n_brute:,} transitions in {brute:.3f} s "
           f"({brute_rate / 1e6:.4f} M transitions/s), same labels")
     print(f"speed-up: {fast_rate / brute_rate:.0f}x at {args.steps} steps per episode")
+
+    sparse = [(rng.random(args.steps) < 0.02).astype(np.float64) for _ in range(args.episodes)]
+    times = {}
+    for method in ("reward_rate", "reward_rate_hindsight"):
+        start = time.perf_counter()
+        for rewards in sparse:
+            label_subgoals(rewards, method)
+        times[method] = time.perf_counter() - start
+        print(f"{method:22s} {n_fast:,} sparse transitions in {times[method]:.3f} s")
+    print(f"hindsight / paper's rule: {times['reward_rate_hindsight'] / times['reward_rate']:.2f}x")
 
 
 if __name__ == "__main__":
