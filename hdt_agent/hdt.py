@@ -34,7 +34,7 @@ from hdt_agent.base import RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
 from hdt_agent.models import TokenSequenceModel
 from hdt_agent.returns import ReturnConditionedMixin
-from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig, masked_mse
+from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
 
 __all__ = ["HDTConfig", "HDTAgent"]
 

@@ -176,7 +176,8 @@ def label_subgoals(
 
     :param rewards: 1-D array of the episode's T rewards (``rewards[t]`` earned on s_t -> s_t+1).
     :param method: a name from :data:`SELECTORS` (``"reward_rate"``,
-        ``"reward_rate_hindsight"``, ``"fixed_horizon"``, ``"final"``) or a callable ``(rewards, **options) -> indices``.
+        ``"reward_rate_hindsight"``, ``"fixed_horizon"``, ``"final"``) or a callable
+        ``(rewards, **options) -> indices``.
     :param options: passed to the selector, e.g. ``hold=False`` or ``horizon=25``.
     :return: int64 array of length T; entry i lies in ``(i, T]``.
 

@@ -88,7 +88,10 @@ def test_oracle_policy_feeds_the_given_subgoal_to_the_low_level():
     oracle = OracleSubgoalPolicy(agent, lambda obs: goal)
     obs = np.array([0.5, 0.1])
     action, context = oracle.predict(obs, episode_start=np.array([True]))
-    norm = lambda x: (torch.as_tensor(x, dtype=torch.float32) - agent.state_mean) / agent.state_std
+
+    def norm(x):
+        return (torch.as_tensor(x, dtype=torch.float32) - agent.state_mean) / agent.state_std
+
     with torch.no_grad():
         expected = agent.networks["low_level"](
             {"subgoal": norm(goal)[None, None], "state": norm(obs)[None, None]},
