@@ -310,3 +310,31 @@ def _window(rows, width, t, length, K):
     known = torch.stack(known) if known else torch.zeros(0, width)
     return torch.cat([torch.zeros(K - length, width), known,
                       torch.zeros(length - len(known), width)])[None]
+
+
+@pytest.mark.parametrize("keep", [None, 2])
+def test_cached_acting_with_position_subgoals_equals_a_full_forward(keep):
+    # subgoal_dims and relative_subgoal: each step's action, from the key/value cache, equals
+    # the low level run in full on the context's fields; sub-goals have the dims' width.
+    rng = np.random.default_rng(1)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(60, 3)), rng.uniform(-1, 1, (60, 2)), rng.normal(size=60),
+        terminations=np.arange(60) % 30 == 29, action_space=spaces.Box(-1, 1, (2,)))
+    agent = HDTAgent(data, seed=0, context_length=4, context_keep=keep, embed_dim=16,
+                     n_layers=2, dropout=0.0, subgoal_dims=[0, 2], relative_subgoal=True,
+                     past_actions="remove", timestep_mode="window")
+    low = agent.networks["low_level"]
+    for t in range(12):
+        action, context = agent.predict(rng.normal(size=3), episode_start=np.array([t == 0]))
+        assert context.fields["subgoal"].shape == (1, 4, 2)
+        with torch.no_grad():
+            full = low(agent._low_level_inputs(context.fields),
+                       agent._model_timesteps(context.timesteps, context.mask),
+                       context.mask, last_only=True)[0, -1]
+        np.testing.assert_allclose(action, full.numpy(), atol=1e-5, rtol=1e-5)
+    subgoal, _ = agent.predict_subgoal(np.zeros(3))
+    assert subgoal.shape == (2,)
+    with pytest.raises(ValueError, match="beyond the 3-wide flat observation"):
+        HDTAgent(data, subgoal_dims=[0, 3])
+    with pytest.raises(ValueError, match="subgoal_dims must be distinct"):
+        HDTAgent(data, subgoal_dims=[1, 1])
