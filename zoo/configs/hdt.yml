@@ -35,9 +35,10 @@ hdt/pointmaze/umaze-goal-v0:
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
 # Budgets fit the committed benchmark on 2 CPU cores (about 20 steps/s for this model on one
-# thread), not the paper's 100k steps. Measured on hdt/pointmaze/medium-v0, seed 0, 5k steps,
-# 10 episodes each (HDT's own return / the low level driven by the goal at zero velocity):
-# every option below against the paper's HDT (0.0 / 0.0); see zoo/results/hierarchy/.
+# thread), not the paper's 100k steps. Every option below is measured on
+# hdt/pointmaze/medium-v0 in zoo/results/hierarchy/ (5k steps, seed 0, 50 episodes: the
+# paper's HDT 2.6, this entry 109.0; 20k steps, 3 seeds: 13.3 for the paper's, seed 0, and
+# 146.5 +- 11.6 for this entry).
 hdt/pointmaze/umaze-v0: &hdt_maze
   # Half-width model, 2 layers, and a 10x larger learning rate with a short warm-up: a
   # short budget never leaves a 10k-step warm-up at 1e-4.
@@ -50,10 +51,11 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   # planner's target) there, and the high level learns only where reward lies ahead.
   subgoal_method: reward_rate_hindsight
   high_level_steps: rewarded
-  # Past actions kept, the low level copies them (oracle 6.6 vs 38.4 removed).
+  # Past actions kept, the low level copies them: driven by the goal as its sub-goal it
+  # returns 23.2 with them, 56.0 without (5k steps, 10 episodes).
   past_actions: remove
-  # Sub-goals are positions, seen as offsets from the state: oracle 38.4 (full state,
-  # absolute) -> 92.0 (offset) -> 210.3 (position offset); HDT 32.5 -> 31.1 -> 125.3.
+  # Sub-goals are positions, seen as offsets from the state: HDT 24.9 with whole, absolute
+  # sub-goals, 109.0 with these (5k steps).
   relative_subgoal: true
   subgoal_dims: [0, 1]
   # Episodes are cuts of one continuing run, and an eval episode (600 steps) outlasts every
