@@ -51,9 +51,10 @@ def maze_dataset_id(maze: str, reward_type: str) -> str:
 def test_maze_maker_writes_a_d4rl_style_dataset(maze, reward_type):
     dataset_id = maze_dataset_id(maze, reward_type)
     aliases = {v: k for k, v in ALIASES.items()}
-    # Through the CLI, by alias where there is one (`datasets make pointmaze-medium`).
+    # Through the CLI, by alias where there is one (`datasets make pointmaze-medium`); forced,
+    # since other tests of this worker may have made the same id with another seed.
     zoo_main(["datasets", "make", aliases.get(dataset_id, dataset_id), "--steps",
-              str(TINY_STEPS), "--seed", "3"])
+              str(TINY_STEPS), "--seed", "3", "--force"])
     assert dataset_exists(dataset_id)
 
     dataset = minari.load_dataset(dataset_id)
