@@ -11,6 +11,7 @@ import base64
 import binascii
 import dataclasses
 import json
+import math
 import numbers
 import platform
 import types
@@ -68,6 +69,9 @@ class OfflineConfig:
     learning_rate: float = 1e-4  # AdamW
     weight_decay: float = 1e-4  # AdamW
     warmup_steps: int = 10_000  # linear learning-rate warm-up, in gradient steps
+    # Cosine decay after the warm-up to a tenth of learning_rate at this many gradient steps
+    # (then held there); None: constant after the warm-up, as the original DT.
+    decay_steps: int | None = None
     grad_clip: float = 0.25  # max gradient norm per network
     sampling: str = "length"  # "length": episodes in proportion to length; or "uniform"
     # Episode steps the timestep embedding covers; None: the longest of the data's episodes,
@@ -84,6 +88,9 @@ class OfflineConfig:
                             f"{self.context_length}, got {self.context_keep!r}")
         problems += [f"{k} must be >= 0, got {v!r}" for k, v in non_negative.items()
                      if not v >= 0]
+        if self.decay_steps is not None and not self.decay_steps > self.warmup_steps:
+            problems.append(f"decay_steps must be > warmup_steps {self.warmup_steps} or None, "
+                            f"got {self.decay_steps!r}")
         if self.max_timestep is not None and self.max_timestep < 1:
             problems.append(f"max_timestep must be >= 1 or None, got {self.max_timestep!r}")
         if self.sampling not in ("length", "uniform"):
@@ -452,8 +459,13 @@ class OfflineAgent:
         self._custom_logger = True
 
     def _learning_rate(self) -> float:
-        warmup = max(1, self.config.warmup_steps)
-        return self.config.learning_rate * min(1.0, (self._n_updates + 1) / warmup)
+        c = self.config
+        step = self._n_updates + 1
+        rate = c.learning_rate * min(1.0, step / max(1, c.warmup_steps))
+        if c.decay_steps is not None and step > c.warmup_steps:
+            done = min(1.0, (step - c.warmup_steps) / (c.decay_steps - c.warmup_steps))
+            rate *= 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * done))
+        return rate
 
     def _update(self, name: str, loss: torch.Tensor) -> float:
         """Backward, clip and step network ``name``'s optimizer at the warm-up learning rate;

@@ -338,3 +338,26 @@ def test_cached_acting_with_position_subgoals_equals_a_full_forward(keep):
         HDTAgent(data, subgoal_dims=[0, 3])
     with pytest.raises(ValueError, match="subgoal_dims must be distinct"):
         HDTAgent(data, subgoal_dims=[1, 1])
+
+
+def test_learning_rate_warms_up_then_decays_by_cosine_to_a_tenth():
+    rng = np.random.default_rng(0)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(20, 3)), rng.uniform(-1, 1, (20, 2)), rng.normal(size=20),
+        terminations=np.arange(20) % 10 == 9, action_space=spaces.Box(-1, 1, (2,)))
+    agent = HDTAgent(data, learning_rate=1.0, warmup_steps=10, decay_steps=110)
+
+    def rate_at(step):  # the rate of the step-th gradient step (1-based)
+        agent._n_updates = step - 1
+        return agent._learning_rate()
+
+    assert rate_at(5) == pytest.approx(0.5)
+    assert rate_at(10) == pytest.approx(1.0)
+    assert rate_at(60) == pytest.approx(0.1 + 0.9 * 0.5)  # half-way down the cosine
+    assert rate_at(110) == pytest.approx(0.1)
+    assert rate_at(500) == pytest.approx(0.1)
+    constant = HDTAgent(data, learning_rate=1.0, warmup_steps=10)
+    constant._n_updates = 499
+    assert constant._learning_rate() == 1.0
+    with pytest.raises(ValueError, match="decay_steps must be > warmup_steps 10"):
+        HDTAgent(data, learning_rate=1.0, warmup_steps=10, decay_steps=10)

@@ -52,6 +52,8 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
                                              "past_actions": "keep"}),
     # ... and seen as offsets from the state; "hdt" then keeps only the position.
     "hdt-relative": (HDTAgent, "hdt", {"subgoal_dims": None}),
+    # The maze entry with the learning rate decayed to a tenth over 20k steps.
+    "hdt-decay": (HDTAgent, "hdt", {"decay_steps": 20_000}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
     "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),
