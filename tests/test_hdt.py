@@ -361,3 +361,22 @@ def test_learning_rate_warms_up_then_decays_by_cosine_to_a_tenth():
     assert constant._learning_rate() == 1.0
     with pytest.raises(ValueError, match="decay_steps must be > warmup_steps 10"):
         HDTAgent(data, learning_rate=1.0, warmup_steps=10, decay_steps=10)
+
+
+def test_save_load_keeps_the_maze_options_and_predictions(tmp_path):
+    rng = np.random.default_rng(2)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(60, 4)), rng.uniform(-1, 1, (60, 2)), (rng.random(60) < 0.1) * 1.0,
+        terminations=np.arange(60) % 20 == 19, action_space=spaces.Box(-1, 1, (2,)))
+    options = dict(subgoal_method="reward_rate_hindsight", high_level_steps="rewarded",
+                   past_actions="remove", relative_subgoal=True, subgoal_dims=[0, 1],
+                   timestep_mode="window", decay_steps=40, warmup_steps=2)
+    agent = HDTAgent(data, seed=0, context_length=4, embed_dim=16, n_layers=1, **options)
+    agent.learn(5)
+    loaded = HDTAgent.load(agent.save(tmp_path / "maze_options"))
+    assert {k: getattr(loaded.config, k) for k in options} == options
+    observations = rng.normal(size=(9, 4))
+    for t, obs in enumerate(observations):
+        start = np.array([t == 0])
+        np.testing.assert_array_equal(agent.predict(obs, episode_start=start)[0],
+                                      loaded.predict(obs, episode_start=start)[0])
