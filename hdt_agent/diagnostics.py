@@ -62,13 +62,13 @@ def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = Non
     report: dict[str, dict[str, float]] = {}
     with torch.inference_mode():
         for name, level in agent._level_batches(batch, training=False).items():
-            row = {"loss": float(agent._level_loss(name, level))}
+            prediction = agent.networks[name](level.inputs, level.timesteps, level.padding)
+            row = {"loss": float(masked_mse(prediction, level.target, level.mask))}
             for family in [*level.inputs, "timesteps"]:
                 row[f"shuffled:{family}"] = float(
                     agent._level_loss(name, _shuffled(level, family, permutation)))
             if name in ACTION_TARGETS:
                 previous = level.mask[:, 1:] & level.mask[:, :-1]
-                prediction = agent.networks[name](level.inputs, level.timesteps, level.padding)
                 row["loss_with_previous"] = float(masked_mse(
                     prediction[:, 1:], level.target[:, 1:], previous))
                 row["copycat"] = float(masked_mse(level.target[:, :-1], level.target[:, 1:],
@@ -135,10 +135,7 @@ class OracleSubgoalPolicy:
                              f"numbers, got shape {tuple(goals.shape[1:])}")
         goals = agent._subgoal_part((goals - agent.state_mean) / agent.state_std)
         context.push(state=states, subgoal=goals)
-        actions = agent._predict_current("low_level", context,
-                                         agent._low_level_inputs(context.fields))
-        context.set_last("action", actions)
-        return actions
+        return agent._follow_subgoal(context)
 
     def predict(self, observation: Any, state: RolloutContext | None = None,
                 episode_start: np.ndarray | None = None,

@@ -183,6 +183,11 @@ class HDTAgent(ReturnConditionedMixin, SequenceAgent):
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         self._propose_subgoal(context, states)
+        return self._follow_subgoal(context)
+
+    def _follow_subgoal(self, context: RolloutContext) -> torch.Tensor:
+        """The low level's actions for the current step, whose state and sub-goal are in
+        ``context``; they are written into it."""
         actions = self._predict_current("low_level", context,
                                         self._low_level_inputs(context.fields))
         context.set_last("action", actions)

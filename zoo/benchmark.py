@@ -36,11 +36,11 @@ from zoo.config import load_budget, load_hyperparameters
 __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "summarize",
            "run_dir"]
 
-# name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
 # The paper's HDT as its authors describe it (issue 13 keeps it beside the new defaults).
 HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
              "past_actions": "keep", "action_dropout": 0.0, "relative_subgoal": False,
              "subgoal_dims": None, "timestep_mode": "episode"}
+# name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
     "hdt-paper": (HDTAgent, "hdt", HDT_PAPER),

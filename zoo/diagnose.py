@@ -40,16 +40,12 @@ def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
     base = env.unwrapped
     target = np.asarray(base.target, dtype=np.float64)
     expert = MazeExpert(base)
-    goal_cell = expert._cell(target)
 
     def goal(observation: np.ndarray) -> np.ndarray:
         return np.r_[target, 0.0, 0.0]
 
     def next_cell(observation: np.ndarray) -> np.ndarray:
-        here = expert._cell(observation[:2])
-        point = target if here == goal_cell else expert._centres[
-            expert._next_cell(here, goal_cell)]
-        return np.r_[point, 0.0, 0.0]
+        return np.r_[expert.waypoint(observation[:2], target), 0.0, 0.0]
 
     return {"goal": goal, "next-cell": next_cell}
 

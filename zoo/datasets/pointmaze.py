@@ -123,6 +123,16 @@ class MazeExpert:
             state, goal = observation, self.goal
         return self.act(state[:2], state[2:], np.asarray(goal))
 
+    def waypoint(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Where the expert steers from ``position``: the centre of the next cell on a shortest
+        path to ``goal``, or ``goal`` itself once in its cell.
+
+        :param position: the point's (x, y).
+        :param goal: the (x, y) to reach.
+        """
+        here, target = self._cell(position), self._cell(goal)
+        return goal if here == target else self._centres[self._next_cell(here, target)]
+
     def act(self, position: np.ndarray, velocity: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The expert's action at ``position`` / ``velocity`` when driving to ``goal``.
 
@@ -130,9 +140,7 @@ class MazeExpert:
         :param velocity: its (vx, vy).
         :param goal: the (x, y) to reach.
         """
-        here, target = self._cell(position), self._cell(goal)
-        waypoint = goal if here == target else self._centres[self._next_cell(here, target)]
-        action = 10.0 * (waypoint - position) - velocity
+        action = 10.0 * (self.waypoint(position, goal) - position) - velocity
         if self.noise:
             action = action + self.rng.normal(0.0, self.noise, size=2)
         return np.minimum(np.maximum(action, -1.0), 1.0).astype(np.float32)
@@ -203,9 +211,10 @@ class WaypointPlanner:
     the start, shifted by up to 0.2 per axis (one corner's direction, as D4RL's ``- U(0, 1) *
     0.2``), and the target cell's centre exactly. It steers with the PD law ``10 * (waypoint -
     position) - velocity`` and moves on to the next waypoint only within ``solve_thresh`` of the
-    current one while slow, so it slows at every waypoint and decelerates into the target; the
-    target counts as reached within ``solve_thresh`` of it at a displacement below
-    ``vel_thresh`` per step (D4RL's test).
+    current one while slow; the target counts as reached within ``solve_thresh`` of it at a
+    displacement below ``vel_thresh`` per step (D4RL's test). With this simulator's step of
+    0.01 s that displacement test allows speeds up to 10, so the point passes waypoints and
+    reaches its targets at speed (about 3), as it would under D4RL's rules.
 
     :param expert: the maze's BFS (its cells and shortest paths).
     :param rng: draws the waypoint shifts.
