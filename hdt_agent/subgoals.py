@@ -18,7 +18,7 @@ sweep with a stack labels a whole episode in O(T) amortised time instead of the 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -68,13 +68,18 @@ def _steepest_successors(rewards: np.ndarray) -> np.ndarray:
     return np.asarray(successor, dtype=np.int64)
 
 
-def reward_rate(rewards: np.ndarray, *, hold: bool = True) -> np.ndarray:
+def reward_rate(rewards: np.ndarray, *, hold: bool = True,
+                max_steps: int | None = None) -> np.ndarray:
     """The paper's selector: the later state with the highest reward per step to reach it.
 
     :param rewards: the episode's T rewards.
     :param hold: ``True`` (the authors' segmentation): the sub-goal ``j`` chosen from state ``i``
         is held by every state ``i..j-1`` and labelling restarts at ``j``, giving piecewise
         constant milestones. ``False`` labels every state independently.
+    :param max_steps: ``None`` (the paper): no limit. Otherwise no sub-goal lies more than this
+        many steps ahead: the label from ``i`` is ``min(j, i + max_steps)``, a state on the way
+        to the rule's choice ``j`` (with ``hold``, milestones at most ``max_steps`` apart). On
+        sparse data the rule's choice can be a whole maze away; a waypoint is easier to follow.
     :return: int64 array of length T with entries in ``(i, T]``; ties go to the nearest state.
 
     >>> reward_rate(np.array([0, 1, 0, 0, 1.0])).tolist()
@@ -85,6 +90,11 @@ def reward_rate(rewards: np.ndarray, *, hold: bool = True) -> np.ndarray:
     [6, 3, 3, 6, 6, 6]
     """
     successor = _steepest_successors(rewards)
+    if max_steps is not None:
+        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
+                or max_steps < 1:
+            raise ValueError(f"max_steps must be None or an int >= 1, got {max_steps!r}")
+        successor = np.minimum(successor, np.arange(len(successor)) + max_steps)
     if not hold:
         return successor
     labels = np.empty_like(successor)
@@ -97,7 +107,8 @@ def reward_rate(rewards: np.ndarray, *, hold: bool = True) -> np.ndarray:
 
 
 def reward_rate_hindsight(rewards: np.ndarray, *, fallback: str | int = "final",
-                          hold: bool = True, seed: int = 0) -> np.ndarray:
+                          hold: bool = True, max_steps: int | None = None,
+                          seed: int | Sequence[int] = 0) -> np.ndarray:
     """The paper's rule where reward is still to come, a hindsight state where none is.
 
     On sparse data most steps have no reward ahead (86% of the episodes of the maze datasets),
@@ -115,7 +126,9 @@ def reward_rate_hindsight(rewards: np.ndarray, *, fallback: str | int = "final",
     :param fallback: ``"final"``, ``"future"`` or a horizon >= 1 for steps with no reward
         ahead.
     :param hold: as for :func:`reward_rate`.
-    :param seed: seeds the ``"future"`` draws (the same rewards and seed give the same labels).
+    :param max_steps: as for :func:`reward_rate`, on the steps with reward ahead.
+    :param seed: seeds the ``"future"`` draws (the same rewards and seed give the same labels;
+        :meth:`TrajectoryDataset.subgoal_indices` passes ``[seed, episode]``).
     :return: int64 array of length T with entries in ``(i, T]``.
 
     >>> reward_rate_hindsight(np.array([0, 1, 0, 0, 0.0])).tolist()
@@ -140,7 +153,7 @@ def reward_rate_hindsight(rewards: np.ndarray, *, fallback: str | int = "final",
     rewarded = reward_to_go > 0
     if not rewarded.any():
         return hindsight
-    labels = reward_rate(rewards, hold=hold)
+    labels = reward_rate(rewards, hold=hold, max_steps=max_steps)
     return np.where(rewarded, labels, hindsight)
 
 

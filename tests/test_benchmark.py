@@ -104,7 +104,8 @@ def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys
     assert report["timesteps"]["episode_length"] == 300
     assert set(report["returns"]) == {"agent", "oracle:goal", "oracle:next-cell"}
     assert json.loads((folder / "diagnose.json").read_text()) == report
-    assert (folder / "rollout.png").stat().st_size > 10_000
+    for picture in ("rollout", "rollout_oracle-goal", "rollout_oracle-next-cell"):
+        assert (folder / f"{picture}.png").stat().st_size > 10_000
     zoo_main(["diagnose", str(folder), "--episodes", "1", "--windows", "16"])
     printed = capsys.readouterr().out
     assert "low_level: loss" in printed and "oracle:goal" in printed and "copycat" in printed

@@ -14,18 +14,20 @@ from hdt_agent.subgoals import (
 )
 
 
-def brute_force_successor(rewards):
-    """For every i, the nearest j in (i, T] maximising sum(rewards[i:j]) / (j - i)."""
+def brute_force_successor(rewards, max_steps=None):
+    """For every i, the nearest j in (i, T] maximising sum(rewards[i:j]) / (j - i), then
+    no further than i + max_steps."""
     T = len(rewards)
     out = []
     for i in range(T):
         scores = [sum(rewards[i:j]) / (j - i) for j in range(i + 1, T + 1)]
-        out.append(i + 1 + int(np.argmax(scores)))  # argmax returns the first (nearest) maximum
+        j = i + 1 + int(np.argmax(scores))  # argmax returns the first (nearest) maximum
+        out.append(j if max_steps is None else min(j, i + max_steps))
     return np.array(out)
 
 
-def brute_force_hold(rewards):
-    successor = brute_force_successor(rewards)
+def brute_force_hold(rewards, max_steps=None):
+    successor = brute_force_successor(rewards, max_steps)
     labels, i = np.empty(len(rewards), int), 0
     while i < len(rewards):
         labels[i : successor[i]] = successor[i]
@@ -60,6 +62,28 @@ def test_reward_rate_reaches_the_brute_force_maximum_on_floats(rewards):
         # ... and where the maximum is clear, the index itself must match.
         if np.sum(np.isclose(scores, scores.max(), rtol=1e-9, atol=1e-9)) == 1:
             assert j == k
+
+
+@settings(max_examples=300, deadline=None)
+@given(integer_rewards, st.booleans(), st.integers(1, 8))
+def test_reward_rate_max_steps_equals_brute_force(rewards, hold, max_steps):
+    expected = (brute_force_hold(rewards, max_steps) if hold
+                else brute_force_successor(rewards, max_steps))
+    got = label_subgoals(np.array(rewards, float), hold=hold, max_steps=max_steps)
+    np.testing.assert_array_equal(got, expected)
+    assert np.all(got - np.arange(len(rewards)) <= max_steps)
+
+
+def test_reward_rate_max_steps_by_hand():
+    r = np.array([0, 0, 0, 0, 0, 1.0])
+    assert reward_rate(r).tolist() == [6, 6, 6, 6, 6, 6]
+    assert reward_rate(r, max_steps=2).tolist() == [2, 2, 4, 4, 6, 6]
+    assert reward_rate(r, hold=False, max_steps=2).tolist() == [2, 3, 4, 5, 6, 6]
+    assert reward_rate_hindsight(np.r_[r, 0, 0], max_steps=4, fallback=1).tolist() == \
+        [4, 4, 4, 4, 6, 6, 7, 8]
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="max_steps"):
+            reward_rate(r, max_steps=bad)
 
 
 def brute_force_hindsight(rewards, fallback, hold):

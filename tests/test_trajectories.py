@@ -106,6 +106,21 @@ def test_subgoal_indices_point_into_the_same_episode():
     assert labels.tolist() == [1, 4, 5, 6, 7, 7, 10, 11, 11]
 
 
+def test_future_subgoals_are_drawn_per_episode():
+    # Ten identical reward-free episodes: one seed per episode gives each its own draws.
+    data = TrajectoryDataset.from_arrays(np.zeros((200, 2)), np.zeros((200, 1)), np.zeros(200),
+                                         np.arange(200) % 20 == 19)
+    options = {"fallback": "future"}
+    labels = data.subgoal_indices("reward_rate_hindsight", **options).reshape(10, 20)
+    local = labels - data.obs_starts[:10, None]
+    assert len({tuple(row) for row in local}) == 10
+    np.testing.assert_array_equal(labels.ravel(),
+                                  data.subgoal_indices("reward_rate_hindsight", **options))
+    assert options == {"fallback": "future"}
+    other = data.subgoal_indices("reward_rate_hindsight", fallback="future", seed=1)
+    assert not np.array_equal(other, labels.ravel())
+
+
 def test_length_one_episodes_work():
     data = TrajectoryDataset.from_arrays(np.zeros((3, 2)), np.zeros((3, 1)), np.ones(3),
                                          [1, 1, 1])

@@ -10,7 +10,8 @@ sub-goals instead of its high level:
   (the target itself in its own cell).
 
 The report is printed as a table and written to ``RUN/diagnose.json``; for HDT on a maze,
-``RUN/rollout.png`` draws one episode with the sub-goals its high level proposed.
+``RUN/rollout.png`` draws one episode with the sub-goals its high level proposed, and
+``RUN/rollout_oracle-NAME.png`` the same episode driven by each oracle.
 """
 
 from __future__ import annotations
@@ -50,16 +51,21 @@ def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
     return {"goal": goal, "next-cell": next_cell}
 
 
-def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0) -> float:
-    """Draw one HDT episode on a D4RL-style maze: walls, the path, and the sub-goal its high
-    level proposed every 10 steps (a line from the point to it). Returns the episode's return.
+def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0,
+                      policy: Any = None, label: str = "HDT") -> float:
+    """Draw one HDT episode on a D4RL-style maze: walls, the path, and the sub-goal its low
+    level followed every 10 steps (a line from the point to it). Returns the episode's return.
 
     :param agent: a trained :class:`~hdt_agent.HDTAgent` whose sub-goals hold the position
         (its first two entries, with or without ``subgoal_dims``).
     :param env: a :class:`zoo.envs.PointMazeD4RL` env (not vectorised).
     :param path: the PNG to write.
     :param seed: the episode's reset seed.
+    :param policy: what acts (default: ``agent`` with its high level), e.g. an
+        :class:`~hdt_agent.diagnostics.OracleSubgoalPolicy` of ``agent``.
+    :param label: the policy's name in the title.
     """
+    policy = agent if policy is None else policy
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,7 +76,7 @@ def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0) -> 
     agent.reset()
     positions, subgoals, total, done, t = [obs[:2]], [], 0.0, False, 0
     while not done:
-        action, context = agent.predict(obs, episode_start=np.array([t == 0]))
+        action, context = policy.predict(obs, episode_start=np.array([t == 0]))
         goal = context.fields["subgoal"][0, -1] * agent._subgoal_part(agent.state_std)
         subgoals.append((goal + agent._subgoal_part(agent.state_mean)).cpu().numpy()[:2])
         obs, reward, terminated, truncated, _ = env.step(action)
@@ -96,7 +102,7 @@ def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0) -> 
     axis.scatter(*positions[0], color="black", marker="x", label="start")
     axis.set_aspect("equal")
     axis.autoscale_view()
-    axis.set_title(f"HDT on {base.maze_name}, reset seed {seed}: return {total:.0f}")
+    axis.set_title(f"{label} on {base.maze_name}, reset seed {seed}: return {total:.0f}")
     axis.legend(loc="upper left", fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
@@ -143,8 +149,12 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
         report["returns"][name] = {"mean": float(np.mean(returns)),
                                    "std": float(np.std(returns)), "episodes": episodes}
     if policies.keys() > {"agent"}:
-        report["rollout_return"] = plot_maze_rollout(
-            agent, dataset.recover_environment(eval_env=True), folder / "rollout.png", seed)
+        single = dataset.recover_environment(eval_env=True)
+        report["rollout_return"] = plot_maze_rollout(agent, single, folder / "rollout.png", seed)
+        for name, policy in policies.items():
+            if name != "agent":
+                plot_maze_rollout(agent, single, folder / f"rollout_{name.replace(':', '-')}.png",
+                                  seed, policy=policy, label=name)
     (folder / "diagnose.json").write_text(json.dumps(report, indent=2))
     return report
 

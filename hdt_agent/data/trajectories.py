@@ -12,6 +12,7 @@ arrays) give ``next_observations`` for the last one, or it is repeated.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -20,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hdt_agent.spaces import flat_column_names, flat_dim, flatten_batch
-from hdt_agent.subgoals import label_subgoals
+from hdt_agent.subgoals import SELECTORS, label_subgoals
 
 __all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset", "ZOO_MAKE_HINT"]
 
@@ -404,12 +405,22 @@ class TrajectoryDataset:
         """Label every step with its sub-goal: a row index into :attr:`observations`.
 
         :param method: a selector name or callable, see :func:`hdt_agent.subgoals.label_subgoals`.
-        :param options: the selector's options (``hold``, ``horizon``, ...).
+        :param options: the selector's options (``hold``, ``horizon``, ...). A selector that
+            takes a ``seed`` draws episode ``k``'s labels with ``seed=[seed, k]`` (``seed``
+            defaults to 0), so episodes of equal length get different draws.
         :return: ``(len(self),)`` int64; a step's sub-goal is a later observation of its episode.
         """
+        selector = SELECTORS.get(method, method) if isinstance(method, str) else method
+        try:
+            seeded = "seed" in inspect.signature(selector).parameters
+        except (TypeError, ValueError):  # an unknown name, or a callable without a signature
+            seeded = False
+        base_seed = options.pop("seed", 0) if seeded else None
         labels = np.empty(len(self), dtype=np.int64)
         for index in range(self.num_episodes):
             s, e = self.step_starts[index], self.step_starts[index + 1]
+            if seeded:
+                options["seed"] = [base_seed, index]
             local = label_subgoals(self.rewards[s:e], method, **options)
             labels[s:e] = self.obs_starts[index] + local
         return labels
