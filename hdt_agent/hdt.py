@@ -170,19 +170,21 @@ class HDTAgent(ReturnConditionedMixin, SequenceAgent):
         return {"rtg": 1, "subgoal": self.subgoal_dim, "state": obs_dim,
                 "action": int(np.prod(self.action_space.shape))}
 
-    def _propose_subgoal(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
-        """Push the new states and let the high level fill in their sub-goals."""
-        if self.uses_returns:
-            context.push(state=states, rtg=self._next_returns_to_go(context))
-        else:
+    def _propose_subgoal(self, context: RolloutContext, states: torch.Tensor,
+                         returns_to_go: torch.Tensor | None = None) -> torch.Tensor:
+        """Push the new states (with their returns-to-go when the low level is to read them)
+        and let the high level, which never reads returns, fill in their sub-goals."""
+        if returns_to_go is None:
             context.push(state=states)
-        f = context.fields
-        subgoal = self._predict_current("high_level", context, f)
+        else:
+            context.push(state=states, rtg=returns_to_go)
+        subgoal = self._predict_current("high_level", context, context.fields)
         context.set_last("subgoal", subgoal)
         return subgoal
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
-        self._propose_subgoal(context, states)
+        returns_to_go = self._next_returns_to_go(context) if self.uses_returns else None
+        self._propose_subgoal(context, states, returns_to_go)
         return self._follow_subgoal(context)
 
     def _follow_subgoal(self, context: RolloutContext) -> torch.Tensor:

@@ -1,5 +1,7 @@
 """HDTAgent end to end with real SB3, Minari and PointMaze objects."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -232,6 +234,30 @@ def test_bad_hyperparameters_and_datasets(umaze_dataset):
         HDTAgent(3)
     with pytest.raises(FileNotFoundError, match="python -m zoo datasets make"):
         HDTAgent.from_minari("D4RL/pointmaze/umaze-v2")
+
+
+def test_predict_subgoal_with_returns_equals_the_subgoals_predict_follows():
+    # The high level never reads returns-to-go: predict_subgoal needs no reward, and gives the
+    # sub-goals that predict (told its rewards) writes into its context for the same history.
+    rng = np.random.default_rng(2)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(60, 3)), rng.uniform(-1, 1, (60, 2)), rng.normal(size=60),
+        terminations=np.arange(60) % 20 == 19, action_space=spaces.Box(-1, 1, (2,)))
+    agent = HDTAgent(data, seed=0, use_returns=True, context_length=4, embed_dim=16,
+                     n_layers=2, dropout=0.0)
+    agent.learn(3)
+    observations = rng.normal(size=(6, 3)).astype(np.float32)
+    with warnings.catch_warnings():  # first, as on a freshly loaded agent
+        warnings.simplefilter("error")
+        proposed = [agent.predict_subgoal(obs, episode_start=np.array([t == 0]))[0]
+                    for t, obs in enumerate(observations)]
+    agent.reset()
+    followed = []
+    for t, obs in enumerate(observations):
+        _, context = agent.predict(obs, episode_start=np.array([t == 0]), reward=0.5)
+        goal = context.fields["subgoal"][0, -1] * agent.state_std + agent.state_mean
+        followed.append(goal.numpy())
+    np.testing.assert_allclose(proposed, followed, atol=1e-6)
 
 
 def test_trains_from_plain_arrays_without_env():
