@@ -54,6 +54,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-relative": (HDTAgent, "hdt", {"subgoal_dims": None}),
     # The maze entry with the learning rate decayed to a tenth over 20k steps.
     "hdt-decay": (HDTAgent, "hdt", {"decay_steps": 20_000}),
+    # The low level's labels where no reward lies ahead: a random later state (hindsight
+    # "future") or the state 25 steps ahead, instead of the episode's final state.
+    "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
+    "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
     "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),
