@@ -58,6 +58,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     # "future") or the state 25 steps ahead, instead of the episode's final state.
     "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
     "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
+    # Sub-goals at most 50 steps ahead (about a cell and a half), with either fallback.
+    "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
+    "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
+                                                               "max_steps": 50}}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
     "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),
