@@ -66,8 +66,7 @@ def peer_actions(model, b: dict[str, torch.Tensor]) -> torch.Tensor:
 
 
 def train_case(case: str, steps: int, repeats: int) -> list[float]:
-    from hdt_agent.models import TokenSequenceModel, TrunkConfig
-    from hdt_agent.sequence import masked_mse
+    from hdt_agent.models import TokenSequenceModel, TrunkConfig, masked_mse
 
     batch = synthetic_batch()
     trunk = TrunkConfig(embed_dim=EMBED, n_layers=LAYERS, n_heads=1, dropout=0.1)

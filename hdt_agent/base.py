@@ -361,6 +361,15 @@ class OfflineAgent:
     def _build_networks(self) -> dict[str, torch.nn.Module]:
         raise NotImplementedError
 
+    def _action_bounds(self) -> dict[str, torch.Tensor | None]:
+        """``out_low`` / ``out_high`` for a policy network: the action space's bounds, or
+        ``None`` for both when any is infinite (see :func:`hdt_agent.models.register_bounds`)."""
+        low, high = self.action_space.low.reshape(-1), self.action_space.high.reshape(-1)
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+            return {"out_low": None, "out_high": None}
+        return {"out_low": torch.as_tensor(low, dtype=torch.float32),
+                "out_high": torch.as_tensor(high, dtype=torch.float32)}
+
     def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
         return WindowSampler(data, self.config.context_length, sampling=self.config.sampling,
                              seed=self.seed, device=self.device)

@@ -24,7 +24,8 @@ import torch
 
 from hdt_agent.base import RolloutContext
 from hdt_agent.data import TrajectoryDataset, WindowSampler
-from hdt_agent.sequence import LevelBatch, SequenceAgent, masked_mse
+from hdt_agent.models import masked_mse
+from hdt_agent.sequence import LevelBatch, SequenceAgent
 
 __all__ = ["OracleSubgoalPolicy", "input_reliance", "timestep_coverage"]
 

@@ -31,9 +31,8 @@ import numpy as np
 import torch
 
 from hdt_agent.base import RolloutContext
-from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
+from hdt_agent.data import Batch, TrajectoryDataset
 from hdt_agent.models import TokenSequenceModel
-from hdt_agent.returns import ReturnConditionedMixin
 from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
 
 __all__ = ["HDTConfig", "HDTAgent"]
@@ -57,10 +56,6 @@ class HDTConfig(SequenceConfig):
     # The state dimensions a sub-goal holds (None: all), e.g. [0, 1] for PointMaze's position:
     # the velocity a planner happened to pass a state with is no part of where to go.
     subgoal_dims: list[int] | None = None
-    # The paper's "HDT with desired returns" (Table 2): a returns-to-go token in the low level.
-    use_returns: bool = False
-    target_return: float | str = "max"  # with use_returns: a number, "max" or "half"
-    rtg_scale: float | None = None  # returns-to-go divisor; None: the dataset's best return
 
     def __post_init__(self) -> None:
         if self.subgoal_dims is not None and (
@@ -74,7 +69,7 @@ class HDTConfig(SequenceConfig):
         super().__post_init__()
 
 
-class HDTAgent(ReturnConditionedMixin, SequenceAgent):
+class HDTAgent(SequenceAgent):
     """Hierarchical Decision Transformer with Stable-Baselines3's verbs.
 
     :param dataset: demonstrations (Minari id or dataset, :class:`TrajectoryDataset`, or
@@ -116,8 +111,6 @@ class HDTAgent(ReturnConditionedMixin, SequenceAgent):
                              "flat observation")
         goal_dim = self.subgoal_dim
         act_dim = int(np.prod(self.action_space.shape))
-        low, high = self.action_space.low.reshape(-1), self.action_space.high.reshape(-1)
-        bounded = bool(np.all(np.isfinite(low)) and np.all(np.isfinite(high)))
         trunk = self._trunk_config()
         low_tokens = self._policy_tokens(self._context_widths())
         if not self.uses_returns:
@@ -125,17 +118,12 @@ class HDTAgent(ReturnConditionedMixin, SequenceAgent):
         return {
             "high_level": TokenSequenceModel(
                 {"state": obs_dim, "subgoal": goal_dim}, "state", goal_dim, trunk),
-            "low_level": TokenSequenceModel(
-                low_tokens, "state", act_dim, trunk,
-                out_low=torch.as_tensor(low, dtype=torch.float32) if bounded else None,
-                out_high=torch.as_tensor(high, dtype=torch.float32) if bounded else None),
+            "low_level": TokenSequenceModel(low_tokens, "state", act_dim, trunk,
+                                            **self._action_bounds()),
         }
 
-    def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
-        labels = data.subgoal_indices(self.config.subgoal_method, **self.config.subgoal_options)
-        return WindowSampler(data, self.config.context_length, subgoal_indices=labels,
-                             rtg_scale=self.data_stats["rtg_scale"],
-                             sampling=self.config.sampling, seed=self.seed, device=self.device)
+    def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray:
+        return data.subgoal_indices(self.config.subgoal_method, **self.config.subgoal_options)
 
     def _level_batches(self, batch: Batch, training: bool = True) -> dict[str, LevelBatch]:
         timesteps = self._model_timesteps(batch.timesteps, batch.mask)

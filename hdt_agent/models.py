@@ -33,7 +33,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel", "KVCache", "Dropout"]
+__all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel", "KVCache", "Dropout",
+           "masked_mse", "register_bounds", "squash_to_bounds"]
 
 
 @dataclass(frozen=True)
@@ -227,6 +228,28 @@ class CausalTransformer(nn.Module):
         return self.ln_f(self.blocks[-1](x, attn_mask, rows, kv[-1]))
 
 
+def masked_mse(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean squared error over the masked steps of a batch of windows (0 when none is)."""
+    squared = ((prediction - target) ** 2).mean(dim=-1)  # (B, K)
+    return (squared * mask).sum() / mask.sum().clamp(min=1)
+
+
+def register_bounds(module: nn.Module, out_low: torch.Tensor | None,
+                    out_high: torch.Tensor | None) -> None:
+    """Let :func:`squash_to_bounds` map ``module``'s outputs into ``[out_low, out_high]``: the
+    buffers ``out_centre`` and ``out_half_range`` (saved with the weights); none when the
+    bounds are ``None``."""
+    module.squash = out_low is not None
+    if module.squash:
+        module.register_buffer("out_centre", (out_high + out_low) / 2)
+        module.register_buffer("out_half_range", (out_high - out_low) / 2)
+
+
+def squash_to_bounds(module: nn.Module, out: torch.Tensor) -> torch.Tensor:
+    """``out`` through tanh into the bounds :func:`register_bounds` gave ``module``, if any."""
+    return module.out_centre + module.out_half_range * torch.tanh(out) if module.squash else out
+
+
 class TokenSequenceModel(nn.Module):
     """Interleaves per-step tokens, runs the causal trunk, predicts from one token per step.
 
@@ -258,10 +281,7 @@ class TokenSequenceModel(nn.Module):
         self.embed_ln = nn.LayerNorm(config.embed_dim)
         self.trunk = CausalTransformer(config)
         self.head = nn.Linear(config.embed_dim, out_dim)
-        self.squash = out_low is not None
-        if self.squash:
-            self.register_buffer("out_centre", (out_high + out_low) / 2)
-            self.register_buffer("out_half_range", (out_high - out_low) / 2)
+        register_bounds(self, out_low, out_high)
 
     def forward(
         self,
@@ -289,10 +309,7 @@ class TokenSequenceModel(nn.Module):
         return self.embed_ln(tokens.reshape(B, K * len(self.token_names), -1))
 
     def _read(self, h: torch.Tensor) -> torch.Tensor:
-        out = self.head(h)
-        if self.squash:
-            out = self.out_centre + self.out_half_range * torch.tanh(out)
-        return out
+        return squash_to_bounds(self, self.head(h))
 
     def new_cache(self, n_envs: int, context_length: int) -> KVCache:
         """An empty cache for :meth:`act` on ``n_envs`` envs and a K-step context."""

@@ -1,9 +1,11 @@
 """What the transformer agents (HDT's two levels, the decision transformer) share.
 
-:class:`SequenceConfig` holds the trunk's hyper-parameters and the options that decide which
-inputs a policy can lean on; :class:`SequenceAgent` turns a sampled :class:`Batch` into each
-network's :class:`LevelBatch` (inputs, timesteps, target, mask), so that training and
-:func:`hdt_agent.diagnostics.input_reliance` read the very same tensors.
+:class:`SequenceConfig` holds the trunk's hyper-parameters, the options that decide which
+inputs a policy can lean on and the returns-to-go settings; :class:`SequenceAgent` builds the
+window sampler, counts returns-to-go down at test time (:mod:`hdt_agent.returns`), and turns a
+sampled :class:`Batch` into each network's :class:`LevelBatch` (inputs, timesteps, target,
+mask), so that training and :func:`hdt_agent.diagnostics.input_reliance` read the very same
+tensors. HDT and DT are short subclasses that name their tokens and targets.
 
 **Past actions.** A policy that sees its own previous actions can copy them: on maze data whose
 actions have lag-1 correlation 0.87, HDT's low level learnt to repeat its last action and
@@ -22,15 +24,20 @@ maze2d), where the step index within an "episode" means nothing.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+import warnings
+import weakref
+from typing import Any, NamedTuple
 
+import numpy as np
 import torch
+from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
-from hdt_agent.data import Batch
-from hdt_agent.models import TrunkConfig
+from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
+from hdt_agent.models import TrunkConfig, masked_mse
+from hdt_agent.returns import RewardMemory, return_stats
 
-__all__ = ["LevelBatch", "SequenceAgent", "SequenceConfig", "masked_mse"]
+__all__ = ["LevelBatch", "SequenceAgent", "SequenceConfig"]
 
 PAST_ACTIONS = ("keep", "remove")
 TIMESTEP_MODES = ("episode", "window")
@@ -47,6 +54,10 @@ class SequenceConfig(OfflineConfig):
     past_actions: str = "keep"  # "keep" or "remove" the policy's action tokens
     action_dropout: float = 0.0  # with "keep": chance each past action is zeroed in training
     timestep_mode: str = "episode"  # "episode" (clamped to the data) or "window"
+    # Returns-to-go tokens (DT; the paper's "HDT with desired returns", Table 2).
+    use_returns: bool = False
+    target_return: float | str = "max"  # with use_returns: a number, "max" or "half"
+    rtg_scale: float | None = None  # returns-to-go divisor; None: the dataset's best return
 
     def __post_init__(self) -> None:
         problems = []
@@ -76,20 +87,84 @@ class LevelBatch(NamedTuple):
     padding: torch.Tensor  # (B, K) bool, True on real steps (what attention may see)
 
 
-def masked_mse(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Mean squared error over the masked steps of a batch of windows (0 when none is)."""
-    squared = ((prediction - target) ** 2).mean(dim=-1)  # (B, K)
-    return (squared * mask).sum() / mask.sum().clamp(min=1)
-
-
 class SequenceAgent(OfflineAgent):
     """An :class:`OfflineAgent` made of :class:`~hdt_agent.models.TokenSequenceModel` networks.
 
-    Subclasses implement :meth:`_level_batches`; training, diagnostics and acting then share
-    the timestep mode and the past-action options.
+    Subclasses implement :meth:`_level_batches` (and :meth:`_subgoal_labels` when they learn
+    sub-goals); training, diagnostics and acting then share the sampler, the timestep mode,
+    the past-action options and the returns-to-go.
     """
 
     config_class = SequenceConfig
+
+    def _setup_fields(self, *args: Any) -> None:
+        super()._setup_fields(*args)
+        # The envs this agent wrapped, whose rewards predict() can find (see hdt_agent.returns).
+        self._reward_memories: weakref.WeakSet[RewardMemory] = weakref.WeakSet()
+        self._pending_rewards: np.ndarray | None = None  # the rewards of the current predict()
+        self._warned_no_reward = False
+
+    @property
+    def uses_returns(self) -> bool:
+        """Whether the policy is conditioned on returns-to-go (``config.use_returns``)."""
+        return self.config.use_returns
+
+    def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> dict[str, Any]:
+        stats = super()._data_stats(data, config, env)
+        return {**stats, **return_stats(config.target_return, config.rtg_scale,
+                                        stats["max_return"])}
+
+    def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
+        """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
+        return None
+
+    def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
+        return WindowSampler(data, self.config.context_length,
+                             subgoal_indices=self._subgoal_labels(data),
+                             rtg_scale=self.data_stats["rtg_scale"],
+                             sampling=self.config.sampling, seed=self.seed, device=self.device)
+
+    def _wrap_env(self, env: Any) -> VecEnv:
+        wrapped = super()._wrap_env(env)
+        if not isinstance(wrapped, RewardMemory):
+            wrapped = RewardMemory(wrapped)
+        self._reward_memories.add(wrapped)
+        return wrapped
+
+    def predict(self, observation: Any, state: RolloutContext | None = None,
+                episode_start: np.ndarray | None = None, deterministic: bool = True,
+                reward: float | np.ndarray | None = None) -> tuple[np.ndarray, RolloutContext]:
+        """As :meth:`OfflineAgent.predict`; ``reward`` is what the previous action earned (per
+        env when batched). Inside SB3's loop on a wrapped env it is found automatically."""
+        if reward is None and self.uses_returns:
+            for memory in self._reward_memories:
+                if memory.last_observation is observation:
+                    reward = memory.last_rewards
+                    break
+        self._pending_rewards = None if reward is None else np.atleast_1d(
+            np.asarray(reward, dtype=np.float32))
+        try:
+            return super().predict(observation, state, episode_start, deterministic)
+        finally:
+            self._pending_rewards = None
+
+    def _next_returns_to_go(self, context: RolloutContext) -> torch.Tensor:
+        """(n, 1) scaled returns-to-go for the step about to be pushed into ``context``."""
+        target = self.data_stats["target_return"] / self.data_stats["rtg_scale"]
+        previous = context.fields["rtg"][:, -1]
+        fresh = ~context.mask.any(dim=1, keepdim=True)
+        if self._pending_rewards is None:
+            if not fresh.all() and not self._warned_no_reward:
+                warnings.warn(
+                    "returns-to-go cannot be updated: predict() got no reward. Evaluate on "
+                    "agent.get_env() or agent.wrap_env(env), or pass predict(obs, reward=r).",
+                    stacklevel=4)
+                self._warned_no_reward = True
+            earned = torch.zeros_like(previous)
+        else:
+            earned = torch.as_tensor(self._pending_rewards, device=previous.device).reshape(-1, 1)
+            earned = earned / self.data_stats["rtg_scale"]
+        return torch.where(fresh, torch.full_like(previous, target), previous - earned)
 
     def _trunk_config(self) -> TrunkConfig:
         c = self.config

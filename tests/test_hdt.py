@@ -216,7 +216,7 @@ def test_training_reduces_both_losses(umaze_dataset):
 
 
 def _losses(agent, batch):
-    from hdt_agent.sequence import masked_mse
+    from hdt_agent.models import masked_mse
 
     high, low = agent.networks["high_level"].eval(), agent.networks["low_level"].eval()
     with torch.no_grad():

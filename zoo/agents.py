@@ -15,21 +15,11 @@ import torch
 from torch import nn
 
 from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
-from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
-from hdt_agent.models import TokenSequenceModel
-from hdt_agent.returns import ReturnConditionedMixin
-from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig, masked_mse
+from hdt_agent.data import Batch
+from hdt_agent.models import TokenSequenceModel, masked_mse, register_bounds, squash_to_bounds
+from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
 
 __all__ = ["DTConfig", "DTAgent", "BCConfig", "BCAgent"]
-
-
-def _action_bounds(agent: OfflineAgent) -> dict[str, torch.Tensor | None]:
-    low = agent.action_space.low.reshape(-1)
-    high = agent.action_space.high.reshape(-1)
-    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
-        return {"out_low": None, "out_high": None}
-    return {"out_low": torch.as_tensor(low, dtype=torch.float32),
-            "out_high": torch.as_tensor(high, dtype=torch.float32)}
 
 
 @dataclasses.dataclass
@@ -37,11 +27,9 @@ class DTConfig(SequenceConfig):
     """Decision transformer hyper-parameters (the original DT's defaults)."""
 
     use_returns: bool = True  # False: the paper's "DT without desired returns" (Table 1)
-    target_return: float | str = "max"  # a number, "max" or "half" of the best dataset return
-    rtg_scale: float | None = None  # returns-to-go divisor; None: the dataset's best return
 
 
-class DTAgent(ReturnConditionedMixin, SequenceAgent):
+class DTAgent(SequenceAgent):
     """Decision transformer: tokens (R_t, s_t, a_t), action read from the s_t token.
 
     Returns-to-go start at ``target_return`` and count down with the rewards earned; inside
@@ -72,12 +60,7 @@ class DTAgent(ReturnConditionedMixin, SequenceAgent):
         widths = self._context_widths()
         return {"policy": TokenSequenceModel(self._policy_tokens(widths), "state",
                                              widths["action"], self._trunk_config(),
-                                             **_action_bounds(self))}
-
-    def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
-        return WindowSampler(data, self.config.context_length,
-                             rtg_scale=self.data_stats["rtg_scale"],
-                             sampling=self.config.sampling, seed=self.seed, device=self.device)
+                                             **self._action_bounds())}
 
     def _level_batches(self, batch: Batch, training: bool = True) -> dict[str, LevelBatch]:
         inputs = {"rtg": batch.returns_to_go, "state": batch.states,
@@ -118,14 +101,10 @@ class BCPolicy(nn.Module):
             nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Dropout(dropout),
             nn.Linear(hidden, hidden), nn.ReLU(), nn.Dropout(dropout),
             nn.Linear(hidden, act_dim))
-        self.squash = out_low is not None
-        if self.squash:
-            self.register_buffer("out_centre", (out_high + out_low) / 2)
-            self.register_buffer("out_half_range", (out_high - out_low) / 2)
+        register_bounds(self, out_low, out_high)
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
-        out = self.net(states)
-        return self.out_centre + self.out_half_range * torch.tanh(out) if self.squash else out
+        return squash_to_bounds(self, self.net(states))
 
 
 class BCAgent(OfflineAgent):
@@ -145,7 +124,7 @@ class BCAgent(OfflineAgent):
         return {"policy": BCPolicy(int(self.state_mean.shape[0]),
                                    int(np.prod(self.action_space.shape)),
                                    self.config.hidden_size, self.config.dropout,
-                                   **_action_bounds(self))}
+                                   **self._action_bounds())}
 
     def _train_step(self, batch: Batch) -> dict[str, float]:
         predicted = self.networks["policy"](batch.states)
