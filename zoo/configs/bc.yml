@@ -20,13 +20,13 @@ hdt/pointmaze/umaze-goal-v0:
   eval_episodes: 20
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
-# The budget of HDT's maze entry (20k steps, 50 evaluation episodes every 5k).
+# The budget of HDT's maze entry (20k steps, 50 evaluation episodes every 1k).
 hdt/pointmaze/umaze-v0: &bc_maze
   # Same step budget and learning rate as the transformers' maze entries.
   learning_rate: 1.0e-3
   batch_size: 32
   total_steps: 20000
-  eval_freq: 5000
+  eval_freq: 1000
   eval_episodes: 50
 hdt/pointmaze/medium-v0: *bc_maze
 hdt/pointmaze/large-v0: *bc_maze

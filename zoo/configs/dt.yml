@@ -29,7 +29,7 @@ hdt/pointmaze/umaze-goal-v0:
   eval_episodes: 20
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
-# The budget of HDT's maze entry (20k steps, 50 evaluation episodes every 5k).
+# The budget of HDT's maze entry (20k steps, 50 evaluation episodes every 1k).
 hdt/pointmaze/umaze-v0: &dt_maze
   # The same model, schedule and budget as HDT's maze entry, and its options that apply to
   # DT (no past-action tokens, window timesteps), so the comparison is like for like.
@@ -41,7 +41,7 @@ hdt/pointmaze/umaze-v0: &dt_maze
   past_actions: remove
   timestep_mode: window
   total_steps: 20000
-  eval_freq: 5000
+  eval_freq: 1000
   eval_episodes: 50
 hdt/pointmaze/medium-v0: *dt_maze
 hdt/pointmaze/large-v0: *dt_maze

@@ -61,8 +61,10 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   # Episodes are cuts of one continuing run, and an eval episode (600 steps) outlasts every
   # one of them (longest 389): steps since the context's start, not since the cut.
   timestep_mode: window
+  # The paper evaluates every 1k steps and reports the best evaluation; an evaluation of 50
+  # episodes costs about 20 s here, so every 1k of the 20k steps (20 of them) is affordable.
   total_steps: 20000
-  eval_freq: 5000
+  eval_freq: 1000
   eval_episodes: 50
 hdt/pointmaze/medium-v0: *hdt_maze
 hdt/pointmaze/large-v0: *hdt_maze
