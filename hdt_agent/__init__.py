@@ -5,17 +5,19 @@
 >>> agent.learn(5_000, progress_bar=True)                            # doctest: +SKIP
 """
 
-__version__ = "0.1.0"
-
-from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
+from hdt_agent._version import __version__
+from hdt_agent.base import OfflineAgent
+from hdt_agent.config import AgentSpec, DataStats, OfflineConfig
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler, load_minari_dataset
 from hdt_agent.hdt import HDTAgent, HDTConfig
+from hdt_agent.rollout import RolloutContext
 from hdt_agent.save_format import AgentFileError
 from hdt_agent.subgoals import SELECTORS, label_subgoals
 
 __all__ = [
     # agents
-    "HDTAgent", "HDTConfig", "OfflineAgent", "OfflineConfig", "RolloutContext",
+    "HDTAgent", "HDTConfig", "OfflineAgent", "OfflineConfig", "RolloutContext", "AgentSpec",
+    "DataStats", "__version__",
     # data
     "TrajectoryDataset", "WindowSampler", "Batch", "load_minari_dataset",
     # sub-goals

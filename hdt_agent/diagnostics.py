@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from hdt_agent.base import RolloutContext
 from hdt_agent.data import TrajectoryDataset, WindowSampler
 from hdt_agent.models import masked_mse
+from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent
 
 __all__ = ["OracleSubgoalPolicy", "input_reliance", "timestep_coverage"]
@@ -88,7 +88,7 @@ def timestep_coverage(agent: SequenceAgent, episode_length: int) -> dict[str, An
         ``largest_embedded`` (the largest timestep the networks embed over such an episode:
         never beyond the trained range).
     """
-    longest = int(agent.data_stats["max_episode_length"])
+    longest = int(agent.data_stats.max_episode_length)
     K = agent.config.context_length
     steps = torch.arange(episode_length, device=agent.device)
     # The context at each step: the last K episode steps, left-padded.

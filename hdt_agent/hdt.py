@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from hdt_agent.base import RolloutContext
 from hdt_agent.data import Batch, TrajectoryDataset
 from hdt_agent.models import TokenSequenceModel
+from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
 
 __all__ = ["HDTConfig", "HDTAgent"]

@@ -20,7 +20,7 @@ The low level uses the standard DT order with a_t after s_t: the authors' code f
 Acting goes through :meth:`TokenSequenceModel.act`, which keeps every layer's keys and values
 in a :class:`KVCache` so that a step embeds and attends only its new tokens. A cache is exact
 only while the context grows, so a rollout context that reaches K steps restarts from its last
-few (``context_keep`` in :class:`~hdt_agent.base.RolloutContext`); between restarts each step
+few (``context_keep`` in :class:`~hdt_agent.rollout.RolloutContext`); between restarts each step
 costs a few tokens instead of K steps.
 """
 

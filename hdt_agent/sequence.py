@@ -32,10 +32,12 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv
 
-from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
+from hdt_agent.base import OfflineAgent
+from hdt_agent.config import DataStats, OfflineConfig
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
 from hdt_agent.models import TrunkConfig, masked_mse
 from hdt_agent.returns import RewardMemory, return_stats
+from hdt_agent.rollout import RolloutContext
 
 __all__ = ["LevelBatch", "SequenceAgent", "SequenceConfig"]
 
@@ -97,8 +99,8 @@ class SequenceAgent(OfflineAgent):
 
     config_class = SequenceConfig
 
-    def _setup_fields(self, *args: Any) -> None:
-        super()._setup_fields(*args)
+    def _setup(self, *args: Any, **kwargs: Any) -> None:
+        super()._setup(*args, **kwargs)
         # The envs this agent wrapped, whose rewards predict() can find (see hdt_agent.returns).
         self._reward_memories: weakref.WeakSet[RewardMemory] = weakref.WeakSet()
         self._pending_rewards: np.ndarray | None = None  # the rewards of the current predict()
@@ -109,10 +111,10 @@ class SequenceAgent(OfflineAgent):
         """Whether the policy is conditioned on returns-to-go (``config.use_returns``)."""
         return self.config.use_returns
 
-    def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> dict[str, Any]:
+    def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> DataStats:
         stats = super()._data_stats(data, config, env)
-        return {**stats, **return_stats(config.target_return, config.rtg_scale,
-                                        stats["max_return"])}
+        return dataclasses.replace(stats, **return_stats(config.target_return, config.rtg_scale,
+                                                         stats.max_return))
 
     def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
         """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
@@ -121,7 +123,7 @@ class SequenceAgent(OfflineAgent):
     def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
         return WindowSampler(data, self.config.context_length,
                              subgoal_indices=self._subgoal_labels(data),
-                             rtg_scale=self.data_stats["rtg_scale"],
+                             rtg_scale=self.data_stats.rtg_scale,
                              sampling=self.config.sampling, seed=self.seed, device=self.device)
 
     def _wrap_env(self, env: Any) -> VecEnv:
@@ -150,7 +152,7 @@ class SequenceAgent(OfflineAgent):
 
     def _next_returns_to_go(self, context: RolloutContext) -> torch.Tensor:
         """(n, 1) scaled returns-to-go for the step about to be pushed into ``context``."""
-        target = self.data_stats["target_return"] / self.data_stats["rtg_scale"]
+        target = self.data_stats.target_return / self.data_stats.rtg_scale
         previous = context.fields["rtg"][:, -1]
         fresh = ~context.mask.any(dim=1, keepdim=True)
         if self._pending_rewards is None:
@@ -163,13 +165,13 @@ class SequenceAgent(OfflineAgent):
             earned = torch.zeros_like(previous)
         else:
             earned = torch.as_tensor(self._pending_rewards, device=previous.device).reshape(-1, 1)
-            earned = earned / self.data_stats["rtg_scale"]
+            earned = earned / self.data_stats.rtg_scale
         return torch.where(fresh, torch.full_like(previous, target), previous - earned)
 
     def _trunk_config(self) -> TrunkConfig:
         c = self.config
         return TrunkConfig(embed_dim=c.embed_dim, n_layers=c.n_layers, n_heads=c.n_heads,
-                           dropout=c.dropout, max_timestep=self.data_stats["max_timestep"])
+                           dropout=c.dropout, max_timestep=self.data_stats.max_timestep)
 
     def _policy_tokens(self, tokens: dict[str, int]) -> dict[str, int]:
         """A policy's ``{token: width}`` without the action tokens when they are removed."""
@@ -182,7 +184,7 @@ class SequenceAgent(OfflineAgent):
         if self.config.timestep_mode == "window":
             first = torch.where(mask, timesteps, timesteps.new_tensor(2**62)).min(dim=1).values
             return (timesteps - first[:, None]) * mask
-        return timesteps.clamp(max=self.data_stats["max_episode_length"] - 1)
+        return timesteps.clamp(max=self.data_stats.max_episode_length - 1)
 
     def _past_actions(self, actions: torch.Tensor, training: bool) -> torch.Tensor:
         """The action tokens a policy sees: with ``action_dropout`` in training, each step's

@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 __all__ = ["flatten_batch", "flat_dim", "flat_column_names", "batch_size_of", "space_to_json",
-           "space_from_json"]
+           "space_from_json", "batch_of_one", "first_of_batch"]
 
 
 def _check_supported(space: spaces.Space) -> None:
@@ -178,3 +178,25 @@ def space_from_json(data: Mapping[str, Any]) -> spaces.Space:
     except (KeyError, TypeError, ValueError) as error:
         raise ValueError(f"malformed space description {data!r:.200}: {error}") from None
     raise ValueError(f"unsupported space type {kind!r} (expected 'Box' or 'Dict')")
+
+
+def batch_of_one(space: spaces.Space, observation: Any) -> Any:
+    """One observation of ``space`` as a batch of one (nested Dicts included).
+
+    :param space: the observation's space.
+    :param observation: one observation of it.
+    """
+    if isinstance(space, spaces.Dict):
+        return {k: batch_of_one(child, observation[k]) for k, child in space.spaces.items()}
+    return np.asarray(observation)[None]
+
+
+def first_of_batch(space: spaces.Space, observations: Any) -> Any:
+    """The first observation of a batch of ``space`` (the inverse of :func:`batch_of_one`).
+
+    :param space: the observations' space.
+    :param observations: a batch of them.
+    """
+    if isinstance(space, spaces.Dict):
+        return {k: first_of_batch(child, observations[k]) for k, child in space.spaces.items()}
+    return observations[0]

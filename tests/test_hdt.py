@@ -125,7 +125,7 @@ def test_load_with_a_cached_context(trained, tmp_path):
     path = trained.save(tmp_path / "hdt")
     K = trained.config.context_length
     cached = HDTAgent.load(path, device="cpu", context_keep=K // 2)
-    assert cached.config.context_keep == K // 2 and trained.config.context_keep is None
+    assert cached.context_keep == K // 2 and trained.context_keep is None
     env = umaze_env()
     env.action_space.seed(0)
     observations = [env.reset(seed=0)[0]]
@@ -137,8 +137,12 @@ def test_load_with_a_cached_context(trained, tmp_path):
         out += [agent.predict(obs)[0] for obs in observations]
     np.testing.assert_allclose(keep_half[:K], sliding[:K], atol=1e-5)  # same until the restart
     assert np.abs(np.array(keep_half[K:]) - np.array(sliding[K:])).max() > 1e-4
-    with pytest.raises(ValueError, match="context_keep must be between 1 and context_length"):
-        HDTAgent.load(path, context_keep=K + 1)
+    # An acting option, checked on every path: load, and the constructor.
+    for bad in (K + 1, 0, 2.0, True):
+        with pytest.raises(ValueError, match="context_keep must be None or an integer between"):
+            HDTAgent.load(path, context_keep=bad)
+        with pytest.raises(ValueError, match="context_keep must be None or an integer between"):
+            HDTAgent(trained.dataset, context_keep=bad, context_length=K)
 
 
 def test_load_onto_mismatched_env_fails_clearly(trained, tmp_path):

@@ -86,7 +86,7 @@ def test_tanh_head_respects_bounds():
 def rollout(net, n_envs, K, keep, steps, reset_rate, seed, device="cpu"):
     """Drive ``act`` through a rollout with random episode starts; at every step compare it
     with ``forward`` on the same window (the straightforward computation)."""
-    from hdt_agent.base import RolloutContext
+    from hdt_agent.rollout import RolloutContext
 
     g = torch.Generator().manual_seed(seed)
     context = RolloutContext(n_envs, K, TOKENS, torch.device(device), keep=keep)
@@ -122,7 +122,7 @@ def test_cached_act_single_env_long_episode():
 
 
 def test_context_restarts_from_keep_steps():
-    from hdt_agent.base import RolloutContext
+    from hdt_agent.rollout import RolloutContext
 
     context = RolloutContext(1, 4, {"state": 1}, torch.device("cpu"), keep=2)
     lengths, fresh = [], []

@@ -43,7 +43,7 @@ def single_env_actions(agent, observations, starts):
     for obs, start in zip(observations, starts, strict=True):
         if context is None or start:
             context = RolloutContext(1, K, agent._context_widths(), agent.device,
-                                     keep=agent.config.context_keep)
+                                     keep=agent.context_keep)
         action, context = agent.predict(obs, state=context)
         actions.append(action)
     return np.array(actions)

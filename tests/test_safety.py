@@ -320,7 +320,22 @@ METADATA_CASES = [
     ("rng.torch", "abc", "'rng.torch' must be a mapping of base64 RNG states"),
     ("rng.torch.cpu", "not base64!", "'rng.torch.cpu' is not a base64 torch RNG state"),
     ("rng.torch.cpu", base64.b64encode(b"short").decode(), "'rng.torch.cpu' has 5 bytes"),
+    ("data_stats.max_episode_length", 0, "'data_stats.max_episode_length' must be an integer"),
+    ("data_stats.extra", 1.0, "'data_stats.extra' must be one of"),
+    ("acting", [], "'acting' must be a mapping with context_keep"),
+    ("acting.context_keep", 2.5, "context_keep must be None or an integer between 1"),
 ]
+
+
+def test_files_from_before_acting_options_left_the_config_still_load(good_file, tmp_path):
+    # Older files kept context_keep among the hyper-parameters and had no "acting" entry.
+    def old_layout(meta):
+        meta["config"]["context_keep"] = meta.pop("acting")["context_keep"]
+    old = HDTAgent.load(tampered(good_file, tmp_path, metadata=old_layout), device="cpu")
+    new = HDTAgent.load(good_file, device="cpu")
+    assert old.context_keep is None and old.config == new.config
+    observation = np.zeros(3, np.float32)
+    np.testing.assert_array_equal(old.predict(observation)[0], new.predict(observation)[0])
 
 
 @pytest.mark.parametrize("key,value,expected", METADATA_CASES,

@@ -65,7 +65,7 @@ def test_returns_to_go_count_down_inside_evaluate_policy():
     env = agent.get_env()
     env.seed(0)
     evaluate_policy(agent, env, n_eval_episodes=1, callback=record)
-    scale, target = agent.data_stats["rtg_scale"], agent.data_stats["target_return"]
+    scale, target = agent.data_stats.rtg_scale, agent.data_stats.target_return
     assert seen[0][1] == pytest.approx(target / scale)
     for (reward, rtg), (_, next_rtg) in zip(seen[:-1], seen[1:], strict=True):
         assert next_rtg == pytest.approx(rtg - reward / scale, rel=1e-5, abs=1e-6)
@@ -96,8 +96,8 @@ def test_target_returns():
         resolve_target_return("most", 8.0)
     agent = DTAgent(pendulum_dataset(1), seed=0, target_return="half", rtg_scale=100, **FAST)
     best = float(agent.dataset.episode_returns().max())
-    assert agent.data_stats["target_return"] == pytest.approx(best / 2)
-    assert agent.data_stats["rtg_scale"] == 100
+    assert agent.data_stats.target_return == pytest.approx(best / 2)
+    assert agent.data_stats.rtg_scale == 100
 
 
 def test_our_bc_and_imitations_bc_both_learn_the_same_data(umaze_dataset):

@@ -14,33 +14,11 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from hdt_agent.spaces import flatten_batch
+from hdt_agent.spaces import batch_of_one, first_of_batch, flatten_batch
 
-__all__ = ["MODES", "SubGoalLayout", "batch_of_one", "first_of_batch"]
+__all__ = ["MODES", "SubGoalLayout"]
 
 MODES = ("dict", "concat")
-
-
-def batch_of_one(space: spaces.Space, observation: Any) -> Any:
-    """One observation of ``space`` as a batch of one (nested Dicts included).
-
-    :param space: the observation's space.
-    :param observation: one observation of it.
-    """
-    if isinstance(space, spaces.Dict):
-        return {k: batch_of_one(child, observation[k]) for k, child in space.spaces.items()}
-    return np.asarray(observation)[None]
-
-
-def first_of_batch(space: spaces.Space, observations: Any) -> Any:
-    """The first observation of a batch of ``space`` (the inverse of :func:`batch_of_one`).
-
-    :param space: the observations' space.
-    :param observations: a batch of them.
-    """
-    if isinstance(space, spaces.Dict):
-        return {k: first_of_batch(child, observations[k]) for k, child in space.spaces.items()}
-    return observations[0]
 
 
 def _unbounded(dim: int) -> spaces.Box:

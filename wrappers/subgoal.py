@@ -14,10 +14,10 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from hdt_agent.spaces import flatten_batch
+from hdt_agent.spaces import batch_of_one, flatten_batch
 from wrappers.bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
 from wrappers.high_level import HighLevel, HighLevelLike
-from wrappers.layout import SubGoalLayout, batch_of_one
+from wrappers.layout import SubGoalLayout
 
 __all__ = ["SubGoalObservationWrapper"]
 

@@ -14,9 +14,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from hdt_agent.base import OfflineAgent, OfflineConfig, RolloutContext
+from hdt_agent.base import OfflineAgent
+from hdt_agent.config import OfflineConfig
 from hdt_agent.data import Batch
 from hdt_agent.models import TokenSequenceModel, masked_mse, register_bounds, squash_to_bounds
+from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
 
 __all__ = ["DTConfig", "DTAgent", "BCConfig", "BCAgent"]

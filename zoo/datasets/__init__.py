@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from collections.abc import Callable
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -21,44 +19,12 @@ import minari
 from minari.storage.datasets_root_dir import get_dataset_path
 
 from zoo.datasets import pointmaze
+from zoo.datasets.locomotion import LOCOMOTION_DATASETS
+from zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
 from zoo.envs import MAZE2D, d4rl_env_id
 
 __all__ = ["ALIASES", "DATASETS", "DatasetRecipe", "dataset_exists", "make_command",
            "make_dataset", "resolve_dataset_id"]
-
-_AUTHOR = {"author": "hdt-agent zoo", "author_email": "zoo@hdt-agent.invalid"}
-
-
-@dataclass(frozen=True)
-class DatasetRecipe:
-    """How to make one zoo dataset.
-
-    :param description: one line for ``datasets list``.
-    :param default_steps: transitions collected by default.
-    :param make: ``(dataset_id, steps, seed) -> MinariDataset``, writing to the current root.
-    """
-
-    description: str
-    default_steps: int
-    make: Callable[[str, int, int], minari.MinariDataset]
-
-
-def make_command(dataset_id: str, steps: int, seed: int) -> str:
-    """The command that makes ``dataset_id`` exactly so, recorded in its metadata.
-
-    :param dataset_id: the full dataset id.
-    :param steps: transitions.
-    :param seed: the seed.
-    """
-    return f"python -m zoo datasets make {dataset_id} --steps {steps} --seed {seed}"
-
-
-def _record_command(dataset: minari.MinariDataset, dataset_id: str, steps: int,
-                    seed: int) -> minari.MinariDataset:
-    dataset.storage.update_metadata(
-        {"zoo_command": make_command(dataset_id, steps, seed), "zoo_seed": seed})
-    return dataset
-
 
 def _pointmaze_goal_recipe(maze: str, steps: int) -> DatasetRecipe:
     def make(dataset_id: str, n_steps: int, seed: int) -> minari.MinariDataset:
@@ -67,14 +33,14 @@ def _pointmaze_goal_recipe(maze: str, steps: int) -> DatasetRecipe:
         dataset = minari.create_dataset_from_buffers(
             dataset_id, buffers, env=env.spec, eval_env=env.spec,
             algorithm_name="BFS planner + PD controller, action noise 0.5",
-            code_permalink="zoo/datasets/pointmaze.py", **_AUTHOR,
+            code_permalink="zoo/datasets/pointmaze.py", **AUTHOR,
             description=(f"Goal-observed PointMaze {maze}: a noisy scripted expert drives to the "
                          "observed goal; sparse reward; episodes end at the goal. Made by: "
                          f"{make_command(dataset_id, n_steps, seed)}."),
             expert_policy=pointmaze.MazeExpert(env), num_episodes_average_score=100,
             data_format="hdf5",
         )
-        return _record_command(dataset, dataset_id, n_steps, seed)
+        return record_command(dataset, dataset_id, n_steps, seed)
 
     return DatasetRecipe(
         description=f"PointMaze {maze}, goal in the observation, noisy scripted expert",
@@ -95,7 +61,7 @@ def _pointmaze_d4rl_recipe(maze: str, reward_type: str, steps: int) -> DatasetRe
             dataset_id, buffers, env=env.spec, eval_env=env.spec,
             algorithm_name=(f"BFS planner + PD controller to random targets, action noise "
                             f"{_MAZE2D_NOISE} (D4RL maze2d)"),
-            code_permalink="zoo/datasets/pointmaze.py", **_AUTHOR,
+            code_permalink="zoo/datasets/pointmaze.py", **AUTHOR,
             ref_min_score=ref_min, ref_max_score=ref_max, num_episodes_average_score=100,
             requirements=["hdt-agent"],  # the eval env's entry point is zoo.envs
             description=(
@@ -110,7 +76,7 @@ def _pointmaze_d4rl_recipe(maze: str, reward_type: str, steps: int) -> DatasetRe
                 f"{make_command(dataset_id, n_steps, seed)}."),
             data_format="hdf5",
         )
-        return _record_command(dataset, dataset_id, n_steps, seed)
+        return record_command(dataset, dataset_id, n_steps, seed)
 
     return DatasetRecipe(
         description=(f"D4RL maze2d {maze}, {reward_type} reward: 4-D obs, expert to random "
@@ -118,7 +84,7 @@ def _pointmaze_d4rl_recipe(maze: str, reward_type: str, steps: int) -> DatasetRe
         default_steps=steps, make=make)
 
 
-# Every zoo dataset. Other dataset families add their recipes to this dict.
+# Every zoo dataset: the D4RL-style and goal-observed mazes here, locomotion in its module.
 DATASETS: dict[str, DatasetRecipe] = {
     **{f"hdt/pointmaze/{maze}{'-dense' if reward_type == 'dense' else ''}-v0":
        _pointmaze_d4rl_recipe(maze, reward_type, 1_000_000)
@@ -126,6 +92,7 @@ DATASETS: dict[str, DatasetRecipe] = {
     "hdt/pointmaze/umaze-goal-v0": _pointmaze_goal_recipe("umaze", 100_000),
     "hdt/pointmaze/medium-goal-v0": _pointmaze_goal_recipe("medium", 250_000),
     "hdt/pointmaze/large-goal-v0": _pointmaze_goal_recipe("large", 500_000),
+    **LOCOMOTION_DATASETS,
 }
 
 # Short names for `python -m zoo datasets make NAME`.
@@ -188,7 +155,3 @@ def make_dataset(dataset_id: str, steps: int | None = None, seed: int = 0,
         (Path(scratch) / dataset_id).replace(target)
     return target
 
-
-from zoo.datasets.locomotion import LOCOMOTION_DATASETS  # noqa: E402  (needs DatasetRecipe)
-
-DATASETS.update(LOCOMOTION_DATASETS)

@@ -25,7 +25,7 @@ from minari.data_collector import EpisodeBuffer
 from tqdm.auto import tqdm
 
 from zoo.behaviour import EVAL_SEED, load_config
-from zoo.datasets import DatasetRecipe, make_command
+from zoo.datasets.recipe import DatasetRecipe, make_command
 from zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
 from zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
 

@@ -1,0 +1,163 @@
+"""What an agent is made from: its hyper-parameters, checked, and the facts of its data.
+
+- :class:`OfflineConfig` and its subclasses: training hyper-parameters, built by
+  :func:`make_config`, which checks names, types and ranges.
+- :class:`DataStats` and :class:`AgentSpec`: what the networks are built for (spaces,
+  normalisation, data statistics, seed). ``__init__`` reads them off the dataset, ``load`` off
+  the file; both hand them to the same construction path.
+- :func:`check_context_keep`: the one acting option, checked wherever it is set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+__all__ = ["OfflineConfig", "make_config", "DataStats", "AgentSpec", "check_seed",
+           "check_context_keep", "MAX_SEED"]
+
+MAX_SEED = 2**32 - 1  # numpy's global seed, which set_random_seed also sets, must fit
+
+
+@dataclasses.dataclass
+class OfflineConfig:
+    """Hyper-parameters every offline agent shares (the original DT's values)."""
+
+    batch_size: int = 64  # windows per gradient step
+    context_length: int = 20  # K, steps per window and in the rollout context
+    learning_rate: float = 1e-4  # AdamW
+    weight_decay: float = 1e-4  # AdamW
+    warmup_steps: int = 10_000  # linear learning-rate warm-up, in gradient steps
+    # Cosine decay after the warm-up to a tenth of learning_rate at this many gradient steps
+    # (then held there); None: constant after the warm-up, as the original DT.
+    decay_steps: int | None = None
+    grad_clip: float = 0.25  # max gradient norm per network
+    sampling: str = "length"  # "length": episodes in proportion to length; or "uniform"
+    # Episode steps the timestep embedding covers; None: the longest of the data's episodes,
+    # the env's time limit and 1000 (the original DT's max_ep_len).
+    max_timestep: int | None = None
+
+    def __post_init__(self) -> None:
+        positive = {"batch_size": self.batch_size, "context_length": self.context_length,
+                    "learning_rate": self.learning_rate, "grad_clip": self.grad_clip}
+        non_negative = {"weight_decay": self.weight_decay, "warmup_steps": self.warmup_steps}
+        problems = [f"{k} must be > 0, got {v!r}" for k, v in positive.items() if not v > 0]
+        problems += [f"{k} must be >= 0, got {v!r}" for k, v in non_negative.items()
+                     if not v >= 0]
+        if self.decay_steps is not None and not self.decay_steps > self.warmup_steps:
+            problems.append(f"decay_steps must be > warmup_steps {self.warmup_steps} or None, "
+                            f"got {self.decay_steps!r}")
+        if self.max_timestep is not None and self.max_timestep < 1:
+            problems.append(f"max_timestep must be >= 1 or None, got {self.max_timestep!r}")
+        if self.sampling not in ("length", "uniform"):
+            problems.append(f"sampling must be 'length' or 'uniform', got {self.sampling!r}")
+        if problems:
+            raise ValueError(f"bad hyper-parameters for {type(self).__name__}: "
+                             + "; ".join(problems))
+
+
+def _fits(value: Any, hint: Any) -> bool:
+    """Whether ``value`` fits a config field's type hint; hints it cannot judge pass."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_fits(value, arg) for arg in typing.get_args(hint))
+    if origin is typing.Literal:
+        return value in typing.get_args(hint)
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint in (int, float):
+        kind = numbers.Integral if hint is int else numbers.Real
+        return isinstance(value, kind) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    base = origin or hint
+    if base in (dict, Mapping):
+        return isinstance(value, Mapping)
+    if base in (list, tuple):
+        return isinstance(value, (list, tuple))
+    return True
+
+
+def make_config(config_class: type, hyperparameters: Mapping[str, Any]):
+    """Build a hyper-parameter dataclass, checking names, types and ranges.
+
+    :param config_class: the agent's config dataclass.
+    :param hyperparameters: field values; numpy scalars become Python numbers (so they save as
+        JSON).
+    :raises TypeError: for unknown names (listing the valid ones) or values of the wrong type.
+    :raises ValueError: for values out of range.
+    """
+    if not isinstance(hyperparameters, Mapping):
+        raise TypeError(f"hyper-parameters must be a mapping of names to values, got "
+                        f"{type(hyperparameters).__name__}")
+    valid = [f.name for f in dataclasses.fields(config_class)]
+    unknown = sorted(set(hyperparameters) - set(valid))
+    if unknown:
+        raise TypeError(f"unknown hyper-parameters {unknown} for {config_class.__name__}; "
+                        f"valid ones are {valid}")
+    try:
+        hints = typing.get_type_hints(config_class)
+    except (NameError, TypeError):  # an annotation that cannot be resolved is not checked
+        hints = {}
+    values = {k: v.item() if isinstance(v, np.generic) else v
+              for k, v in hyperparameters.items()}
+    wrong = [f"{k}={v!r} (want {getattr(hints[k], '__name__', hints[k])})"
+             for k, v in values.items()
+             if k in hints and not _fits(v, hints[k])]
+    if wrong:
+        raise TypeError(f"hyper-parameters of the wrong type for {config_class.__name__}: "
+                        + ", ".join(wrong))
+    return config_class(**values)
+
+
+def check_seed(seed: Any) -> int | None:
+    if seed is None:
+        return None
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) \
+            and 0 <= seed <= MAX_SEED:
+        return int(seed)
+    raise TypeError(f"seed must be an integer in [0, {MAX_SEED}] or None, got {seed!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class DataStats:
+    """Facts about the training data that the networks and acting depend on (saved)."""
+
+    max_episode_length: int  # the longest training episode, in steps
+    max_timestep: int  # rows of the timestep embedding
+    max_return: float  # the best episode return
+    target_return: float | None = None  # return-conditioned agents: the first return-to-go
+    rtg_scale: float | None = None  # return-conditioned agents: returns-to-go are divided by it
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentSpec:
+    """Everything but the hyper-parameters that an agent's networks are built for."""
+
+    observation_space: spaces.Space
+    action_space: spaces.Box
+    state_mean: np.ndarray  # (obs_dim,) float32, of the flat observation
+    state_std: np.ndarray  # (obs_dim,) float32, > 0
+    data_stats: DataStats
+    seed: int | None
+
+
+def check_context_keep(context_keep: Any, context_length: int) -> int | None:
+    """``context_keep`` (steps a full rollout context restarts from), checked: ``None`` or an
+    int from 1 to ``context_length``."""
+    if context_keep is None:
+        return None
+    if isinstance(context_keep, numbers.Integral) and not isinstance(context_keep, bool) \
+            and 1 <= context_keep <= context_length:
+        return int(context_keep)
+    raise ValueError(f"context_keep must be None or an integer between 1 and context_length "
+                     f"{context_length}, got {context_keep!r}")

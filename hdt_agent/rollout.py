@@ -1,0 +1,148 @@
+"""Acting: the rollout context every ``predict`` call carries, and observations made flat.
+
+:class:`RolloutContext` is the recurrent ``state`` of SB3's ``predict`` convention: per env,
+the recent steps as left-padded tensors, and each network's key/value cache.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from hdt_agent.models import KVCache
+from hdt_agent.spaces import batch_of_one, batch_size_of, flat_dim, flatten_batch
+
+__all__ = ["RolloutContext", "episode_starts", "flatten_observation", "nested_dict"]
+
+
+class RolloutContext:
+    """Every env's recent steps, as tensors, left-padded like training windows.
+
+    This is the recurrent ``state`` that :meth:`OfflineAgent.predict` takes and returns, SB3's
+    convention for recurrent policies: pass it back on the next call, with ``episode_start``
+    marking envs whose episode just began.
+
+    The context grows from an episode's first step to K steps; the step after that starts it
+    again from the last ``keep`` steps. ``keep = K`` is the classic sliding window of the last
+    K steps, recomputed every step. A smaller ``keep`` lets the networks reuse their cached
+    keys and values until the next restart (a context of ``keep`` to K steps, each a prefix of
+    a training window), which is several times cheaper per step.
+
+    :param n_envs: number of parallel envs.
+    :param context_length: K.
+    :param widths: per field name, its width (e.g. ``{"state": 4, "subgoal": 4, "action": 2}``).
+    :param device: where the tensors live.
+    :param keep: steps a full context restarts from, 1 to K (default K).
+    """
+
+    def __init__(self, n_envs: int, context_length: int, widths: Mapping[str, int],
+                 device: torch.device, keep: int | None = None) -> None:
+        keep = context_length if keep is None else keep
+        if not 1 <= keep <= context_length:
+            raise ValueError(f"keep must be between 1 and the context length {context_length}, "
+                             f"got {keep}")
+        self.n_envs = n_envs
+        self.keep = keep
+        self.fields = {k: torch.zeros(n_envs, context_length, w, device=device)
+                       for k, w in widths.items()}
+        self.timesteps = torch.zeros(n_envs, context_length, dtype=torch.long, device=device)
+        self.mask = torch.zeros(n_envs, context_length, dtype=torch.bool, device=device)
+        self.t = torch.zeros(n_envs, dtype=torch.long, device=device)  # next step's timestep
+        self.length = np.zeros(n_envs, dtype=np.int64)  # steps in each env's context
+        self.fresh = np.ones(n_envs, dtype=bool)  # context (re)started at the last push
+        self.caches: dict[str, KVCache] = {}  # per network, filled by its act()
+
+    def reset(self, envs: np.ndarray) -> None:
+        """Clear the history of the envs where ``envs`` (bool, (n_envs,)) is True."""
+        index = torch.as_tensor(np.flatnonzero(envs), device=self.mask.device)
+        for value in self.fields.values():
+            value[index] = 0
+        self.timesteps[index] = 0
+        self.mask[index] = False
+        self.t[index] = 0
+        self.length[envs] = 0
+
+    def push(self, **values: torch.Tensor) -> None:
+        """Start a new step: shift history left and write the given fields (others zero)."""
+        for name, value in self.fields.items():
+            value[:] = value.roll(-1, dims=1)
+            value[:, -1] = values[name] if name in values else 0
+        self.timesteps[:] = self.timesteps.roll(-1, dims=1)
+        self.timesteps[:, -1] = self.t
+        self.mask[:] = self.mask.roll(-1, dims=1)
+        self.mask[:, -1] = True
+        self.t += 1
+        K = self.mask.shape[1]
+        restart = self.length == K
+        self.fresh = restart | (self.length == 0)
+        self.length = np.where(restart, self.keep, self.length + 1)
+        if self.keep < K and restart.any():
+            rows = torch.as_tensor(np.flatnonzero(restart), device=self.mask.device)
+            self.mask[rows, :K - self.keep] = False
+
+    def set_last(self, name: str, value: torch.Tensor) -> None:
+        """Fill field ``name`` of the current step (e.g. the sub-goal once predicted)."""
+        self.fields[name][:, -1] = value
+
+    def check(self, n: int, context_length: int, widths: Mapping[str, int]) -> None:
+        """Refuse a context that does not fit ``n`` observations and an agent keeping
+        ``context_length`` steps of ``widths``."""
+        if self.n_envs != n:
+            raise ValueError(f"state holds {self.n_envs} envs but {n} observations came in")
+        have = {name: value.shape[-1] for name, value in self.fields.items()}
+        if self.mask.shape[1] != context_length or have != dict(widths):
+            raise ValueError(
+                f"state was made by another agent: it holds {self.mask.shape[1]} steps of "
+                f"{have}, this agent keeps {context_length} steps of {dict(widths)}"
+            )
+
+
+def episode_starts(episode_start: Any, n: int) -> np.ndarray:
+    """``episode_start`` as ``(n,)`` bools; any other length is an error, not a reshape."""
+    starts = np.asarray(episode_start)
+    if starts.dtype.kind not in "biuf":
+        raise TypeError(f"episode_start must be booleans, one per env, got dtype {starts.dtype}")
+    if starts.size != n:
+        raise ValueError(f"episode_start has {starts.size} entries (shape {starts.shape}) but "
+                         f"{n} observations came in: pass one flag per env")
+    return starts.reshape(n).astype(bool)
+
+
+def nested_dict(space: spaces.Space) -> bool:
+    """Whether ``space`` is a Dict with a Dict inside (SB3's VecEnvs take one level only)."""
+    return isinstance(space, spaces.Dict) and any(
+        isinstance(child, spaces.Dict) for child in space.spaces.values())
+
+
+def _already_flat(space: spaces.Space, observation: Any) -> tuple[np.ndarray, bool]:
+    """A nested-Dict observation that a FlattenObservation wrapper already flattened."""
+    dim = flat_dim(space)
+    flat = np.asarray(observation, dtype=np.float32)
+    if flat.shape == (dim,):
+        return flat[None], False
+    if flat.ndim == 2 and flat.shape[1] == dim:
+        return flat, True
+    raise ValueError(f"observation of shape {flat.shape} is neither a dict for {space} nor its "
+                     f"flattened vector ({dim},) or a batch (n, {dim}) of them")
+
+
+def flatten_observation(space: spaces.Space, observation: Any) -> tuple[np.ndarray, bool]:
+    """One observation of ``space``, or a batch of them, as ``(n, obs_dim)`` float32 rows,
+    and whether it was a batch. A nested Dict's observation may come already flattened (a
+    ``FlattenObservation`` env). NaN or inf is an error naming the env."""
+    if nested_dict(space) and not isinstance(observation, Mapping):
+        flat, batched = _already_flat(space, observation)
+    else:
+        batched = batch_size_of(space, observation) is not None
+        if not batched:
+            observation = batch_of_one(space, observation)
+        flat = flatten_batch(space, observation)
+    finite = np.isfinite(flat).all(axis=1)
+    if not finite.all():
+        where = f" (env {int(np.argmin(finite))})" if batched else ""
+        raise ValueError(f"observation contains NaN or inf{where}")
+    return flat, batched

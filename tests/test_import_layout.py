@@ -1,0 +1,108 @@
+"""The packages import in one direction only, zoo -> wrappers -> hdt_agent, without cycles.
+
+Read from the source with ``ast``: every import counts for the direction (lazy ones inside
+functions too); imports at module level make the graph in which no package may have a cycle.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = {"hdt_agent": 0, "wrappers": 1, "zoo": 2}  # a package may import lower layers only
+
+
+def module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports(path: Path, root: Path) -> tuple[set[str], set[str]]:
+    """Every name ``path`` imports, and those imported by top-level statements (``if`` and
+    ``try`` blocks included), as absolute dotted names; ``from a import b`` gives ``a`` and
+    ``a.b``."""
+    name = module_name(path, root)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+
+    def names(node: ast.AST) -> set[str]:
+        if isinstance(node, ast.Import):
+            return {alias.name for alias in node.names}
+        if isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
+            return {base} | {f"{base}.{alias.name}" for alias in node.names}
+        return set()
+
+    tree = ast.parse(path.read_text(), filename=str(path))
+    every = set().union(*(names(node) for node in ast.walk(tree)))
+    top: set[str] = set()
+    pending: list[ast.AST] = list(tree.body)
+    while pending:
+        node = pending.pop()
+        top |= names(node)
+        for block in ("body", "orelse", "handlers", "finalbody"):
+            if isinstance(node, (ast.If, ast.Try, ast.ExceptHandler)):
+                pending += getattr(node, block, [])
+    return every, top
+
+
+def sources(root: Path) -> dict[str, Path]:
+    return {module_name(p, root): p for layer in LAYERS for p in sorted((root / layer).rglob("*.py"))}
+
+
+def upward_imports(path: Path, root: Path) -> list[str]:
+    layer = LAYERS[module_name(path, root).split(".")[0]]
+    return sorted(n for n in imports(path, root)[0]
+                  if n.split(".")[0] in LAYERS and LAYERS[n.split(".")[0]] > layer)
+
+
+def find_cycle(root: Path) -> list[str] | None:
+    """A cycle of module-level imports among the project's modules, or ``None``."""
+    modules = sources(root)
+    graph = {name: sorted((imports(path, root)[1] & modules.keys()) - {name})
+             for name, path in modules.items()}
+    done: set[str] = set()
+
+    def visit(name: str, trail: list[str]) -> list[str] | None:
+        for target in graph[name]:
+            if target in trail:
+                return trail[trail.index(target):] + [target]
+            if target not in done:
+                cycle = visit(target, trail + [target])
+                if cycle:
+                    return cycle
+        done.add(name)
+        return None
+
+    for name in graph:
+        if name not in done:
+            cycle = visit(name, [name])
+            if cycle:
+                return cycle
+    return None
+
+
+@pytest.mark.parametrize("name", sorted(sources(ROOT)))
+def test_imports_point_down_the_layers(name):
+    path = sources(ROOT)[name]
+    assert not upward_imports(path, ROOT), f"{name} imports {upward_imports(path, ROOT)}"
+
+
+def test_no_import_cycles():
+    assert find_cycle(ROOT) is None
+
+
+def test_the_checks_catch_a_cycle_and_an_upward_import(tmp_path):
+    # A package __init__ importing a module that imports the package back, and a lazy import
+    # of the zoo from the core: both rules must fail on them.
+    (tmp_path / "hdt_agent").mkdir()
+    (tmp_path / "hdt_agent" / "__init__.py").write_text("from hdt_agent.base import X\n")
+    base = tmp_path / "hdt_agent" / "base.py"
+    base.write_text("import hdt_agent\n\n\ndef f():\n    from zoo import cli\n")
+    assert find_cycle(tmp_path) == ["hdt_agent", "hdt_agent.base", "hdt_agent"]
+    assert upward_imports(base, tmp_path) == ["zoo", "zoo.cli"]
