@@ -52,7 +52,8 @@ def imports(path: Path, root: Path) -> tuple[set[str], set[str]]:
 
 
 def sources(root: Path) -> dict[str, Path]:
-    return {module_name(p, root): p for layer in LAYERS for p in sorted((root / layer).rglob("*.py"))}
+    return {module_name(p, root): p
+            for layer in LAYERS for p in sorted((root / layer).rglob("*.py"))}
 
 
 def upward_imports(path: Path, root: Path) -> list[str]:
