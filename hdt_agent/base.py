@@ -13,7 +13,6 @@ from __future__ import annotations
 import abc
 import dataclasses
 import json
-import math
 import numbers
 from collections.abc import Callable
 from pathlib import Path
@@ -22,7 +21,6 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium import spaces
 from stable_baselines3.common.callbacks import (
     BaseCallback,
     CallbackList,
@@ -30,9 +28,8 @@ from stable_baselines3.common.callbacks import (
     ProgressBarCallback,
 )
 from stable_baselines3.common.logger import Logger
-from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import configure_logger, get_device, set_random_seed
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent.config import (
     AgentSpec,
@@ -40,16 +37,29 @@ from hdt_agent.config import (
     OfflineConfig,
     check_context_keep,
     check_seed,
+    check_timestep_embedding,
+    data_stats_of,
+    learning_rate_at,
     make_config,
 )
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
-from hdt_agent.metadata import agent_metadata, parse_metadata
-from hdt_agent.rollout import RolloutContext, episode_starts, flatten_observation, nested_dict
+from hdt_agent.metadata import (
+    agent_metadata,
+    parse_metadata,
+    restore_torch_rng,
+    torch_rng_states,
+)
+from hdt_agent.rollout import (
+    RolloutContext,
+    as_vec_env,
+    check_spaces,
+    episode_starts,
+    flatten_observation,
+)
 from hdt_agent.save_format import (
     AgentFileError,
-    check_optimizer,
     check_weights,
-    optimizer_state,
+    load_states,
     read_agent_file,
     write_agent_file,
 )
@@ -100,11 +110,11 @@ class OfflineAgent(abc.ABC):
         config = make_config(self.config_class, hyperparameters)
         context_keep = check_context_keep(context_keep, config.context_length)
         seed = check_seed(seed)
-        data = self._as_dataset(dataset)
+        data = TrajectoryDataset.from_any(dataset)
         if env is None and hasattr(data.source, "recover_environment"):
             env = data.source.recover_environment(eval_env=True)
         data_stats = self._data_stats(data, config, env)
-        _check_timestep_embedding(data, data_stats.max_timestep)
+        check_timestep_embedding(data.episode_lengths, data_stats.max_timestep)
         spec = AgentSpec(data.observation_space, data.action_space, data.state_mean,
                          data.state_std, data_stats, seed)
         self._setup(config, spec, device, verbose, tensorboard_log, context_keep)
@@ -119,17 +129,6 @@ class OfflineAgent(abc.ABC):
         :param kwargs: as for the constructor.
         """
         return cls(dataset_id, **kwargs)
-
-    @staticmethod
-    def _as_dataset(dataset: Any) -> TrajectoryDataset:
-        if isinstance(dataset, TrajectoryDataset):
-            return dataset
-        if isinstance(dataset, str) or hasattr(dataset, "iterate_episodes"):
-            return TrajectoryDataset.from_minari(dataset)
-        if isinstance(dataset, (list, tuple)):
-            return TrajectoryDataset.from_trajectories(dataset)
-        raise TypeError(f"cannot train from {type(dataset).__name__}: pass a Minari dataset id, "
-                        "a MinariDataset, a TrajectoryDataset or a list of trajectories")
 
     def _setup(self, config: Any, spec: AgentSpec, device: torch.device | str, verbose: int,
                tensorboard_log: str | None, context_keep: int | None,
@@ -189,15 +188,7 @@ class OfflineAgent(abc.ABC):
 
     def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> DataStats:
         """Facts about the data that the networks depend on, saved with the agent."""
-        longest = int(data.episode_lengths.max())
-        if isinstance(env, VecEnv):
-            spec = env.get_attr("spec")[0]
-        else:
-            spec = getattr(env, "spec", None)
-        time_limit = getattr(spec, "max_episode_steps", None) or 0
-        max_timestep = config.max_timestep or max(1000, longest + 1, time_limit + 1)
-        return DataStats(max_episode_length=longest, max_timestep=max_timestep,
-                         max_return=float(data.episode_returns().max()))
+        return data_stats_of(data, config.max_timestep, env)
 
     @abc.abstractmethod
     def _build_networks(self) -> dict[str, torch.nn.Module]:
@@ -232,31 +223,9 @@ class OfflineAgent(abc.ABC):
     # ------------------------------------------------------------------ env and data
 
     def _wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
-        if not isinstance(env, (gym.Env, VecEnv)):
-            raise TypeError(f"env must be a gymnasium.Env or a Stable-Baselines3 VecEnv, got "
-                            f"{type(env).__name__}" + (f": use gymnasium.make({env!r})"
-                                                       if isinstance(env, str) else ""))
-        if not isinstance(env, VecEnv):
-            if nested_dict(env.observation_space):
-                # SB3's VecEnvs take one level of Dict only (Kitchen nests two): act on the
-                # flat vector, which is what the networks see anyway.
-                env = gym.wrappers.FlattenObservation(env)
-            env = DummyVecEnv([lambda: Monitor(env)])
-        self._check_spaces(env.observation_space, env.action_space)
+        env = as_vec_env(env)
+        check_spaces(self.spec, env.observation_space, env.action_space, "the env")
         return env
-
-    def _check_spaces(self, observation_space: spaces.Space, action_space: spaces.Space,
-                      what: str = "the env") -> None:
-        problems = []
-        flat_ok = nested_dict(self.observation_space) and (
-            observation_space == spaces.flatten_space(self.observation_space))
-        if observation_space != self.observation_space and not flat_ok:
-            problems.append(f"observation space {observation_space} != the agent's "
-                            f"{self.observation_space}")
-        if action_space != self.action_space:
-            problems.append(f"action space {action_space} != the agent's {self.action_space}")
-        if problems:
-            raise ValueError(f"{what} does not match the agent: " + "; ".join(problems))
 
     def wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
         """``env`` as the VecEnv this agent evaluates on (spaces checked; a return-conditioned
@@ -283,9 +252,9 @@ class OfflineAgent(abc.ABC):
         :param dataset: as for the constructor; its spaces must be the agent's, and its
             episodes must fit the timestep embedding (``max_timestep``).
         """
-        data = self._as_dataset(dataset)
-        self._check_spaces(data.observation_space, data.action_space, "the dataset")
-        _check_timestep_embedding(data, self.data_stats.max_timestep)
+        data = TrajectoryDataset.from_any(dataset)
+        check_spaces(self.spec, data.observation_space, data.action_space, "the dataset")
+        check_timestep_embedding(data.episode_lengths, self.data_stats.max_timestep)
         self.dataset = data
         self.sampler = self._make_sampler(data)
         if self._saved_sampler_rng is not None:
@@ -312,13 +281,7 @@ class OfflineAgent(abc.ABC):
         self._custom_logger = True
 
     def _learning_rate(self) -> float:
-        c = self.config
-        step = self._n_updates + 1
-        rate = c.learning_rate * min(1.0, step / max(1, c.warmup_steps))
-        if c.decay_steps is not None and step > c.warmup_steps:
-            done = min(1.0, (step - c.warmup_steps) / (c.decay_steps - c.warmup_steps))
-            rate *= 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * done))
-        return rate
+        return learning_rate_at(self.config, self._n_updates + 1)
 
     def _update(self, name: str, loss: torch.Tensor) -> float:
         """Backward, clip and step network ``name``'s optimizer at the warm-up learning rate;
@@ -333,24 +296,6 @@ class OfflineAgent(abc.ABC):
         optimizer.step()
         return float(norm)
 
-    def _torch_rng_state(self) -> dict[str, torch.Tensor]:
-        """torch's RNG states (dropout draws from them); a loaded agent that has not trained
-        since keeps the states it was saved with."""
-        states = self._saved_torch_rng
-        if states is None:
-            states = {"cpu": torch.get_rng_state()}
-            if self.device.type == "cuda":
-                states["cuda"] = torch.cuda.get_rng_state(self.device)
-        return states
-
-    def _restore_torch_rng(self) -> None:
-        """Continue a loaded run's torch RNG streams, once, when training resumes."""
-        if self._saved_torch_rng is None:
-            return
-        torch.set_rng_state(self._saved_torch_rng["cpu"])
-        if self.device.type == "cuda" and "cuda" in self._saved_torch_rng:
-            torch.cuda.set_rng_state(self._saved_torch_rng["cuda"], self.device)
-        self._saved_torch_rng = None
 
     def _init_callback(self, callback: Any, progress_bar: bool) -> BaseCallback:
         if isinstance(callback, list):
@@ -414,7 +359,9 @@ class OfflineAgent(abc.ABC):
         callback = self._init_callback(callback, progress_bar)
         total_timesteps = self.num_timesteps + total_timesteps
         callback.on_training_start(locals(), globals())
-        self._restore_torch_rng()
+        if self._saved_torch_rng is not None:  # continue a loaded run's dropout draws, once
+            restore_torch_rng(self._saved_torch_rng, self.device)
+            self._saved_torch_rng = None
         for net in self.networks.values():
             net.train()
         sums: dict[str, float] = {}
@@ -531,9 +478,10 @@ class OfflineAgent(abc.ABC):
     def _metadata(self) -> dict[str, Any]:
         sampler_rng = (self.sampler.get_rng_state() if self.sampler is not None
                        else self._saved_sampler_rng)
+        # A loaded agent that has not trained since keeps the states it was saved with.
+        torch_rng = self._saved_torch_rng or torch_rng_states(self.device)
         return agent_metadata(type(self).__name__, self.config, self.spec, self.context_keep,
-                              self.num_timesteps, self._n_updates, sampler_rng,
-                              self._torch_rng_state())
+                              self.num_timesteps, self._n_updates, sampler_rng, torch_rng)
 
     def save(self, path: str | Path) -> Path:
         """Save to a zip of JSON and safetensors (no pickle); ``.zip`` is added when missing.
@@ -590,18 +538,7 @@ class OfflineAgent(abc.ABC):
                                  f"({type(error).__name__}: {error})") from None
         check_weights(path, layout, weights)
         agent._setup_networks()
-        for name, net in agent.networks.items():
-            net.load_state_dict(weights[name], strict=True)
-        missing = sorted(set(agent.optimizers) - set(optim_groups))
-        if missing:
-            raise AgentFileError(f"{path}: optimizer.json has no state for {missing}")
-        unexpected = sorted(({key.partition(".")[0] for key in optim_tensors}
-                             | set(optim_groups)) - set(agent.optimizers))
-        if unexpected:
-            raise AgentFileError(f"{path}: optimizer state for unknown optimizers {unexpected}")
-        for name, optimizer in agent.optimizers.items():
-            check_optimizer(path, name, optimizer, optim_tensors, optim_groups[name])
-            optimizer.load_state_dict(optimizer_state(name, optim_tensors, optim_groups[name]))
+        load_states(path, agent.networks, agent.optimizers, weights, optim_tensors, optim_groups)
         agent.num_timesteps, agent._n_updates = saved.num_timesteps, saved.n_updates
         agent._saved_sampler_rng = saved.sampler_rng
         agent._saved_torch_rng = saved.torch_rng
@@ -614,15 +551,3 @@ class OfflineAgent(abc.ABC):
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(num_timesteps={self.num_timesteps}, "
                 f"device={self.device}, config={json.dumps(dataclasses.asdict(self.config))})")
-
-
-def _check_timestep_embedding(data: TrajectoryDataset, max_timestep: int) -> None:
-    """Training windows carry timesteps up to the longest episode's length minus one."""
-    longest = int(data.episode_lengths.max())
-    if longest > max_timestep:
-        episode = int(np.argmax(data.episode_lengths))
-        raise ValueError(
-            f"episode {episode} of the dataset has {longest} steps, but the timestep embedding "
-            f"covers only {max_timestep} (max_timestep={max_timestep}): set max_timestep >= "
-            f"{longest}, or leave it None to cover the data and the env's time limit"
-        )

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import numbers
 import types
 import typing
@@ -21,7 +22,8 @@ import numpy as np
 from gymnasium import spaces
 
 __all__ = ["OfflineConfig", "make_config", "DataStats", "AgentSpec", "check_seed",
-           "check_context_keep", "MAX_SEED"]
+           "check_context_keep", "check_timestep_embedding", "data_stats_of", "learning_rate_at",
+           "MAX_SEED"]
 
 MAX_SEED = 2**32 - 1  # numpy's global seed, which set_random_seed also sets, must fit
 
@@ -149,6 +151,40 @@ class AgentSpec:
     state_std: np.ndarray  # (obs_dim,) float32, > 0
     data_stats: DataStats
     seed: int | None
+
+
+def data_stats_of(data: Any, max_timestep: int | None, env: Any) -> DataStats:
+    """The :class:`DataStats` of a :class:`~hdt_agent.data.TrajectoryDataset`; ``max_timestep``
+    ``None`` covers the longest episode, the env's time limit and 1000 (the original DT's)."""
+    longest = int(data.episode_lengths.max())
+    spec = env.get_attr("spec")[0] if hasattr(env, "get_attr") else getattr(env, "spec", None)
+    time_limit = getattr(spec, "max_episode_steps", None) or 0
+    return DataStats(max_episode_length=longest,
+                     max_timestep=max_timestep or max(1000, longest + 1, time_limit + 1),
+                     max_return=float(data.episode_returns().max()))
+
+
+def check_timestep_embedding(episode_lengths: np.ndarray, max_timestep: int) -> None:
+    """Training windows carry timesteps up to the longest episode's length minus one: refuse
+    data whose episodes the embedding of ``max_timestep`` rows does not cover."""
+    longest = int(episode_lengths.max())
+    if longest > max_timestep:
+        episode = int(np.argmax(episode_lengths))
+        raise ValueError(
+            f"episode {episode} of the dataset has {longest} steps, but the timestep embedding "
+            f"covers only {max_timestep} (max_timestep={max_timestep}): set max_timestep >= "
+            f"{longest}, or leave it None to cover the data and the env's time limit"
+        )
+
+
+def learning_rate_at(config: OfflineConfig, step: int) -> float:
+    """The learning rate of gradient step ``step`` (from 1): linear warm-up, then constant or,
+    with ``decay_steps``, cosine-decayed to a tenth."""
+    rate = config.learning_rate * min(1.0, step / max(1, config.warmup_steps))
+    if config.decay_steps is not None and step > config.warmup_steps:
+        done = min(1.0, (step - config.warmup_steps) / (config.decay_steps - config.warmup_steps))
+        rate *= 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * done))
+    return rate
 
 
 def check_context_keep(context_keep: Any, context_length: int) -> int | None:

@@ -32,7 +32,8 @@ from hdt_agent.data import WindowSampler
 from hdt_agent.save_format import AgentFileError
 from hdt_agent.spaces import flat_dim, space_from_json, space_to_json
 
-__all__ = ["AgentFile", "agent_metadata", "parse_metadata", "encode_torch_rng"]
+__all__ = ["AgentFile", "agent_metadata", "parse_metadata", "torch_rng_states",
+           "restore_torch_rng"]
 
 
 class AgentFile(NamedTuple):
@@ -67,6 +68,21 @@ def agent_metadata(algorithm: str, config: Any, spec: AgentSpec, context_keep: i
         "versions": {"hdt_agent": __version__, "torch": torch.__version__,
                      "numpy": np.__version__, "python": platform.python_version()},
     }
+
+
+def torch_rng_states(device: torch.device) -> dict[str, torch.Tensor]:
+    """torch's RNG states now (dropout draws from them): the CPU's, and the GPU's on CUDA."""
+    states = {"cpu": torch.get_rng_state()}
+    if device.type == "cuda":
+        states["cuda"] = torch.cuda.get_rng_state(device)
+    return states
+
+
+def restore_torch_rng(states: Mapping[str, torch.Tensor], device: torch.device) -> None:
+    """Set torch's RNG streams to ``states`` (from :func:`torch_rng_states` or a file)."""
+    torch.set_rng_state(states["cpu"])
+    if device.type == "cuda" and "cuda" in states:
+        torch.cuda.set_rng_state(states["cuda"], device)
 
 
 def encode_torch_rng(states: Mapping[str, torch.Tensor]) -> dict[str, str]:

@@ -1,4 +1,5 @@
-"""Acting: the rollout context every ``predict`` call carries, and observations made flat.
+"""Acting: the rollout context every ``predict`` call carries, observations made flat, and
+the env an agent acts on.
 
 :class:`RolloutContext` is the recurrent ``state`` of SB3's ``predict`` convention: per env,
 the recent steps as left-padded tensors, and each network's key/value cache.
@@ -9,14 +10,18 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium import spaces
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent.models import KVCache
 from hdt_agent.spaces import batch_of_one, batch_size_of, flat_dim, flatten_batch
 
-__all__ = ["RolloutContext", "episode_starts", "flatten_observation", "nested_dict"]
+__all__ = ["RolloutContext", "as_vec_env", "check_spaces", "episode_starts",
+           "flatten_observation", "nested_dict"]
 
 
 class RolloutContext:
@@ -146,3 +151,35 @@ def flatten_observation(space: spaces.Space, observation: Any) -> tuple[np.ndarr
         where = f" (env {int(np.argmin(finite))})" if batched else ""
         raise ValueError(f"observation contains NaN or inf{where}")
     return flat, batched
+
+
+def as_vec_env(env: gym.Env | VecEnv) -> VecEnv:
+    """``env`` as a VecEnv: a ``gym.Env`` goes into a one-env ``DummyVecEnv`` with SB3's
+    ``Monitor`` (flattened first when its observations are Dicts within a Dict)."""
+    if not isinstance(env, (gym.Env, VecEnv)):
+        raise TypeError(f"env must be a gymnasium.Env or a Stable-Baselines3 VecEnv, got "
+                        f"{type(env).__name__}" + (f": use gymnasium.make({env!r})"
+                                                   if isinstance(env, str) else ""))
+    if isinstance(env, VecEnv):
+        return env
+    if nested_dict(env.observation_space):
+        # SB3's VecEnvs take one level of Dict only (Kitchen nests two): act on the flat
+        # vector, which is what the networks see anyway.
+        env = gym.wrappers.FlattenObservation(env)
+    return DummyVecEnv([lambda: Monitor(env)])
+
+
+def check_spaces(spec: Any, observation_space: spaces.Space, action_space: spaces.Space,
+                 what: str) -> None:
+    """Refuse spaces (of ``what``: an env, a dataset) other than the agent's ``spec``'s; a
+    nested Dict's flattened space is the agent's too."""
+    problems = []
+    flat_ok = nested_dict(spec.observation_space) and (
+        observation_space == spaces.flatten_space(spec.observation_space))
+    if observation_space != spec.observation_space and not flat_ok:
+        problems.append(f"observation space {observation_space} != the agent's "
+                        f"{spec.observation_space}")
+    if action_space != spec.action_space:
+        problems.append(f"action space {action_space} != the agent's {spec.action_space}")
+    if problems:
+        raise ValueError(f"{what} does not match the agent: " + "; ".join(problems))

@@ -34,7 +34,7 @@ from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "AgentFileError", "write_agent_file", "optimizer_state",
-           "read_agent_file", "zip_path", "check_weights", "check_optimizer"]
+           "read_agent_file", "zip_path", "check_weights", "check_optimizer", "load_states"]
 
 FORMAT_NAME = "hdt-agent"
 FORMAT_VERSION = 1
@@ -337,3 +337,27 @@ def optimizer_state(
     groups = [{k: tuple(v) if k == "betas" else v for k, v in group.items()}
               for group in param_groups]
     return {"state": state, "param_groups": groups}
+
+
+def load_states(path: str | Path, networks: Mapping[str, torch.nn.Module],
+                optimizers: Mapping[str, torch.optim.Optimizer],
+                weights: Mapping[str, Mapping[str, torch.Tensor]],
+                optim_tensors: Mapping[str, torch.Tensor],
+                optim_groups: Mapping[str, list[dict[str, Any]]]) -> None:
+    """Load a file's weights (checked by :func:`check_weights` first) into ``networks`` and
+    its optimizer state, checked here, into ``optimizers``.
+
+    :raises AgentFileError: naming an optimizer with no state, an unknown one, or a bad tensor.
+    """
+    for name, net in networks.items():
+        net.load_state_dict(weights[name], strict=True)
+    missing = sorted(set(optimizers) - set(optim_groups))
+    if missing:
+        raise AgentFileError(f"{path}: optimizer.json has no state for {missing}")
+    unexpected = sorted(({key.partition(".")[0] for key in optim_tensors}
+                         | set(optim_groups)) - set(optimizers))
+    if unexpected:
+        raise AgentFileError(f"{path}: optimizer state for unknown optimizers {unexpected}")
+    for name, optimizer in optimizers.items():
+        check_optimizer(path, name, optimizer, optim_tensors, optim_groups[name])
+        optimizer.load_state_dict(optimizer_state(name, optim_tensors, optim_groups[name]))

@@ -219,6 +219,19 @@ class TrajectoryDataset:
         )
 
     @classmethod
+    def from_any(cls, dataset: Any) -> TrajectoryDataset:
+        """``dataset`` itself, or one read from a Minari dataset id, a ``MinariDataset`` or a
+        list of imitation-style trajectories: what the agents accept as demonstrations."""
+        if isinstance(dataset, TrajectoryDataset):
+            return dataset
+        if isinstance(dataset, str) or hasattr(dataset, "iterate_episodes"):
+            return cls.from_minari(dataset)
+        if isinstance(dataset, (list, tuple)):
+            return cls.from_trajectories(dataset)
+        raise TypeError(f"cannot train from {type(dataset).__name__}: pass a Minari dataset id, "
+                        "a MinariDataset, a TrajectoryDataset or a list of trajectories")
+
+    @classmethod
     def from_minari(cls, dataset: Any) -> TrajectoryDataset:
         """Build from a local Minari dataset id or a ``minari.MinariDataset``.
 
