@@ -361,7 +361,8 @@ def test_official_kitchen_id_loads_trains_and_evaluates_in_a_plain_loop():
     assert dataset.observation_space == KITCHEN_OBSERVATION_SPACE
     data = TrajectoryDataset.from_minari(dataset_id)
     assert data.obs_dim == 59 + 2 * (7 + 2 + 1 + 1)
-    # Without its Minari source the agent builds no VecEnv (see the xfail test below).
+    # Without its Minari source the agent builds no VecEnv: act in a plain loop (the next
+    # test gives it the eval env, which it flattens).
     agent = HDTAgent(dataclasses.replace(data, source=None), seed=0, **TINY_HDT)
     agent.learn(2)
     env = dataset.recover_environment(eval_env=True, max_episode_steps=20)

@@ -64,7 +64,6 @@ class WindowSampler:
                 f"subgoal_indices has shape {np.shape(subgoal_indices)}, want ({len(dataset)},)"
             )
         self.dataset = dataset
-        self.context_length = context_length
         self.sampling = sampling
         self.device = torch.device(device)
         self.rng = np.random.default_rng(seed)
