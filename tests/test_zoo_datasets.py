@@ -6,9 +6,11 @@ then train an HDTAgent on each for two steps and evaluate it on the recovered en
 """
 
 import dataclasses
+import io
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -404,3 +406,16 @@ def test_kitchen_joint_helpers_read_and_write_every_joint_type(joint, width):
     mujoco_utils.set_joint_qpos(model, data, joint, qpos + 0.01)
     np.testing.assert_allclose(mujoco_utils.get_joint_qpos(model, data, joint), qpos + 0.01)
     assert mujoco_utils.get_joint_qvel(model, data, joint).shape == (6 if width == 7 else 1,)
+
+
+def test_progress_bars_write_a_few_plain_lines_into_a_log():
+    # stderr is captured here, as in a background run: at most one redraw per 30 s, ASCII.
+    from zoo.progress import progress
+
+    log = io.StringIO()
+    with progress(total=80, desc="collecting", file=log) as bar:
+        for _ in range(80):  # 0.8 s: tqdm's default would redraw about 8 times
+            time.sleep(0.01)
+            bar.update()
+    assert log.getvalue().count("\r") <= 3 and "80/80" in log.getvalue()
+    assert log.getvalue().isascii()

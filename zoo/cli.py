@@ -148,16 +148,15 @@ def _diagnose(args: argparse.Namespace) -> None:
 
 
 def _benchmark(args: argparse.Namespace) -> None:
-    from tqdm.auto import tqdm
-
     from zoo.benchmark import RunSpec, summarize, train_run
+    from zoo.progress import progress
 
     datasets = [_ensure_dataset(name, args.dataset_steps, 0) for name in args.datasets]
     runs = [RunSpec(algo, dataset_id, seed, total_steps=args.steps)
             for dataset_id in datasets for algo in args.algos for seed in args.seeds]
     results = []
-    for spec in tqdm(runs, desc="runs", unit="run"):
-        tqdm.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
+    for spec in (bar := progress(runs, desc="runs", unit="run")):
+        bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
         results.append(train_run(spec, root=args.root))
     command = " ".join(["python -m zoo", *args.argv])
     path = summarize(results, args.results, command)

@@ -22,12 +22,12 @@ import gymnasium as gym
 import minari
 import numpy as np
 from minari.data_collector import EpisodeBuffer
-from tqdm.auto import tqdm
 
 from zoo.behaviour import EVAL_SEED, load_config
 from zoo.datasets.recipe import DatasetRecipe, make_command
 from zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
 from zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
+from zoo.progress import progress
 
 __all__ = ["LOCOMOTION_DATASETS", "LOCOMOTION_ENVS", "REF_EPISODES", "make_locomotion_dataset",
            "reference_scores"]
@@ -85,7 +85,7 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
     :param policy_dir: folder of the stored policies.
     """
     policy = load_policy(env_id, level, seed=seed, directory=policy_dir)
-    with tqdm(total=steps, desc=f"{env_id} {level}", unit="step") as bar:
+    with progress(total=steps, desc=f"{env_id} {level}", unit="step") as bar:
         episodes = run_episodes(_sampling(policy), env_id, seed, max_steps=steps,
                                 on_step=bar.update)
     ref_min, ref_max, ref_source = reference_scores(env_id, seed, policy_dir)

@@ -30,6 +30,7 @@ import numpy as np
 from minari.data_collector import EpisodeBuffer
 
 from zoo.envs import d4rl_env_id, maze2d_reward
+from zoo.progress import progress
 
 __all__ = ["MAZE_ENV_IDS", "REFERENCE_SEED", "MazeExpert", "WaypointPlanner", "collect_d4rl_steps",
            "collect_expert_episodes", "collect_expert_steps", "expert_episodes", "make_env",
@@ -190,11 +191,9 @@ def collect_expert_steps(
     env: gym.Env, n_steps: int, noise: float = 0.0, seed: int = 0
 ) -> list[EpisodeBuffer]:
     """Whole expert episodes until at least ``n_steps`` transitions, with a progress bar."""
-    from tqdm.auto import tqdm
-
     buffers: list[EpisodeBuffer] = []
     total = 0
-    with tqdm(total=n_steps, desc="collecting", unit="step") as bar:
+    with progress(total=n_steps, desc="collecting", unit="step") as bar:
         for episode in expert_episodes(env, noise, seed):
             buffers.append(episode)
             total += len(episode.rewards)
@@ -277,8 +276,6 @@ def collect_d4rl_steps(env: gym.Env, n_steps: int, noise: float = 0.5,
     :param noise: the planner's Gaussian action noise (D4RL used 0.5).
     :param seed: seeds the one reset, the targets, the waypoints and the action noise.
     """
-    from tqdm.auto import tqdm
-
     base = env.unwrapped
     longest = env.spec.max_episode_steps if env.spec is not None else None
     rng = np.random.default_rng(seed)
@@ -289,7 +286,7 @@ def collect_d4rl_steps(env: gym.Env, n_steps: int, noise: float = 0.5,
     obs, _ = base.reset(seed=seed)
     buffers: list[EpisodeBuffer] = []
     total = 0
-    with tqdm(total=n_steps, desc="collecting", unit="step") as bar:
+    with progress(total=n_steps, desc="collecting", unit="step") as bar:
         while total < n_steps:
             planner.new_target(obs[:2], cells[rng.integers(len(cells))])
             observations, actions, rewards = [obs], [], []
