@@ -24,6 +24,19 @@ def minari_root(tmp_path_factory):
         os.environ["MINARI_DATASETS_PATH"] = previous
 
 
+@pytest.fixture(scope="session", autouse=True)
+def dataset_cache(tmp_path_factory):
+    """from_minari caches arrays in a fresh folder too, never ~/.cache."""
+    root = tmp_path_factory.mktemp("hdt-cache")
+    previous = os.environ.get("HDT_AGENT_CACHE")
+    os.environ["HDT_AGENT_CACHE"] = str(root)
+    yield root
+    if previous is None:
+        del os.environ["HDT_AGENT_CACHE"]
+    else:
+        os.environ["HDT_AGENT_CACHE"] = previous
+
+
 @pytest.fixture(scope="session")
 def umaze_dataset(minari_root):
     """40 noisy expert episodes of goal-observed PointMaze UMaze (sparse reward, ends at goal)."""

@@ -1,5 +1,8 @@
 """The trajectory container: every source, the flattening, and errors on bad input."""
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 from gymnasium import spaces
@@ -158,3 +161,30 @@ def test_bad_datasets_are_rejected_clearly():
         TrajectoryDataset.from_episodes([random_episode(rng, 3)], obs_space, spaces.Discrete(3))
     with pytest.raises(TypeError, match="Box or Dict-of-Box"):
         TrajectoryDataset.from_episodes([random_episode(rng, 3)], spaces.Discrete(4), BOX)
+
+
+def test_from_minari_reads_its_cache_back_identically_and_never_a_stale_one(
+        umaze_dataset, dataset_cache, monkeypatch):
+    from hdt_agent.data.cache import cache_folder
+
+    monkeypatch.setenv("HDT_AGENT_CACHE", "off")
+    reference = TrajectoryDataset.from_minari(umaze_dataset)
+    monkeypatch.setenv("HDT_AGENT_CACHE", str(dataset_cache / "case"))
+    first = TrajectoryDataset.from_minari(umaze_dataset)  # reads Minari, writes the cache
+    folder = cache_folder(umaze_dataset)
+    assert (folder / "complete").exists()
+    cached = TrajectoryDataset.from_minari("test/pointmaze/umaze-v0")  # reads the cache
+    for data in (first, cached):
+        for name in ("observations", "actions", "rewards", "terminations", "truncations",
+                     "episode_lengths", "state_mean", "state_std"):
+            got, want = getattr(data, name), getattr(reference, name)
+            assert got.dtype == want.dtype and np.array_equal(got, want), name
+        assert data.observation_space == reference.observation_space
+        assert data.source is not None
+    # A changed data file (here only its modification time) gets a new copy; the old goes.
+    data_file = Path(umaze_dataset.storage.data_path) / "main_data.hdf5"
+    stat = data_file.stat()
+    os.utime(data_file, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))
+    assert cache_folder(umaze_dataset) != folder
+    TrajectoryDataset.from_minari(umaze_dataset)
+    assert (cache_folder(umaze_dataset) / "complete").exists() and not folder.exists()

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from gymnasium import spaces
 
+from hdt_agent.data.cache import ARRAYS, read_cached, write_cached
 from hdt_agent.spaces import flat_column_names, flat_dim, flatten_batch
 from hdt_agent.subgoals import SELECTORS, label_subgoals
 
@@ -233,12 +234,17 @@ class TrajectoryDataset:
 
     @classmethod
     def from_minari(cls, dataset: Any) -> TrajectoryDataset:
-        """Build from a local Minari dataset id or a ``minari.MinariDataset``.
+        """Build from a local Minari dataset id or a ``minari.MinariDataset``; the arrays are
+        cached after the first read (:mod:`hdt_agent.data.cache`).
 
         :raises FileNotFoundError: if the id is not on disk (no download is attempted).
         """
         if isinstance(dataset, str):
             dataset = load_minari_dataset(dataset)
+        cached = read_cached(dataset)
+        if cached is not None:
+            return cls(**cached, observation_space=dataset.observation_space,
+                       action_space=dataset.action_space, source=dataset)
         episodes = [
             {
                 "observations": ep.observations,
@@ -249,9 +255,10 @@ class TrajectoryDataset:
             }
             for ep in dataset.iterate_episodes()
         ]
-        return cls.from_episodes(
-            episodes, dataset.observation_space, dataset.action_space, source=dataset
-        )
+        data = cls.from_episodes(episodes, dataset.observation_space, dataset.action_space,
+                                 source=dataset)
+        write_cached(dataset, {name: getattr(data, name) for name in ARRAYS})
+        return data
 
     @classmethod
     def from_trajectories(

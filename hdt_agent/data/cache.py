@@ -1,0 +1,75 @@
+"""A flat copy of a Minari dataset's arrays, so that loading it again takes a moment.
+
+Minari reads its HDF5 file one episode group at a time: a 1M-transition maze dataset takes
+10-80 s to read on 2 cores, and every training run, evaluation and notebook pays it again.
+The first :meth:`~hdt_agent.data.TrajectoryDataset.from_minari` of a dataset writes its
+flattened arrays as ``.npy`` files (read back with ``allow_pickle=False``: nothing in them is
+executed) under ``$HDT_AGENT_CACHE`` (default ``~/.cache/hdt-agent``), in a folder keyed by
+the dataset id and the names, sizes and modification times of its data files: a remade or
+edited dataset gets a new key, so a stale copy is never read. ``HDT_AGENT_CACHE=off`` turns
+the cache off. A cache that cannot be written (a read-only home) is skipped silently.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ARRAYS", "cache_folder", "read_cached", "write_cached"]
+
+ARRAYS = ("observations", "actions", "rewards", "terminations", "truncations",
+          "episode_lengths")
+CACHE_VERSION = 1  # bump when what is stored changes
+
+
+def cache_folder(dataset: Any) -> Path | None:
+    """Where ``dataset``'s (a ``MinariDataset``) arrays are cached; ``None`` when the cache is
+    off or the dataset has no local data folder."""
+    root = os.environ.get("HDT_AGENT_CACHE", "")
+    data_path = getattr(getattr(dataset, "storage", None), "data_path", None)
+    if root.lower() == "off" or data_path is None or not Path(data_path).is_dir():
+        return None
+    files = sorted(p for p in Path(data_path).iterdir() if p.is_file())
+    stamp = [CACHE_VERSION] + [[p.name, p.stat().st_size, p.stat().st_mtime_ns] for p in files]
+    key = hashlib.sha256(json.dumps(stamp).encode()).hexdigest()[:16]
+    base = Path(root) if root else Path.home() / ".cache" / "hdt-agent"
+    return base / str(dataset.spec.dataset_id) / key
+
+
+def read_cached(dataset: Any) -> dict[str, np.ndarray] | None:
+    """The cached arrays of ``dataset``, or ``None`` when there are none (yet)."""
+    folder = cache_folder(dataset)
+    if folder is None or not (folder / "complete").exists():
+        return None
+    return {name: np.load(folder / f"{name}.npy", allow_pickle=False) for name in ARRAYS}
+
+
+def write_cached(dataset: Any, arrays: dict[str, np.ndarray]) -> None:
+    """Cache ``arrays`` for ``dataset``; written to a scratch folder that is renamed into
+    place, so a reader never sees half a copy."""
+    folder = cache_folder(dataset)
+    if folder is None or folder.exists():
+        return
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        scratch = Path(tempfile.mkdtemp(dir=folder.parent, prefix=".partial-"))
+        for name in ARRAYS:
+            np.save(scratch / f"{name}.npy", arrays[name], allow_pickle=False)
+        (scratch / "complete").touch()
+        try:
+            scratch.rename(folder)
+        except OSError:  # another process cached it first
+            shutil.rmtree(scratch, ignore_errors=True)
+            return
+        for old in folder.parent.iterdir():  # copies of earlier versions of the dataset
+            if old != folder and not old.name.startswith(".partial-"):
+                shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        return
