@@ -1,5 +1,6 @@
 """Shared fixtures: a private Minari root and a small real PointMaze dataset."""
 
+import contextlib
 import os
 
 import minari
@@ -11,30 +12,34 @@ from zoo.datasets.pointmaze import collect_expert_episodes, make_env
 torch.set_num_threads(1)  # tests run side by side under xdist; one thread each is fastest
 
 
+@contextlib.contextmanager
+def environment(name, value):
+    """Set environment variable ``name`` for the block, then restore it."""
+    previous = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if previous is None:
+            del os.environ[name]
+        else:
+            os.environ[name] = previous
+
+
 @pytest.fixture(scope="session", autouse=True)
 def minari_root(tmp_path_factory):
     """Every test writes and reads Minari datasets in a fresh folder, never ~/.minari."""
     root = tmp_path_factory.mktemp("minari")
-    previous = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(root)
-    yield root
-    if previous is None:
-        del os.environ["MINARI_DATASETS_PATH"]
-    else:
-        os.environ["MINARI_DATASETS_PATH"] = previous
+    with environment("MINARI_DATASETS_PATH", str(root)):
+        yield root
 
 
 @pytest.fixture(scope="session", autouse=True)
 def dataset_cache(tmp_path_factory):
     """from_minari caches arrays in a fresh folder too, never ~/.cache."""
     root = tmp_path_factory.mktemp("hdt-cache")
-    previous = os.environ.get("HDT_AGENT_CACHE")
-    os.environ["HDT_AGENT_CACHE"] = str(root)
-    yield root
-    if previous is None:
-        del os.environ["HDT_AGENT_CACHE"]
-    else:
-        os.environ["HDT_AGENT_CACHE"] = previous
+    with environment("HDT_AGENT_CACHE", str(root)):
+        yield root
 
 
 @pytest.fixture(scope="session")
