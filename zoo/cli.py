@@ -56,15 +56,15 @@ def _datasets_make(args: argparse.Namespace) -> None:
 
 
 def _datasets_info(args: argparse.Namespace) -> None:
-    from hdt_agent.data import load_minari_dataset
+    from hdt_agent.data import TrajectoryDataset, load_minari_dataset
     from zoo.datasets import resolve_dataset_id
 
     dataset_id = resolve_dataset_id(args.name)
     dataset = load_minari_dataset(dataset_id)
-    returns = [float(ep.rewards.sum()) for ep in dataset.iterate_episodes()]
+    returns = TrajectoryDataset.from_minari(dataset).episode_returns()  # cached after once
     meta = dataset.storage.metadata
     print(f"{dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps, "
-          f"mean return {sum(returns) / len(returns):.3f}, max {max(returns):.3f}")
+          f"mean return {returns.mean():.3f}, max {returns.max():.3f}")
     for key in ("ref_min_score", "ref_max_score", "algorithm_name", "zoo_command",
                 "description"):
         if key in meta:
