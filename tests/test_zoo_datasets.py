@@ -50,7 +50,7 @@ def maze_dataset_id(maze: str, reward_type: str) -> str:
 
 
 @pytest.mark.parametrize("maze,reward_type", MAZE_DATASETS)
-def test_maze_maker_writes_a_d4rl_style_dataset(maze, reward_type):
+def test_maze_maker_writes_a_d4rl_style_dataset(maze, reward_type, capsys):
     dataset_id = maze_dataset_id(maze, reward_type)
     aliases = {v: k for k, v in ALIASES.items()}
     # Through the CLI, by alias where there is one (`datasets make pointmaze-medium`); forced,
@@ -61,6 +61,11 @@ def test_maze_maker_writes_a_d4rl_style_dataset(maze, reward_type):
 
     dataset = minari.load_dataset(dataset_id)
     assert dataset.total_steps == TINY_STEPS
+    returns = [float(ep.rewards.sum()) for ep in dataset.iterate_episodes()]
+    capsys.readouterr()
+    zoo_main(["datasets", "info", dataset_id])
+    assert (f"{dataset.total_episodes} episodes, {TINY_STEPS} steps, mean return "
+            f"{np.mean(returns):.3f}, max {max(returns):.3f}") in capsys.readouterr().out
     eval_env = dataset.recover_environment(eval_env=True)
     assert eval_env.spec.id == d4rl_env_id(maze, reward_type)
     assert eval_env.spec.max_episode_steps == MAZE2D[maze][3]  # D4RL's 300 / 600 / 800
