@@ -21,5 +21,6 @@ LOG_INTERVAL = 30.0  # seconds between updates when stderr is not a terminal
 def progress(iterable: Iterable[Any] | None = None, **kwargs: Any) -> tqdm:
     """``tqdm(iterable, **kwargs)``, quieter when stderr is not a terminal (see the module)."""
     if not sys.stderr.isatty():
-        kwargs = {"mininterval": LOG_INTERVAL, "ascii": True, **kwargs}
+        kwargs = {"mininterval": LOG_INTERVAL, "maxinterval": LOG_INTERVAL, "ascii": True,
+                  **kwargs}
     return tqdm(iterable, **kwargs)
