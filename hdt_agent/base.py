@@ -204,9 +204,16 @@ class OfflineAgent(abc.ABC):
         return {"out_low": torch.as_tensor(low, dtype=torch.float32),
                 "out_high": torch.as_tensor(high, dtype=torch.float32)}
 
+    def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
+        """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
+        return None
+
     def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
-        return WindowSampler(data, self.config.context_length, sampling=self.config.sampling,
-                             seed=self.seed, device=self.device)
+        # Returns-to-go are scaled by the data statistics' rtg_scale where an agent has one.
+        return WindowSampler(data, self.config.context_length,
+                             subgoal_indices=self._subgoal_labels(data),
+                             rtg_scale=self.data_stats.rtg_scale or 1.0,
+                             sampling=self.config.sampling, seed=self.seed, device=self.device)
 
     @abc.abstractmethod
     def _train_step(self, batch: Batch) -> dict[str, float]:

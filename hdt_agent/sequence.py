@@ -2,7 +2,7 @@
 
 :class:`SequenceConfig` holds the trunk's hyper-parameters, the options that decide which
 inputs a policy can lean on and the returns-to-go settings; :class:`SequenceAgent` builds the
-window sampler, counts returns-to-go down at test time (:mod:`hdt_agent.returns`), and turns a
+returns-to-go statistics, counts them down at test time (:mod:`hdt_agent.returns`), and turns a
 sampled :class:`Batch` into each network's :class:`LevelBatch` (inputs, timesteps, target,
 mask), so that training and :func:`hdt_agent.diagnostics.input_reliance` read the very same
 tensors. HDT and DT are short subclasses that name their tokens and targets.
@@ -34,7 +34,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent.base import OfflineAgent
 from hdt_agent.config import DataStats, OfflineConfig
-from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
+from hdt_agent.data import Batch, TrajectoryDataset
 from hdt_agent.models import TrunkConfig, masked_mse
 from hdt_agent.returns import RewardMemory, return_stats
 from hdt_agent.rollout import RolloutContext
@@ -93,8 +93,8 @@ class SequenceAgent(OfflineAgent):
     """An :class:`OfflineAgent` made of :class:`~hdt_agent.models.TokenSequenceModel` networks.
 
     Subclasses implement :meth:`_level_batches` (and :meth:`_subgoal_labels` when they learn
-    sub-goals); training, diagnostics and acting then share the sampler, the timestep mode,
-    the past-action options and the returns-to-go.
+    sub-goals); training, diagnostics and acting then share the timestep mode, the
+    past-action options and the returns-to-go.
     """
 
     config_class = SequenceConfig
@@ -115,16 +115,6 @@ class SequenceAgent(OfflineAgent):
         stats = super()._data_stats(data, config, env)
         return dataclasses.replace(stats, **return_stats(config.target_return, config.rtg_scale,
                                                          stats.max_return))
-
-    def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
-        """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
-        return None
-
-    def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
-        return WindowSampler(data, self.config.context_length,
-                             subgoal_indices=self._subgoal_labels(data),
-                             rtg_scale=self.data_stats.rtg_scale,
-                             sampling=self.config.sampling, seed=self.seed, device=self.device)
 
     def _wrap_env(self, env: Any) -> VecEnv:
         wrapped = super()._wrap_env(env)
