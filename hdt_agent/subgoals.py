@@ -27,6 +27,7 @@ __all__ = [
     "SubgoalSelector",
     "SELECTORS",
     "label_subgoals",
+    "resolve_selector",
     "reward_rate",
     "reward_rate_hindsight",
     "fixed_horizon",
@@ -182,6 +183,18 @@ SELECTORS: dict[str, SubgoalSelector] = {
 }
 
 
+def resolve_selector(method: str | Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+    """The selector ``method`` names (a key of :data:`SELECTORS`), or ``method`` if callable.
+
+    :raises ValueError: for an unknown name, listing the known ones.
+    """
+    if callable(method):
+        return method
+    if method in SELECTORS:
+        return SELECTORS[method]
+    raise ValueError(f"unknown sub-goal method {method!r}; choose one of {sorted(SELECTORS)}")
+
+
 def label_subgoals(
     rewards: np.ndarray, method: str | Callable[..., np.ndarray] = "reward_rate", **options
 ) -> np.ndarray:
@@ -205,12 +218,7 @@ def label_subgoals(
     if not np.all(np.isfinite(rewards)):
         step = int(np.flatnonzero(~np.isfinite(rewards))[0])
         raise ValueError(f"reward at step {step} is not finite ({rewards[step]})")
-    if callable(method):
-        selector = method
-    elif method in SELECTORS:
-        selector = SELECTORS[method]
-    else:
-        raise ValueError(f"unknown sub-goal method {method!r}; choose one of {sorted(SELECTORS)}")
+    selector = resolve_selector(method)
     labels = np.asarray(selector(rewards, **options), dtype=np.int64)
     T = len(rewards)
     steps = np.arange(T)

@@ -22,7 +22,7 @@ from gymnasium import spaces
 
 from hdt_agent.data.cache import ARRAYS, read_cached, write_cached
 from hdt_agent.spaces import flat_column_names, flat_dim, flatten_batch
-from hdt_agent.subgoals import SELECTORS, label_subgoals
+from hdt_agent.subgoals import label_subgoals, resolve_selector
 
 __all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset", "ZOO_MAKE_HINT"]
 
@@ -430,10 +430,10 @@ class TrajectoryDataset:
             defaults to 0), so episodes of equal length get different draws.
         :return: ``(len(self),)`` int64; a step's sub-goal is a later observation of its episode.
         """
-        selector = SELECTORS.get(method, method) if isinstance(method, str) else method
+        selector = resolve_selector(method)
         try:
             seeded = "seed" in inspect.signature(selector).parameters
-        except (TypeError, ValueError):  # an unknown name, or a callable without a signature
+        except (TypeError, ValueError):  # a callable without a signature
             seeded = False
         base_seed = options.pop("seed", 0) if seeded else None
         labels = np.empty(len(self), dtype=np.int64)
