@@ -43,18 +43,18 @@ def cache_folder(dataset: Any) -> Path | None:
     return base / str(dataset.spec.dataset_id) / key
 
 
-def read_cached(dataset: Any) -> dict[str, np.ndarray] | None:
-    """The cached arrays of ``dataset``, or ``None`` when there are none (yet)."""
-    folder = cache_folder(dataset)
+def read_cached(folder: Path | None) -> dict[str, np.ndarray] | None:
+    """The arrays cached in ``folder`` (from :func:`cache_folder`), or ``None`` when there are
+    none (yet) or the cache is off."""
     if folder is None or not (folder / "complete").exists():
         return None
     return {name: np.load(folder / f"{name}.npy", allow_pickle=False) for name in ARRAYS}
 
 
-def write_cached(dataset: Any, arrays: dict[str, np.ndarray]) -> None:
-    """Cache ``arrays`` for ``dataset``; written to a scratch folder that is renamed into
-    place, so a reader never sees half a copy."""
-    folder = cache_folder(dataset)
+def write_cached(folder: Path | None, arrays: dict[str, np.ndarray]) -> None:
+    """Cache ``arrays`` in ``folder`` (from :func:`cache_folder`; ``None``: the cache is off);
+    written to a scratch folder that is renamed into place, so a reader never sees half a
+    copy."""
     if folder is None or folder.exists():
         return
     try:

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from gymnasium import spaces
 
-from hdt_agent.data.cache import ARRAYS, read_cached, write_cached
+from hdt_agent.data.cache import ARRAYS, cache_folder, read_cached, write_cached
 from hdt_agent.spaces import flat_column_names, flat_dim, flatten_batch
 from hdt_agent.subgoals import label_subgoals, resolve_selector
 
@@ -241,7 +241,8 @@ class TrajectoryDataset:
         """
         if isinstance(dataset, str):
             dataset = load_minari_dataset(dataset)
-        cached = read_cached(dataset)
+        folder = cache_folder(dataset)
+        cached = read_cached(folder)
         if cached is not None:
             return cls(**cached, observation_space=dataset.observation_space,
                        action_space=dataset.action_space, source=dataset)
@@ -257,7 +258,7 @@ class TrajectoryDataset:
         ]
         data = cls.from_episodes(episodes, dataset.observation_space, dataset.action_space,
                                  source=dataset)
-        write_cached(dataset, {name: getattr(data, name) for name in ARRAYS})
+        write_cached(folder, {name: getattr(data, name) for name in ARRAYS})
         return data
 
     @classmethod
