@@ -158,25 +158,22 @@ def parse_metadata(cls: type, path: str | Path, metadata: Mapping[str, Any],
         context_keep = check_context_keep(acting["context_keep"], config.context_length)
     except (TypeError, ValueError) as error:
         raise AgentFileError(f"{path}: metadata 'config' is invalid: {error}") from None
-    parsed: dict[str, Any] = {"config": config, "context_keep": context_keep}
-    for key in ("observation_space", "action_space"):
-        try:
-            parsed[key] = space_from_json(metadata.get(key))
-        except (ValueError, TypeError) as error:
-            raise AgentFileError(f"{path}: metadata '{key}' is invalid: {error}") from None
-    if not isinstance(parsed["action_space"], spaces.Box):
+    observation_space, action_space = (_space(path, metadata, key)
+                                       for key in ("observation_space", "action_space"))
+    if not isinstance(action_space, spaces.Box):
         raise _metadata_error(path, "action_space", "a Box space", metadata["action_space"])
-    obs_dim = flat_dim(parsed["observation_space"])
-    parsed["state_mean"] = _vector(path, metadata, "state_mean", obs_dim)
-    parsed["state_std"] = _vector(path, metadata, "state_std", obs_dim, positive=True)
-    parsed["data_stats"] = _data_stats(path, metadata.get("data_stats"))
-    parsed["num_timesteps"] = _count(path, metadata, "num_timesteps")
-    parsed["n_updates"] = _count(path, metadata, "n_updates")
+    obs_dim = flat_dim(observation_space)
+    state_mean = _vector(path, metadata, "state_mean", obs_dim)
+    state_std = _vector(path, metadata, "state_std", obs_dim, positive=True)
+    data_stats = _data_stats(path, metadata.get("data_stats"))
+    num_timesteps = _count(path, metadata, "num_timesteps")
+    n_updates = _count(path, metadata, "n_updates")
     try:
-        parsed["seed"] = check_seed(metadata.get("seed"))
+        seed = check_seed(metadata.get("seed"))
     except TypeError:
         raise _metadata_error(path, "seed", f"an integer in [0, {MAX_SEED}] or null",
                               metadata.get("seed")) from None
+    spec = AgentSpec(observation_space, action_space, state_mean, state_std, data_stats, seed)
     rng = metadata.get("rng", {})  # absent from files written before resuming was exact
     if not isinstance(rng, dict):
         raise _metadata_error(path, "rng", "a mapping", rng)
@@ -186,14 +183,18 @@ def parse_metadata(cls: type, path: str | Path, metadata: Mapping[str, Any],
             WindowSampler.check_rng_state(sampler_rng)
         except ValueError as error:
             raise AgentFileError(f"{path}: metadata 'rng.sampler' is invalid: {error}") from None
-    parsed["sampler_rng"] = sampler_rng
     torch_rng = rng.get("torch")
     if torch_rng is not None and not isinstance(torch_rng, dict):
         raise _metadata_error(path, "rng.torch", "a mapping of base64 RNG states", torch_rng)
-    spec = AgentSpec(parsed["observation_space"], parsed["action_space"], parsed["state_mean"],
-                     parsed["state_std"], parsed["data_stats"], parsed["seed"])
-    return AgentFile(config, spec, context_keep, parsed["num_timesteps"], parsed["n_updates"],
-                     sampler_rng, decode_torch_rng(path, torch_rng, device))
+    return AgentFile(config, spec, context_keep, num_timesteps, n_updates, sampler_rng,
+                     decode_torch_rng(path, torch_rng, device))
+
+
+def _space(path: str | Path, metadata: Mapping[str, Any], key: str) -> spaces.Space:
+    try:
+        return space_from_json(metadata.get(key))
+    except (ValueError, TypeError) as error:
+        raise AgentFileError(f"{path}: metadata '{key}' is invalid: {error}") from None
 
 
 def _data_stats(path: str | Path, stats: Any) -> DataStats:
