@@ -31,6 +31,7 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import configure_logger, get_device, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv
 
+from hdt_agent.averaging import AVERAGE_PREFIX, WeightAverage
 from hdt_agent.config import (
     AgentSpec,
     DataStats,
@@ -90,6 +91,10 @@ class OfflineAgent(abc.ABC):
         context restarts from (1 to ``context_length``; ``None``: ``context_length``, the
         sliding window). Smaller is faster (see :class:`~hdt_agent.rollout.RolloutContext`).
     :param hyperparameters: fields of the agent's config dataclass; unknown names are an error.
+
+    With ``ema_decay`` > 0 the agent acts (``predict``, evaluations, saved files) with an
+    exponential moving average of the weights it trains (:mod:`hdt_agent.averaging`); set
+    ``agent.act_with_average = False`` to act with the trained weights themselves.
     """
 
     config_class: ClassVar[type] = OfflineConfig
@@ -139,6 +144,8 @@ class OfflineAgent(abc.ABC):
         self.config = config
         self.spec = spec
         self.context_keep = context_keep
+        # With ema_decay, act with the averaged weights; False acts with the trained ones.
+        self.act_with_average = True
         self.observation_space = spec.observation_space
         self.action_space = spec.action_space
         self.data_stats = spec.data_stats
@@ -174,15 +181,31 @@ class OfflineAgent(abc.ABC):
                                     weight_decay=self.config.weight_decay)
             for name, net in self.networks.items()
         }
+        self.average = (WeightAverage(self.networks, self.config.ema_decay)
+                        if self.config.ema_decay else None)
+
+    def _acting_network(self, name: str) -> torch.nn.Module:
+        """Network ``name`` as it acts: its weight average when there is one (and
+        :attr:`act_with_average`), else the trained network."""
+        if self.average is not None and self.act_with_average:
+            return self.average.networks[name]
+        return self.networks[name]
+
+    def _saved_networks(self) -> dict[str, torch.nn.Module]:
+        """The networks a file holds: the trained ones and their averages."""
+        return {**self.networks, **(self.average.saved() if self.average else {})}
 
     def _network_layout(self) -> dict[str, dict[str, tuple[tuple[int, ...], torch.dtype]]]:
         """Per network, per tensor, the ``(shape, dtype)`` that :meth:`_build_networks` makes,
         found on the meta device: no memory is allocated, whatever sizes the config asks for."""
         with torch.device("meta"):
             networks = self._build_networks()
-        return {name: {key: (tuple(value.shape), value.dtype)
-                       for key, value in net.state_dict().items()}
-                for name, net in networks.items()}
+        layout = {name: {key: (tuple(value.shape), value.dtype)
+                         for key, value in net.state_dict().items()}
+                  for name, net in networks.items()}
+        if self.config.ema_decay:
+            layout.update({AVERAGE_PREFIX + name: tensors for name, tensors in layout.items()})
+        return layout
 
     # ------------------------------------------------------------------ for subclasses
 
@@ -377,6 +400,8 @@ class OfflineAgent(abc.ABC):
             logs = self._train_step(self.sampler.sample(self.config.batch_size))
             self.num_timesteps += 1
             self._n_updates += 1
+            if self.average is not None:
+                self.average.update(self.networks, self._n_updates)
             since_dump += 1
             for key, value in logs.items():
                 sums[key] = sums.get(key, 0.0) + value
@@ -495,7 +520,7 @@ class OfflineAgent(abc.ABC):
 
         :return: the path written.
         """
-        return write_agent_file(path, self._metadata(), self.networks, self.optimizers)
+        return write_agent_file(path, self._metadata(), self._saved_networks(), self.optimizers)
 
     @classmethod
     def load(
@@ -545,7 +570,8 @@ class OfflineAgent(abc.ABC):
                                  f"({type(error).__name__}: {error})") from None
         check_weights(path, layout, weights)
         agent._setup_networks()
-        load_states(path, agent.networks, agent.optimizers, weights, optim_tensors, optim_groups)
+        load_states(path, agent._saved_networks(), agent.optimizers, weights, optim_tensors,
+                    optim_groups)
         agent.num_timesteps, agent._n_updates = saved.num_timesteps, saved.n_updates
         agent._saved_sampler_rng = saved.sampler_rng
         agent._saved_torch_rng = saved.torch_rng

@@ -45,6 +45,9 @@ class OfflineConfig:
     # Episode steps the timestep embedding covers; None: the longest of the data's episodes,
     # the env's time limit and 1000 (the original DT's max_ep_len).
     max_timestep: int | None = None
+    # Act with an exponential moving average of the trained weights (0: the trained weights);
+    # about 1 / (1 - ema_decay) updates contribute (see hdt_agent.averaging).
+    ema_decay: float = 0.0
 
     def __post_init__(self) -> None:
         positive = {"batch_size": self.batch_size, "context_length": self.context_length,
@@ -58,6 +61,8 @@ class OfflineConfig:
                             f"got {self.decay_steps!r}")
         if self.max_timestep is not None and self.max_timestep < 1:
             problems.append(f"max_timestep must be >= 1 or None, got {self.max_timestep!r}")
+        if not 0.0 <= self.ema_decay < 1.0:
+            problems.append(f"ema_decay must be in [0, 1), got {self.ema_decay!r}")
         if self.sampling not in ("length", "uniform"):
             problems.append(f"sampling must be 'length' or 'uniform', got {self.sampling!r}")
         if problems:

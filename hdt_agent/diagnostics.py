@@ -40,7 +40,8 @@ def _shuffled(level: LevelBatch, family: str, permutation: torch.Tensor) -> Leve
 
 def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = None,
                    n_windows: int = 1024, seed: int = 0) -> dict[str, dict[str, float]]:
-    """Each network's loss with each input family shuffled across windows.
+    """Each network's loss with each input family shuffled across windows (the networks as
+    the agent acts with them: their weight average when it has one).
 
     :param agent: a trained HDT or DT agent.
     :param dataset: the windows' source; default the agent's own dataset (pass data made with
@@ -63,11 +64,14 @@ def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = Non
     report: dict[str, dict[str, float]] = {}
     with torch.inference_mode():
         for name, level in agent._level_batches(batch, training=False).items():
-            prediction = agent.networks[name](level.inputs, level.timesteps, level.padding)
+            net = agent._acting_network(name)  # the weights that act, averaged or not
+            prediction = net(level.inputs, level.timesteps, level.padding)
             row = {"loss": float(masked_mse(prediction, level.target, level.mask))}
             for family in [*level.inputs, "timesteps"]:
-                row[f"shuffled:{family}"] = float(
-                    agent._level_loss(name, _shuffled(level, family, permutation)))
+                shuffled = _shuffled(level, family, permutation)
+                row[f"shuffled:{family}"] = float(masked_mse(
+                    net(shuffled.inputs, shuffled.timesteps, shuffled.padding), shuffled.target,
+                    shuffled.mask))
             if name in ACTION_TARGETS:
                 previous = level.mask[:, 1:] & level.mask[:, :-1]
                 row["loss_with_previous"] = float(masked_mse(

@@ -205,7 +205,7 @@ class SequenceAgent(OfflineAgent):
 
     def _predict_current(self, name: str, context: RolloutContext,
                          inputs: dict[str, torch.Tensor]) -> torch.Tensor:
-        net = self.networks[name]
+        net = self._acting_network(name)
         if name not in context.caches:
             context.caches[name] = net.new_cache(context.n_envs, context.mask.shape[1])
         inputs = {k: inputs[k] for k in net.token_names}

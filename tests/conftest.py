@@ -1,12 +1,16 @@
-"""Shared fixtures: a private Minari root and a small real PointMaze dataset."""
+"""Shared fixtures: a private Minari root, a small real PointMaze dataset and a small random
+one."""
 
 import contextlib
 import os
 
 import minari
+import numpy as np
 import pytest
 import torch
+from gymnasium import spaces
 
+from hdt_agent import TrajectoryDataset
 from zoo.datasets.pointmaze import collect_expert_episodes, make_env
 
 torch.set_num_threads(1)  # tests run side by side under xdist; one thread each is fastest
@@ -40,6 +44,18 @@ def dataset_cache(tmp_path_factory):
     root = tmp_path_factory.mktemp("hdt-cache")
     with environment("HDT_AGENT_CACHE", str(root)):
         yield root
+
+
+@pytest.fixture(scope="session")
+def random_dataset():
+    """Makes the same fresh random dataset on every call: 8 episodes of 25 steps, 3-D states,
+    2-D actions in [-1, 1]."""
+    def make():
+        rng = np.random.default_rng(0)
+        return TrajectoryDataset.from_arrays(
+            rng.normal(size=(200, 3)), rng.uniform(-1, 1, (200, 2)), rng.normal(size=200),
+            terminations=np.arange(200) % 25 == 24, action_space=spaces.Box(-1, 1, (2,)))
+    return make
 
 
 @pytest.fixture(scope="session")

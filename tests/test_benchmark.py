@@ -37,6 +37,19 @@ def test_run_writes_everything_and_is_skipped_when_finished(umaze_dataset, tmp_p
     assert mean == pytest.approx(result["final_return"])
 
 
+def test_an_averaged_run_also_plays_its_trained_weights(umaze_dataset, tmp_path):
+    """hdt-ema trains exactly as hdt: its trained weights' returns are hdt's own."""
+    runs = {algo: train_run(RunSpec(algo, DATASET, seed=0, total_steps=4, eval_freq=2, **TINY),
+                            root=tmp_path, progress_bar=False) for algo in ("hdt", "hdt-ema")}
+    records = [json.loads(line) for line in
+               (run_dir(tmp_path, "hdt-ema", DATASET, 0) / "evaluations.jsonl").open()]
+    plain = [json.loads(line) for line in
+             (run_dir(tmp_path, "hdt", DATASET, 0) / "evaluations.jsonl").open()]
+    assert [r["returns_trained"] for r in records] == [r["returns"] for r in plain]
+    assert runs["hdt-ema"]["final_return_trained"] == runs["hdt"]["final_return"]
+    assert "returns_trained" not in plain[0] and "best_return_trained" not in runs["hdt"]
+
+
 def test_interrupted_run_resumes_from_its_latest_checkpoint(umaze_dataset, tmp_path):
     first = RunSpec("dt", DATASET, seed=0, total_steps=4, eval_freq=2, **TINY)
     train_run(first, root=tmp_path, progress_bar=False)

@@ -4,16 +4,14 @@ CPU; the same seed and data give the same weights and the same evaluation return
 import json
 import zipfile
 
-import numpy as np
 import pytest
 import torch
-from gymnasium import spaces
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from hdt_agent import HDTAgent, TrajectoryDataset, WindowSampler
+from hdt_agent import HDTAgent, WindowSampler
 from zoo.datasets.pointmaze import make_env
 
 # Dropout on, and the warm-up still running at the checkpoint: every piece of training state
@@ -22,12 +20,6 @@ TINY = dict(batch_size=16, context_length=5, embed_dim=32, n_layers=1, dropout=0
             learning_rate=1e-3, warmup_steps=50)
 N = 15
 
-
-def dataset():
-    rng = np.random.default_rng(0)
-    return TrajectoryDataset.from_arrays(
-        rng.normal(size=(200, 3)), rng.uniform(-1, 1, (200, 2)), rng.normal(size=200),
-        terminations=np.arange(200) % 25 == 24, action_space=spaces.Box(-1, 1, (2,)))
 
 
 def assert_same_training_state(a, b):
@@ -47,32 +39,32 @@ def weights_equal(a, b):
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
+def uninterrupted(tmp_path_factory, random_dataset):
     """One run of 2N steps that leaves a checkpoint at step N on the way."""
     folder = tmp_path_factory.mktemp("checkpoints")
-    agent = HDTAgent(dataset(), seed=0, **TINY)
+    agent = HDTAgent(random_dataset(), seed=0, **TINY)
     agent.learn(2 * N, callback=CheckpointCallback(save_freq=N, save_path=str(folder)))
     return agent, folder / f"rl_model_{N}_steps.zip"
 
 
-def test_resumed_run_is_bit_identical(uninterrupted, tmp_path):
+def test_resumed_run_is_bit_identical(uninterrupted, tmp_path, random_dataset):
     full, checkpoint = uninterrupted
-    resumed = HDTAgent.load(checkpoint, dataset=dataset(), device="cpu")
+    resumed = HDTAgent.load(checkpoint, dataset=random_dataset(), device="cpu")
     assert (resumed.num_timesteps, resumed._n_updates) == (N, N)
     # Other work between loading and training must not matter: the RNG streams resume in learn.
-    HDTAgent(dataset(), seed=123, **TINY).learn(2)
+    HDTAgent(random_dataset(), seed=123, **TINY).learn(2)
     resumed.learn(N, reset_num_timesteps=False)
     assert_same_training_state(full, resumed)
 
-    # Saving a loaded agent before it trains keeps the saved RNG states, and set_dataset()
+    # Saving a loaded agent before it trains keeps the saved RNG states, and set_random_dataset()
     # after loading works like load(dataset=...).
     again = HDTAgent.load(HDTAgent.load(checkpoint).save(tmp_path / "resaved"), device="cpu")
-    again.set_dataset(dataset())
+    again.set_dataset(random_dataset())
     again.learn(N, reset_num_timesteps=False)
     assert_same_training_state(full, again)
 
 
-def test_without_the_rng_state_the_run_differs(uninterrupted, tmp_path):
+def test_without_the_rng_state_the_run_differs(uninterrupted, tmp_path, random_dataset):
     """What the saved RNG states buy: a file without them resumes, but not exactly."""
     full, checkpoint = uninterrupted
     with zipfile.ZipFile(checkpoint) as archive:
@@ -84,7 +76,7 @@ def test_without_the_rng_state_the_run_differs(uninterrupted, tmp_path):
     with zipfile.ZipFile(old_style, "w") as archive:
         for name, data in content.items():
             archive.writestr(name, data)
-    resumed = HDTAgent.load(old_style, dataset=dataset(), device="cpu")
+    resumed = HDTAgent.load(old_style, dataset=random_dataset(), device="cpu")
     resumed.learn(N, reset_num_timesteps=False)
     assert resumed._n_updates == full._n_updates
     assert not weights_equal(full, resumed)
@@ -108,8 +100,8 @@ def test_same_seed_same_weights_and_same_evaluation_returns(umaze_dataset):
     assert not weights_equal(a, c)
 
 
-def test_sampler_rng_state_is_json_and_continues_the_stream():
-    data = dataset()
+def test_sampler_rng_state_is_json_and_continues_the_stream(random_dataset):
+    data = random_dataset()
     sampler = WindowSampler(data, 5, seed=0)
     sampler.sample(8)
     state = json.loads(json.dumps(sampler.get_rng_state()))

@@ -135,4 +135,4 @@ class BCAgent(OfflineAgent):
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         context.push(state=states)
-        return self.networks["policy"](states)
+        return self._acting_network("policy")(states)

@@ -62,6 +62,8 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
+    # The maze entry acting with a moving average of its weights over about 1,000 steps.
+    "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
     "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),
@@ -167,7 +169,9 @@ class EvaluationLog(BaseCallback):
 
     The env is re-seeded before every evaluation, so every evaluation of every run of a seed
     plays the same start states. The file survives interruptions (unlike SB3's
-    ``EvalCallback``'s ``evaluations.npz``, which a resumed run would overwrite).
+    ``EvalCallback``'s ``evaluations.npz``, which a resumed run would overwrite). An agent
+    that acts with averaged weights (``ema_decay``) plays the same episodes with its trained
+    weights too (``returns_trained``), so one run shows what the average changes.
 
     :param env: the evaluation VecEnv.
     :param path: the JSONL file.
@@ -184,14 +188,24 @@ class EvaluationLog(BaseCallback):
 
     def evaluate(self, agent: OfflineAgent) -> dict[str, Any]:
         """Run one evaluation of ``agent`` and return its record (also appended to the file)."""
-        self.env.seed(self.seed)
-        returns, lengths = evaluate_policy(agent, self.env, n_eval_episodes=self.n_episodes,
-                                           return_episode_rewards=True)
-        record = {"step": agent.num_timesteps, "returns": [float(r) for r in returns],
-                  "lengths": [int(n) for n in lengths]}
+        returns, lengths = self._play(agent)
+        record = {"step": agent.num_timesteps, "returns": returns, "lengths": lengths}
+        if getattr(agent, "average", None) is not None:
+            agent.act_with_average = False
+            try:
+                record["returns_trained"], _ = self._play(agent)
+            finally:
+                agent.act_with_average = True
         with self.path.open("a") as file:
             file.write(json.dumps(record) + "\n")
         return record
+
+    def _play(self, agent: OfflineAgent) -> tuple[list[float], list[int]]:
+        self.env.seed(self.seed)
+        agent.reset()
+        returns, lengths = evaluate_policy(agent, self.env, n_eval_episodes=self.n_episodes,
+                                           return_episode_rewards=True)
+        return [float(r) for r in returns], [int(n) for n in lengths]
 
     def _on_step(self) -> bool:
         if self.num_timesteps % self.eval_freq == 0:
@@ -269,6 +283,9 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
               "steps": agent.num_timesteps, "best_return": means[best],
               "best_step": records[best]["step"], "final_return": means[-1],
               "curve": [[r["step"], m] for r, m in zip(records, means, strict=True)]}
+    if all("returns_trained" in r for r in records):
+        trained = [float(np.mean(r["returns_trained"])) for r in records]
+        result.update(best_return_trained=max(trained), final_return_trained=trained[-1])
     (folder / "result.json").write_text(json.dumps(result, indent=2))
     return result
 
