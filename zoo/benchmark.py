@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -143,6 +143,8 @@ class RunSpec:
     :param eval_freq: evaluate every this many gradient steps (``None``: the config's).
     :param eval_episodes: episodes per evaluation (``None``: the config's).
     :param n_envs: parallel evaluation envs.
+    :param hyperparameters: overrides on top of the config entry and the algorithm's own (a
+        tuning trial's choices).
     """
 
     algo: str
@@ -152,6 +154,7 @@ class RunSpec:
     eval_freq: int | None = None
     eval_episodes: int | None = None
     n_envs: int = 10
+    hyperparameters: dict[str, Any] | None = None
 
 
 def run_dir(root: str | Path, algo: str, dataset: str, seed: int) -> Path:
@@ -178,13 +181,16 @@ class EvaluationLog(BaseCallback):
     :param eval_freq: gradient steps between evaluations.
     :param n_episodes: episodes per evaluation.
     :param seed: evaluation seed.
+    :param on_record: called with each record made during training (e.g. to report it to an
+        Optuna trial, which may stop the run by raising ``optuna.TrialPruned``).
     """
 
     def __init__(self, env: VecEnv, path: Path, eval_freq: int, n_episodes: int,
-                 seed: int) -> None:
+                 seed: int, on_record: Callable[[dict[str, Any]], None] | None = None) -> None:
         super().__init__()
         self.env, self.path = env, path
         self.eval_freq, self.n_episodes, self.seed = eval_freq, n_episodes, seed
+        self.on_record = on_record
 
     def evaluate(self, agent: OfflineAgent) -> dict[str, Any]:
         """Run one evaluation of ``agent`` and return its record (also appended to the file)."""
@@ -212,6 +218,8 @@ class EvaluationLog(BaseCallback):
             record = self.evaluate(self.model)
             self.logger.record("eval/mean_reward", float(np.mean(record["returns"])))
             self.logger.record("eval/mean_ep_length", float(np.mean(record["lengths"])))
+            if self.on_record is not None:
+                self.on_record(record)
         return True
 
 
@@ -230,13 +238,16 @@ def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
 
 
 def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = True,
-              verbose: int = 0) -> dict[str, Any]:
+              verbose: int = 0,
+              on_evaluation: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Train and evaluate one run, resuming or skipping it as its folder says.
 
     :param spec: what to run.
     :param root: the logs folder.
     :param progress_bar: show a progress bar over gradient steps.
     :param verbose: 1 also logs to stdout.
+    :param on_evaluation: called with each evaluation record during training (see
+        :class:`EvaluationLog`).
     :return: the run's result (also in ``result.json``).
     """
     if spec.algo not in ALGOS:
@@ -245,7 +256,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     if (folder / "result.json").exists():
         return json.loads((folder / "result.json").read_text())
     agent_class, config_name, overrides = ALGOS[spec.algo]
-    table = {**load_hyperparameters(config_name, spec.dataset), **overrides}
+    table = {**load_hyperparameters(config_name, spec.dataset), **overrides,
+             **(spec.hyperparameters or {})}
     budget = load_budget(config_name, spec.dataset)
     total = spec.total_steps or budget.get("total_steps", 10_000)
     eval_freq = spec.eval_freq or budget.get("eval_freq", max(1, total // 10))
@@ -267,7 +279,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
     env = _eval_env(dataset, spec.n_envs, agent)
     agent.set_logger(configure(str(folder), ["csv", "stdout"] if verbose else ["csv"]))
-    evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes, spec.seed)
+    evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes, spec.seed,
+                                on_record=on_evaluation)
     checkpoints = CheckpointCallback(checkpoint_freq, str(folder / "checkpoints"), "model")
     if agent.num_timesteps < total:
         agent.learn(total - agent.num_timesteps, callback=[evaluations, checkpoints],

@@ -2,6 +2,8 @@
 
 ``python -m zoo datasets list|make|info``   local Minari datasets
 ``python -m zoo benchmark``                 HDT vs DT vs BC: train, evaluate, tabulate, plot
+                                            (``--storage URL --worker``: a grid shared by workers)
+``python -m zoo tune``                      Optuna search of an algorithm's hyper-parameters
 ``python -m zoo train|eval``                one run of the benchmark, or its evaluation
 ``python -m zoo diagnose RUN``              which inputs a run's policy uses; oracle sub-goals
 ``python -m zoo quickstart``                HDT on goal-observed PointMaze UMaze in a minute
@@ -151,18 +153,59 @@ def _benchmark(args: argparse.Namespace) -> None:
     from zoo.benchmark import RunSpec, summarize, train_run
     from zoo.progress import progress
 
+    if args.worker and not args.storage:
+        raise SystemExit("--worker works a grid shared through --storage URL")
     datasets = [_ensure_dataset(name, args.dataset_steps, 0) for name in args.datasets]
-    runs = [RunSpec(algo, dataset_id, seed, total_steps=args.steps)
+    runs = [RunSpec(algo, dataset_id, seed, total_steps=args.steps, eval_freq=args.eval_freq,
+                    eval_episodes=args.eval_episodes)
             for dataset_id in datasets for algo in args.algos for seed in args.seeds]
-    results = []
-    for spec in (bar := progress(runs, desc="runs", unit="run")):
-        bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
-        results.append(train_run(spec, root=args.root))
+    if args.storage:
+        from zoo.tune import finished_results, work_grid
+
+        try:
+            results = (work_grid(runs, args.storage, args.study_name, args.root, args.heartbeat)
+                       if args.worker else finished_results(runs, args.root))
+        except (ValueError, ImportError) as error:
+            raise SystemExit(str(error)) from None
+        print(f"{len(results)} of {len(runs)} runs finished")
+        if not results:
+            return
+    else:
+        results = []
+        for spec in (bar := progress(runs, desc="runs", unit="run")):
+            bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
+            results.append(train_run(spec, root=args.root))
     command = " ".join(["python -m zoo", *args.argv])
     path = summarize(results, args.results, command)
     table = [line for line in path.read_text().splitlines() if line.startswith("|")]
     print("\n".join(table))
     print(f"results and learning curves: {path.parent}")
+
+
+def _tune(args: argparse.Namespace) -> None:
+    from zoo.benchmark import ALGOS
+    from zoo.tune import tune, write_tuned
+
+    dataset_id = _ensure_dataset(args.dataset, None, 0)
+    try:
+        study = tune(args.algo, dataset_id, args.trials, budget=args.budget, storage=args.storage,
+                     study_name=args.study_name, n_jobs=args.n_jobs, sampler=args.sampler,
+                     pruner=args.pruner, seed=args.seed, root=args.root,
+                     heartbeat=args.heartbeat, eval_freq=args.eval_freq,
+                     eval_episodes=args.eval_episodes)
+    except (ValueError, FileNotFoundError, ImportError) as error:
+        raise SystemExit(str(error)) from None
+    counts: dict[str, int] = {}
+    for trial in study.get_trials(deepcopy=False):
+        counts[trial.state.name.lower()] = counts.get(trial.state.name.lower(), 0) + 1
+    print(f"study {study.study_name}: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+    if counts.get("complete"):
+        best = study.best_trial
+        print(f"best trial {best.number}: objective {best.value:.2f} with {best.params}")
+    if args.write_config:
+        path = write_tuned(study, ALGOS[args.algo][1], dataset_id,
+                           " ".join(["python -m zoo", *args.argv]))
+        print(f"written to {path}")
 
 
 def _bc_check(args: argparse.Namespace) -> None:
@@ -251,9 +294,39 @@ def main(argv: list[str] | None = None) -> None:
     bench.add_argument("--seeds", nargs="+", type=int, default=[0])
     bench.add_argument("--steps", type=int, default=None, help="gradient steps (default: config)")
     bench.add_argument("--dataset-steps", type=int, default=None)
+    bench.add_argument("--eval-freq", type=int, default=None, help="default: config")
+    bench.add_argument("--eval-episodes", type=int, default=None, help="default: config")
     bench.add_argument("--root", default="logs")
     bench.add_argument("--results", default="logs/results")
+    bench.add_argument("--storage", default=None,
+                       help="Optuna storage (file path or URL) holding a grid shared by workers")
+    bench.add_argument("--worker", action="store_true",
+                       help="with --storage: claim and run the grid's runs, then tabulate")
+    bench.add_argument("--study-name", default="benchmark")
+    bench.add_argument("--heartbeat", type=int, default=60,
+                       help="seconds between a run's heartbeats; a dead worker's run is claimable "
+                            "again after twice this")
     bench.set_defaults(func=_benchmark)
+
+    tune = commands.add_parser("tune", help="Optuna search over an algorithm's hyper-parameters")
+    tune.add_argument("--algo", required=True, choices=sorted(ALGOS))
+    tune.add_argument("--dataset", required=True, help="Minari dataset id or zoo alias")
+    tune.add_argument("--trials", type=int, required=True,
+                      help="finished trials the study should hold")
+    tune.add_argument("--budget", type=int, default=None, help="gradient steps per trial")
+    tune.add_argument("--storage", default=None, help="default: ROOT/STUDY.db (SQLite)")
+    tune.add_argument("--study-name", default=None, help="default: ALGO_DATASET")
+    tune.add_argument("--n-jobs", type=int, default=1, help="worker processes")
+    tune.add_argument("--sampler", choices=["tpe", "random"], default="tpe")
+    tune.add_argument("--pruner", choices=["median", "none"], default="median")
+    tune.add_argument("--seed", type=int, default=0)
+    tune.add_argument("--root", default="logs/tune")
+    tune.add_argument("--heartbeat", type=int, default=60)
+    tune.add_argument("--eval-freq", type=int, default=None)
+    tune.add_argument("--eval-episodes", type=int, default=None)
+    tune.add_argument("--write-config", action="store_true",
+                      help="write the best trial to zoo/configs/tuned/ALGO.yml")
+    tune.set_defaults(func=_tune)
 
     check = commands.add_parser("bc-check", help="our BC against imitation's BC, same data")
     check.add_argument("--dataset", default="pointmaze-umaze", help="Minari id or zoo alias")

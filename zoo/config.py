@@ -2,28 +2,42 @@
 
 Each file has a ``default`` block and per-dataset entries listing only what differs. Besides
 the agent's hyper-parameters an entry may set a benchmark run's budget (:data:`BUDGET_KEYS`).
+``configs/tuned/<algo>.yml``, written by ``python -m zoo tune --write-config``, holds the best
+trial of a study per dataset with its provenance; its hyper-parameters are read over the
+entry's. The environment variable ``HDT_ZOO_CONFIGS`` names a folder laid out like
+``configs/`` to use instead (your own configs, or tiny ones for tests).
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-__all__ = ["BUDGET_KEYS", "load_hyperparameters", "load_budget"]
+__all__ = ["BUDGET_KEYS", "load_hyperparameters", "load_budget", "config_dir"]
 
-CONFIG_DIR = Path(__file__).parent / "configs"
 BUDGET_KEYS = ("total_steps", "eval_freq", "eval_episodes", "checkpoint_freq")
 
 
+def config_dir() -> Path:
+    """The configs folder: ``$HDT_ZOO_CONFIGS`` when set, else the zoo's own ``configs/``
+    (``<algo>.yml``, ``search/<algo>.yml``, ``tuned/<algo>.yml``)."""
+    return Path(os.environ.get("HDT_ZOO_CONFIGS") or Path(__file__).parent / "configs")
+
+
 def _entry(algo: str, dataset_id: str) -> dict[str, Any]:
-    path = CONFIG_DIR / f"{algo}.yml"
+    folder = config_dir()
+    path = folder / f"{algo}.yml"
     if not path.exists():
-        known = sorted(p.stem for p in CONFIG_DIR.glob("*.yml"))
-        raise FileNotFoundError(f"no config for algorithm {algo!r}; known: {known}")
+        known = sorted(p.stem for p in folder.glob("*.yml"))
+        raise FileNotFoundError(f"no config for algorithm {algo!r} in {folder}; known: {known}")
     table = yaml.safe_load(path.read_text()) or {}
-    return {**table.get("default", {}), **table.get(dataset_id, {})}
+    tuned_path = folder / "tuned" / f"{algo}.yml"
+    tuned = (yaml.safe_load(tuned_path.read_text()) or {}) if tuned_path.exists() else {}
+    return {**table.get("default", {}), **table.get(dataset_id, {}),
+            **tuned.get(dataset_id, {}).get("hyperparameters", {})}
 
 
 def load_hyperparameters(algo: str, dataset_id: str) -> dict[str, Any]:

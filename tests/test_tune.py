@@ -1,0 +1,171 @@
+"""Tuning with Optuna and benchmark grids shared by worker processes: real studies in real
+SQLite files, real processes, a worker killed with SIGKILL."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+
+import optuna
+import pytest
+import yaml
+
+from hdt_agent import HDTAgent
+from zoo.benchmark import run_dir
+from zoo.config import load_hyperparameters
+from zoo.tune import load_search_space, objective_value, open_storage, tune, write_tuned
+
+DATASET = "test/pointmaze/umaze-v0"
+TINY = {"batch_size": 8, "context_length": 4, "embed_dim": 16, "n_layers": 1, "warmup_steps": 1}
+
+
+@pytest.fixture(autouse=True)
+def tiny_configs(tmp_path, monkeypatch):
+    """A configs folder (HDT_ZOO_CONFIGS, inherited by the workers) of models small enough for
+    a run in seconds, with HDT searched over two hyper-parameters."""
+    folder = tmp_path / "configs"
+    (folder / "search").mkdir(parents=True)
+    (folder / "hdt.yml").write_text(yaml.safe_dump({"default": TINY}))
+    (folder / "bc.yml").write_text(yaml.safe_dump({"default": {"hidden_size": 16,
+                                                               "batch_size": 8}}))
+    (folder / "search" / "hdt.yml").write_text(yaml.safe_dump({
+        "learning_rate": {"type": "float", "low": 1e-4, "high": 1e-2, "log": True},
+        "dropout": {"type": "categorical", "choices": [0.0, 0.1]}}))
+    monkeypatch.setenv("HDT_ZOO_CONFIGS", str(folder))
+    return folder
+
+
+def zoo(*args):
+    """``python -m zoo ARGS`` in a new process (one torch thread)."""
+    return subprocess.Popen([sys.executable, "-m", "zoo", *args],
+                            env={**os.environ, "OMP_NUM_THREADS": "1"},
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def finish(process, timeout=300):
+    out, _ = process.communicate(timeout=timeout)
+    assert process.returncode == 0, out
+    return out
+
+
+def test_search_spaces_of_the_zoo_are_valid(monkeypatch):
+    monkeypatch.delenv("HDT_ZOO_CONFIGS")
+    for name in ("hdt", "dt", "bc"):
+        space = load_search_space(name)
+        assert {"learning_rate", "batch_size", "dropout"} <= set(space)
+
+
+def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp_path):
+    kwargs = dict(budget=4, storage=str(tmp_path / "study.db"), root=tmp_path, eval_freq=2,
+                  eval_episodes=1, sampler="random", pruner="none")
+    study = tune("hdt", DATASET, 3, **kwargs)
+    done = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    assert len(done) == 3
+    for trial in done:  # each trial is a normal zoo run; its value is the run's objective
+        result = json.loads((tmp_path / trial.user_attrs["run"].split(str(tmp_path) + "/")[1]
+                             / "result.json").read_text())
+        assert trial.value == pytest.approx(objective_value(result))
+        assert set(trial.intermediate_values) == {2, 4}
+    assert len(tune("hdt", DATASET, 3, **kwargs).trials) == 3  # already there: nothing to do
+    assert len(tune("hdt", DATASET, 4, **kwargs).trials) == 4  # continues the same study
+
+    path = write_tuned(study, "hdt", DATASET, "python -m zoo tune ...")
+    assert path == tmp_path / "configs" / "tuned" / "hdt.yml"
+    best = study.best_trial
+    loaded = load_hyperparameters("hdt", DATASET)
+    assert {k: loaded[k] for k in best.params} == best.params
+    assert path.read_text().count(f"best_trial: {best.number}") == 1
+    agent = HDTAgent(umaze_dataset, **loaded)
+    assert agent.config.learning_rate == best.params["learning_rate"]
+
+
+def test_a_pruned_trial_is_recorded_as_pruned_and_stops_its_run(umaze_dataset, tmp_path):
+    study = tune("hdt", DATASET, 1, budget=6, storage=str(tmp_path / "s.db"), root=tmp_path,
+                 eval_freq=2, eval_episodes=1, pruner=optuna.pruners.ThresholdPruner(lower=1e9))
+    (trial,) = study.trials
+    assert trial.state == optuna.trial.TrialState.PRUNED
+    assert list(trial.intermediate_values) == [2]
+    folder = tmp_path / trial.user_attrs["run"].split(str(tmp_path) + "/")[1]
+    assert [json.loads(line)["step"] for line in (folder / "evaluations.jsonl").open()] == [2]
+    assert not (folder / "result.json").exists()
+
+
+def test_clear_errors_for_a_changed_study_and_a_storage_that_cannot_open(umaze_dataset,
+                                                                        tmp_path):
+    kwargs = dict(storage=str(tmp_path / "s.db"), root=tmp_path, eval_freq=2, eval_episodes=1)
+    tune("hdt", DATASET, 1, budget=2, **kwargs)
+    with pytest.raises(ValueError, match="another algorithm, dataset, budget or search space"):
+        tune("hdt", DATASET, 1, budget=4, **kwargs)
+    with pytest.raises(ValueError, match="cannot open the Optuna storage"):
+        open_storage("postgresql://nobody@127.0.0.1:1/none")
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises((ValueError, OSError)):
+        open_storage(tmp_path / "a_file" / "s.db")
+
+
+GRID = ["--algos", "hdt", "bc", "--datasets", DATASET, "--seeds", "0", "1", "--steps", "4",
+        "--eval-freq", "2", "--eval-episodes", "1"]
+
+
+def grid_trials(storage):
+    study = optuna.load_study(study_name="benchmark", storage=f"sqlite:///{storage}")
+    return [t for t in study.get_trials() if not t.user_attrs.get("skipped")]
+
+
+def test_two_workers_share_a_grid_and_run_each_run_once(umaze_dataset, tmp_path):
+    storage, root = tmp_path / "grid.db", tmp_path / "logs"
+    common = [*GRID, "--storage", str(storage), "--root", str(root), "--results",
+              str(tmp_path / "results"), "--heartbeat", "2"]
+    workers = [zoo("benchmark", *common, "--worker") for _ in range(2)]
+    outputs = [finish(w) for w in workers]
+    trials = grid_trials(storage)
+    assert sorted(t.params["run"] for t in trials) == [0, 1, 2, 3]
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    for algo in ("hdt", "bc"):
+        for seed in (0, 1):
+            assert (run_dir(root, algo, DATASET, seed) / "result.json").exists()
+    assert all("4 of 4 runs finished" in out for out in outputs)
+    assert "| bc |" in (tmp_path / "results" / "RESULTS.md").read_text()
+    # Another grid in the same storage is refused, naming what differs.
+    other = zoo("benchmark", *common[:-6], "--seeds", "5", "--storage", str(storage), "--root",
+                str(root), "--worker")
+    out, _ = other.communicate(timeout=120)
+    assert other.returncode != 0 and "another grid" in out
+
+
+def test_a_killed_worker_loses_no_run_and_its_run_resumes_exactly(umaze_dataset, tmp_path):
+    grid = ["--algos", "hdt", "--datasets", DATASET, "--seeds", "0", "1", "--steps", "40",
+            "--eval-freq", "10", "--eval-episodes", "1"]
+    storage, root = tmp_path / "grid.db", tmp_path / "logs"
+    shared = [*grid, "--storage", str(storage), "--root", str(root), "--heartbeat", "1",
+              "--results", str(tmp_path / "results")]
+    first = zoo("benchmark", *shared, "--worker")
+    checkpoint = run_dir(root, "hdt", DATASET, 0) / "checkpoints" / "model_10_steps.zip"
+    deadline = time.time() + 240
+    while not checkpoint.exists() and first.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert first.poll() is None, "the first worker finished before it could be killed"
+    first.send_signal(signal.SIGKILL)
+    first.wait()
+    assert not (run_dir(root, "hdt", DATASET, 0) / "result.json").exists()
+    finish(zoo("benchmark", *shared, "--worker"))
+
+    trials = grid_trials(storage)
+    states = {}
+    for t in trials:
+        states.setdefault(t.params["run"], []).append(t.state)
+    assert states[0] == [optuna.trial.TrialState.FAIL, optuna.trial.TrialState.COMPLETE]
+    assert states[1] == [optuna.trial.TrialState.COMPLETE]
+    # The resumed run equals one that never stopped.
+    alone = tmp_path / "alone"
+    finish(zoo("benchmark", *grid, "--root", str(alone), "--results", str(alone / "results")))
+    for seed in (0, 1):
+        resumed = json.loads((run_dir(root, "hdt", DATASET, seed) / "result.json").read_text())
+        reference = json.loads((run_dir(alone, "hdt", DATASET, seed) / "result.json").read_text())
+        assert resumed == reference
+        weights = [zipfile.ZipFile(run_dir(r, "hdt", DATASET, seed) / "final_model.zip").read(
+            "model.safetensors") for r in (root, alone)]
+        assert weights[0] == weights[1]
