@@ -62,16 +62,18 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
-    # The maze entry acting with a moving average of its weights over about 1,000 steps.
+    # The maze entries acting with a moving average of their weights over about 1,000 steps.
     "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
     "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),
     "dt": (DTAgent, "dt", {"target_return": "max"}),  # Table 1: target = best dataset return
+    "dt-ema": (DTAgent, "dt", {"target_return": "max", "ema_decay": 0.999}),
     "dt-half": (DTAgent, "dt", {"target_return": "half"}),
     "dt-10000": (DTAgent, "dt", {"target_return": 10000}),
     "dt-noreturn": (DTAgent, "dt", {"use_returns": False}),
     "bc": (BCAgent, "bc", {}),
+    "bc-ema": (BCAgent, "bc", {"ema_decay": 0.999}),
 }
 
 
