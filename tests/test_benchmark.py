@@ -48,6 +48,9 @@ def test_an_averaged_run_also_plays_its_trained_weights(umaze_dataset, tmp_path)
     assert [r["returns_trained"] for r in records] == [r["returns"] for r in plain]
     assert runs["hdt-ema"]["final_return_trained"] == runs["hdt"]["final_return"]
     assert "returns_trained" not in plain[0] and "best_return_trained" not in runs["hdt"]
+    table = summarize(list(runs.values()), tmp_path / "results", "cmd").read_text()
+    (row,) = [line for line in table.splitlines() if "| hdt-ema (trained weights) |" in line]
+    assert f"{runs['hdt']['best_return']:.2f} ± 0.00" in row
 
 
 def test_interrupted_run_resumes_from_its_latest_checkpoint(umaze_dataset, tmp_path):

@@ -343,12 +343,18 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for result in results:
         groups.setdefault((result["dataset"], result["algo"]), []).append(result)
+    rows = dict(groups)
+    for (dataset_id, algo), runs in groups.items():
+        if all("best_return_trained" in r for r in runs):  # what the weight average changes
+            rows[dataset_id, f"{algo} (trained weights)"] = [
+                {**r, "best_return": r["best_return_trained"],
+                 "final_return": r["final_return_trained"]} for r in runs]
     lines = ["# Results", "", f"Produced by `{command}`.", "",
              "Best: the best evaluation during training (the paper's protocol); final: the last.",
              "Mean ± std over seeds; normalised with `minari.get_normalized_score`.", "",
              "| dataset | algo | seeds | steps | best return | final return | best normalised "
              "| final normalised |", "|---|---|---|---|---|---|---|---|"]
-    for (dataset_id, algo), runs in sorted(groups.items()):
+    for (dataset_id, algo), runs in sorted(rows.items()):
         best = np.array([r["best_return"] for r in runs])
         final = np.array([r["final_return"] for r in runs])
         try:
