@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from hdt_agent.zoo.datasets.pointmaze import collect_expert_episodes, make_env
 
 from hdt_agent import TrajectoryDataset
-from zoo.datasets.pointmaze import collect_expert_episodes, make_env
 
 torch.set_num_threads(1)  # tests run side by side under xdist; one thread each is fastest
 

@@ -4,11 +4,11 @@ recurrence, training untouched by it, and files and resumed runs that keep it.""
 import numpy as np
 import pytest
 import torch
+from hdt_agent.zoo.agents import BCAgent, DTAgent
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
 from hdt_agent import HDTAgent
 from hdt_agent.averaging import average_rate
-from zoo.agents import BCAgent, DTAgent
 
 TINY = dict(batch_size=16, context_length=5, embed_dim=32, n_layers=1, dropout=0.1,
             learning_rate=1e-3, warmup_steps=5)

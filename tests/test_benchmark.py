@@ -3,8 +3,7 @@
 import json
 
 import pytest
-
-from zoo.benchmark import ALGOS, RunSpec, evaluate_run, run_dir, summarize, train_run
+from hdt_agent.zoo.benchmark import ALGOS, RunSpec, evaluate_run, run_dir, summarize, train_run
 
 DATASET = "test/pointmaze/umaze-v0"
 TINY = dict(eval_episodes=2, n_envs=2)
@@ -104,9 +103,9 @@ def test_unknown_algorithm():
 
 
 def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys):
-    from zoo.cli import main as zoo_main
-    from zoo.datasets import dataset_exists, make_dataset
-    from zoo.diagnose import diagnose_run
+    from hdt_agent.zoo.cli import main as zoo_main
+    from hdt_agent.zoo.datasets import dataset_exists, make_dataset
+    from hdt_agent.zoo.diagnose import diagnose_run
 
     dataset_id = "hdt/pointmaze/umaze-v0"  # D4RL-style: the maze oracles apply
     if not dataset_exists(dataset_id):
@@ -130,10 +129,9 @@ def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys
 def test_maze_oracles_point_at_the_goal_and_along_the_shortest_path():
     import gymnasium as gym
     import numpy as np
-
-    from zoo.datasets.pointmaze import MazeExpert
-    from zoo.diagnose import maze_oracles
-    from zoo.envs import d4rl_env_id
+    from hdt_agent.zoo.datasets.pointmaze import MazeExpert
+    from hdt_agent.zoo.diagnose import maze_oracles
+    from hdt_agent.zoo.envs import d4rl_env_id
 
     env = gym.make(d4rl_env_id("medium"))
     base = env.unwrapped
@@ -152,7 +150,7 @@ def test_maze_oracles_point_at_the_goal_and_along_the_shortest_path():
 
 
 def test_diagnose_needs_a_trained_run(tmp_path):
-    from zoo.diagnose import diagnose_run
+    from hdt_agent.zoo.diagnose import diagnose_run
 
     with pytest.raises(FileNotFoundError, match="no final_model.zip: train it first"):
         diagnose_run(tmp_path)

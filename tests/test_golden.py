@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from hdt_agent.zoo.agents import BCAgent, DTAgent
 
 from hdt_agent import HDTAgent, TrajectoryDataset
-from zoo.agents import BCAgent, DTAgent
 
 GOLDEN = Path(__file__).parent / "golden" / "agents.json"
 STEPS = 200

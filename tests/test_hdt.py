@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from hdt_agent.zoo.datasets.pointmaze import make_env
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hdt_agent import AgentFileError, HDTAgent, TrajectoryDataset
-from zoo.datasets.pointmaze import make_env
 
 # Small and fast: the learning test must finish in well under a minute on 2 cores.
 FAST = dict(batch_size=32, context_length=10, embed_dim=64, n_layers=2, dropout=0.0,
@@ -236,7 +236,7 @@ def test_bad_hyperparameters_and_datasets(umaze_dataset):
         HDTAgent(umaze_dataset, lr=1e-3)
     with pytest.raises(TypeError, match="cannot train from int"):
         HDTAgent(3)
-    with pytest.raises(FileNotFoundError, match="python -m zoo datasets make"):
+    with pytest.raises(FileNotFoundError, match="python -m hdt_agent.zoo datasets make"):
         HDTAgent.from_minari("D4RL/pointmaze/umaze-v2")
 
 

@@ -1,5 +1,8 @@
 """The packages import in one direction only, zoo -> wrappers -> hdt_agent, without cycles.
 
+The folders ``zoo/`` and ``wrappers/`` install as ``hdt_agent.zoo`` and ``hdt_agent.wrappers``
+(pyproject.toml's package-dir); the core is the rest of ``hdt_agent``.
+
 Read from the source with ``ast``: every import counts for the direction (lazy ones inside
 functions too); imports at module level make the graph in which no package may have a cycle.
 """
@@ -12,11 +15,20 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-LAYERS = {"hdt_agent": 0, "wrappers": 1, "zoo": 2}  # a package may import lower layers only
+FOLDERS = {"hdt_agent": "hdt_agent", "wrappers": "hdt_agent.wrappers", "zoo": "hdt_agent.zoo"}
+# A module may import lower layers only; the most specific package prefix decides the layer.
+LAYERS = {"hdt_agent": 0, "hdt_agent.wrappers": 1, "hdt_agent.zoo": 2}
+
+
+def layer(name: str) -> int | None:
+    """The layer of a dotted module name, ``None`` outside the project."""
+    found = [p for p in LAYERS if name == p or name.startswith(p + ".")]
+    return LAYERS[max(found, key=len)] if found else None
 
 
 def module_name(path: Path, root: Path) -> str:
     parts = list(path.relative_to(root).with_suffix("").parts)
+    parts = [*FOLDERS[parts[0]].split("."), *parts[1:]]
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
@@ -53,13 +65,12 @@ def imports(path: Path, root: Path) -> tuple[set[str], set[str]]:
 
 def sources(root: Path) -> dict[str, Path]:
     return {module_name(p, root): p
-            for layer in LAYERS for p in sorted((root / layer).rglob("*.py"))}
+            for folder in FOLDERS for p in sorted((root / folder).rglob("*.py"))}
 
 
 def upward_imports(path: Path, root: Path) -> list[str]:
-    layer = LAYERS[module_name(path, root).split(".")[0]]
-    return sorted(n for n in imports(path, root)[0]
-                  if n.split(".")[0] in LAYERS and LAYERS[n.split(".")[0]] > layer)
+    own = layer(module_name(path, root))
+    return sorted(n for n in imports(path, root)[0] if (layer(n) or 0) > own)
 
 
 def find_cycle(root: Path) -> list[str] | None:
@@ -104,6 +115,6 @@ def test_the_checks_catch_a_cycle_and_an_upward_import(tmp_path):
     (tmp_path / "hdt_agent").mkdir()
     (tmp_path / "hdt_agent" / "__init__.py").write_text("from hdt_agent.base import X\n")
     base = tmp_path / "hdt_agent" / "base.py"
-    base.write_text("import hdt_agent\n\n\ndef f():\n    from zoo import cli\n")
+    base.write_text("import hdt_agent\n\n\ndef f():\n    from hdt_agent.zoo import cli\n")
     assert find_cycle(tmp_path) == ["hdt_agent", "hdt_agent.base", "hdt_agent"]
-    assert upward_imports(base, tmp_path) == ["zoo", "zoo.cli"]
+    assert upward_imports(base, tmp_path) == ["hdt_agent.zoo", "hdt_agent.zoo.cli"]

@@ -8,15 +8,14 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from hdt_agent.zoo.behaviour import train
+from hdt_agent.zoo.datasets import make_dataset
+from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS
+from hdt_agent.zoo.policies import StoredPolicy, export_policy, policy_stem
+from hdt_agent.zoo.policies.rollout import run_episodes
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
-
-from zoo.behaviour import train
-from zoo.datasets import make_dataset
-from zoo.datasets.locomotion import LOCOMOTION_DATASETS
-from zoo.policies import StoredPolicy, export_policy, policy_stem
-from zoo.policies.rollout import run_episodes
 
 
 def _observations(env_id: str, n: int = 64) -> np.ndarray:
@@ -116,7 +115,7 @@ def test_hopper_medium_dataset_tiny():
     env.step(episode.actions[0])
     meta = dataset.storage.metadata
     assert meta["ref_min_score"] < meta["ref_max_score"]
-    command = "python -m zoo datasets make hdt/hopper/medium-v0 --steps 500 --seed 0"
+    command = "python -m hdt_agent.zoo datasets make hdt/hopper/medium-v0 --steps 500 --seed 0"
     assert meta["zoo_command"] == command and command in meta["description"]
     assert meta["zoo_behaviour_policy"] == "zoo/policies/hopper-medium"
     score = minari.get_normalized_score(dataset, np.array(meta["ref_max_score"]))

@@ -6,13 +6,13 @@ import zipfile
 
 import pytest
 import torch
+from hdt_agent.zoo.datasets.pointmaze import make_env
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hdt_agent import HDTAgent, WindowSampler
-from zoo.datasets.pointmaze import make_env
 
 # Dropout on, and the warm-up still running at the checkpoint: every piece of training state
 # (weights, AdamW moments, warm-up position, sampler RNG, torch RNG) changes the result.

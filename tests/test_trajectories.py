@@ -46,7 +46,7 @@ def test_missing_minari_id_says_what_to_do():
     message = str(error.value)
     assert "D4RL/pointmaze/medium-v2" in message
     assert "never downloads" in message
-    assert "python -m zoo datasets make" in message
+    assert "python -m hdt_agent.zoo datasets make" in message
 
 
 def test_nested_dict_flattening_matches_gymnasium():

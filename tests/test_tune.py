@@ -12,11 +12,11 @@ import zipfile
 import optuna
 import pytest
 import yaml
+from hdt_agent.zoo.benchmark import run_dir
+from hdt_agent.zoo.config import load_hyperparameters
+from hdt_agent.zoo.tune import load_search_space, objective_value, open_storage, tune, write_tuned
 
 from hdt_agent import HDTAgent
-from zoo.benchmark import run_dir
-from zoo.config import load_hyperparameters
-from zoo.tune import load_search_space, objective_value, open_storage, tune, write_tuned
 
 DATASET = "test/pointmaze/umaze-v0"
 TINY = {"batch_size": 8, "context_length": 4, "embed_dim": 16, "n_layers": 1, "warmup_steps": 1}
@@ -39,8 +39,8 @@ def tiny_configs(tmp_path, monkeypatch):
 
 
 def zoo(*args):
-    """``python -m zoo ARGS`` in a new process (one torch thread)."""
-    return subprocess.Popen([sys.executable, "-m", "zoo", *args],
+    """``python -m hdt_agent.zoo ARGS`` in a new process (one torch thread)."""
+    return subprocess.Popen([sys.executable, "-m", "hdt_agent.zoo", *args],
                             env={**os.environ, "OMP_NUM_THREADS": "1"},
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
@@ -72,7 +72,7 @@ def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp
     assert len(tune("hdt", DATASET, 3, **kwargs).trials) == 3  # already there: nothing to do
     assert len(tune("hdt", DATASET, 4, **kwargs).trials) == 4  # continues the same study
 
-    path = write_tuned(study, "hdt", DATASET, "python -m zoo tune ...")
+    path = write_tuned(study, "hdt", DATASET, "python -m hdt_agent.zoo tune ...")
     assert path == tmp_path / "configs" / "tuned" / "hdt.yml"
     best = study.best_trial
     loaded = load_hyperparameters("hdt", DATASET)

@@ -7,14 +7,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+from hdt_agent.wrappers import SubGoalEnvFactory, SubGoalObservationWrapper, SubGoalVecEnvWrapper
+from hdt_agent.zoo.datasets.pointmaze import make_env
 from stable_baselines3 import PPO, SAC, HerReplayBuffer
 from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from hdt_agent import HDTAgent, TrajectoryDataset
-from wrappers import SubGoalEnvFactory, SubGoalObservationWrapper, SubGoalVecEnvWrapper
-from zoo.datasets.pointmaze import make_env
 
 FAST = dict(batch_size=32, context_length=10, embed_dim=64, n_layers=2, dropout=0.0,
             learning_rate=1e-3, warmup_steps=50)

@@ -3,12 +3,12 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from hdt_agent.zoo.agents import BCAgent, DTAgent
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hdt_agent import HDTAgent, TrajectoryDataset
 from hdt_agent.returns import resolve_target_return
-from zoo.agents import BCAgent, DTAgent
 
 FAST = dict(batch_size=16, context_length=5, embed_dim=32, n_layers=1, dropout=0.0,
             learning_rate=1e-3, warmup_steps=10)
@@ -104,7 +104,7 @@ def test_our_bc_and_imitations_bc_both_learn_the_same_data(umaze_dataset):
     """The cross-check against imitation's BC: same transitions, steps, width, learning rate;
     on clean expert data both must beat the random policy by far, so neither is broken."""
     pytest.importorskip("imitation")
-    from zoo.imitation_check import compare_bc, imitation_transitions
+    from hdt_agent.zoo.imitation_check import compare_bc, imitation_transitions
 
     data = TrajectoryDataset.from_minari(umaze_dataset)
     transitions = imitation_transitions(data)

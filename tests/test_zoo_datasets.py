@@ -18,13 +18,8 @@ import minari
 import numpy as np
 import pytest
 from gymnasium import spaces
-from minari.data_collector import EpisodeBuffer
-from minari.storage.datasets_root_dir import get_dataset_path
-from stable_baselines3.common.evaluation import evaluate_policy
-
-from hdt_agent import HDTAgent, TrajectoryDataset
-from zoo.cli import main as zoo_main
-from zoo.datasets import (
+from hdt_agent.zoo.cli import main as zoo_main
+from hdt_agent.zoo.datasets import (
     ALIASES,
     DATASETS,
     DatasetRecipe,
@@ -33,8 +28,13 @@ from zoo.datasets import (
     make_dataset,
     resolve_dataset_id,
 )
-from zoo.datasets.pointmaze import REFERENCE_SEED, collect_d4rl_steps, reference_distances
-from zoo.envs import MAZE2D, SUCCESS_RADIUS, d4rl_env_id, maze2d_reward
+from hdt_agent.zoo.datasets.pointmaze import REFERENCE_SEED, collect_d4rl_steps, reference_distances
+from hdt_agent.zoo.envs import MAZE2D, SUCCESS_RADIUS, d4rl_env_id, maze2d_reward
+from minari.data_collector import EpisodeBuffer
+from minari.storage.datasets_root_dir import get_dataset_path
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from hdt_agent import HDTAgent, TrajectoryDataset
 
 TINY_STEPS = 2000
 TINY_HDT = dict(batch_size=8, context_length=5, embed_dim=32, n_layers=1, dropout=0.0,
@@ -115,7 +115,7 @@ def test_expert_reaches_the_goal_and_random_play_rarely(maze):
 def test_reference_returns_are_the_eval_envs_own_returns():
     # Replay one expert reference episode by hand in the dense eval env: same distances, and
     # the env's rewards sum to what the reference score counts.
-    from zoo.datasets.pointmaze import MazeExpert
+    from hdt_agent.zoo.datasets.pointmaze import MazeExpert
 
     env = gym.make(d4rl_env_id("umaze", "dense"))
     expert = MazeExpert(env)
@@ -134,12 +134,13 @@ def test_eval_env_is_rebuilt_from_the_stored_spec_in_a_fresh_process(minari_root
     dataset_id = "hdt/pointmaze/umaze-v0"
     if not dataset_exists(dataset_id):
         make_dataset(dataset_id, steps=TINY_STEPS)
-    # No `import zoo` here: gym.make imports it from the spec's entry point string.
+    # No zoo import here: gym.make imports it from the spec's entry point string.
     code = (
         "import sys, minari\n"
         f"env = minari.load_dataset({dataset_id!r}).recover_environment(eval_env=True)\n"
         "obs, _ = env.reset(seed=0)\n"
-        "print(env.spec.id, env.spec.max_episode_steps, obs.shape, 'zoo' in sys.modules)\n"
+        "print(env.spec.id, env.spec.max_episode_steps, obs.shape,\n"
+        "      'hdt_agent.zoo' in sys.modules)\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             env={**os.environ, "MINARI_DATASETS_PATH": str(minari_root)},
@@ -354,7 +355,7 @@ def test_official_pointmaze_id_loads_and_evaluates():
 def write_kitchen_dataset() -> str:
     dataset_id = "D4RL/kitchen/complete-v2"
     if dataset_id not in minari.list_local_datasets():
-        # Fails on mujoco's int-only enum comparison unless zoo.envs' patch is in place.
+        # Fails on mujoco's int-only enum comparison unless hdt_agent.zoo.envs' patch is in place.
         env = gym.make("FrankaKitchen-v1", max_episode_steps=280, **KITCHEN_KWARGS)
         assert env.observation_space == KITCHEN_OBSERVATION_SPACE
         assert env.action_space == spaces.Box(-1, 1, (9,), np.float64)
@@ -415,7 +416,7 @@ def test_kitchen_joint_helpers_read_and_write_every_joint_type(joint, width):
 
 def test_progress_bars_write_a_few_plain_lines_into_a_log():
     # stderr is captured here, as in a background run: at most one redraw per 30 s, ASCII.
-    from zoo.progress import progress
+    from hdt_agent.zoo.progress import progress
 
     log = io.StringIO()
     with progress(total=80, desc="collecting", file=log) as bar:

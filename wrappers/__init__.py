@@ -1,6 +1,6 @@
 """Gymnasium wrappers that expose HDT sub-goals to other agents.
 
->>> from wrappers import SubGoalObservationWrapper                      # doctest: +SKIP
+>>> from hdt_agent.wrappers import SubGoalObservationWrapper                      # doctest: +SKIP
 >>> env = SubGoalObservationWrapper(make_env("umaze"), agent)            # doctest: +SKIP
 >>> PPO("MultiInputPolicy", env).learn(10_000)                           # doctest: +SKIP
 
@@ -9,12 +9,12 @@
 - :class:`SubGoalEnvFactory`: a picklable factory for ``SubprocVecEnv`` workers.
 """
 
-from wrappers.bonus import SubGoalBonus
-from wrappers.factory import SubGoalEnvFactory
-from wrappers.high_level import HighLevel, SubGoalFunction
-from wrappers.layout import SubGoalLayout
-from wrappers.subgoal import SubGoalObservationWrapper
-from wrappers.vec_env import SubGoalVecEnvWrapper
+from hdt_agent.wrappers.bonus import SubGoalBonus
+from hdt_agent.wrappers.factory import SubGoalEnvFactory
+from hdt_agent.wrappers.high_level import HighLevel, SubGoalFunction
+from hdt_agent.wrappers.layout import SubGoalLayout
+from hdt_agent.wrappers.subgoal import SubGoalObservationWrapper
+from hdt_agent.wrappers.vec_env import SubGoalVecEnvWrapper
 
 __all__ = [
     "SubGoalObservationWrapper", "SubGoalVecEnvWrapper", "SubGoalEnvFactory",

@@ -14,8 +14,7 @@ from typing import Any
 
 import gymnasium as gym
 import torch
-
-from wrappers.subgoal import SubGoalObservationWrapper
+from hdt_agent.wrappers.subgoal import SubGoalObservationWrapper
 
 __all__ = ["SubGoalEnvFactory"]
 

@@ -3,7 +3,7 @@
 It keeps the episode's history (observations and the high level's own past sub-goals), so it
 is a :class:`gymnasium.Wrapper`, not a stateless ``ObservationWrapper``. ``reset`` clears the
 history; every ``step`` asks the high level for the next sub-goal and adds it to the
-observation (see :mod:`wrappers.layout`).
+observation (see :mod:`hdt_agent.wrappers.layout`).
 """
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+from hdt_agent.wrappers.bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
+from hdt_agent.wrappers.high_level import HighLevel, HighLevelLike
+from hdt_agent.wrappers.layout import SubGoalLayout
 
 from hdt_agent.spaces import batch_of_one, flatten_batch
-from wrappers.bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
-from wrappers.high_level import HighLevel, HighLevelLike
-from wrappers.layout import SubGoalLayout
 
 __all__ = ["SubGoalObservationWrapper"]
 
@@ -27,8 +27,9 @@ class SubGoalObservationWrapper(gym.Wrapper):
 
     Every step's ``info`` gets ``"subgoal"`` (the sub-goal the step's action pursued, i.e. the
     one in the previous observation), ``"subgoal_distance"`` (how far the new state is from it,
-    see :mod:`wrappers.bonus`) and ``"subgoal_bonus"`` (the bonus added to the reward, 0 when
-    off). ``reset``'s ``info`` gets the first sub-goal and its distance from the first state.
+    see :mod:`hdt_agent.wrappers.bonus`) and ``"subgoal_bonus"`` (the bonus added to the
+    reward, 0 when off). ``reset``'s ``info`` gets the first sub-goal and its distance from the
+    first state.
 
     Goal envs keep ``observation``, ``achieved_goal`` and ``desired_goal``, and
     :meth:`compute_reward` is the env's plus the bonus recorded in ``info``, so SB3's
@@ -37,12 +38,14 @@ class SubGoalObservationWrapper(gym.Wrapper):
     bonus.
 
     For ``SubprocVecEnv`` pass a path (the agent is then loaded in the worker) or use
-    :class:`wrappers.SubGoalEnvFactory`; on a VecEnv, :class:`wrappers.SubGoalVecEnvWrapper`
+    :class:`~hdt_agent.wrappers.SubGoalEnvFactory`; on a VecEnv,
+    :class:`~hdt_agent.wrappers.SubGoalVecEnvWrapper`
     runs the high level once per step for all envs.
 
     :param env: the env; its observation space must be the one the high level was trained on.
     :param high_level: an :class:`~hdt_agent.HDTAgent`, a path to a saved one (loaded on CPU),
-        or a callable with ``predict_subgoal``'s signature (see :mod:`wrappers.high_level`).
+        or a callable with ``predict_subgoal``'s signature (see
+        :mod:`hdt_agent.wrappers.high_level`).
     :param mode: ``"dict"``: a key beside the env's own (a Box observation becomes
         ``{"observation": ..., subgoal_key: ...}``); ``"concat"``: appended to the flat
         observation (to the ``observation`` key of a Dict env that has one).

@@ -13,19 +13,20 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from hdt_agent.wrappers.bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
+from hdt_agent.wrappers.high_level import HighLevel, HighLevelLike
+from hdt_agent.wrappers.layout import SubGoalLayout
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from hdt_agent.spaces import flatten_batch
-from wrappers.bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
-from wrappers.high_level import HighLevel, HighLevelLike
-from wrappers.layout import SubGoalLayout
 
 __all__ = ["SubGoalVecEnvWrapper"]
 
 
 class SubGoalVecEnvWrapper(VecEnvWrapper):
-    """:class:`wrappers.SubGoalObservationWrapper` for a whole VecEnv, the high level batched.
+    """:class:`~hdt_agent.wrappers.SubGoalObservationWrapper` for a whole VecEnv, the high level
+    batched.
 
     Same observations, rewards and infos as wrapping each env, but one high-level call per step
     for all envs instead of one per env. ``env_method("compute_reward", ...)`` (what

@@ -1,6 +1,6 @@
-"""``python -m zoo``: see :mod:`zoo.cli`."""
+"""``python -m hdt_agent.zoo``: see :mod:`hdt_agent.zoo.cli`."""
 
-from zoo.cli import main
+from hdt_agent.zoo.cli import main
 
 if __name__ == "__main__":
     main()

@@ -1,8 +1,9 @@
 """Train the locomotion behaviour policies with SB3 and store them as small weight files.
 
-``python -m zoo.behaviour train Hopper-v5 --level medium`` trains the algorithm that
+``python -m hdt_agent.zoo.behaviour train Hopper-v5 --level medium`` trains the algorithm that
 ``configs/behaviour.yml`` names for the env. Every ``eval_freq`` steps the actor is written as
-a snapshot (the stored-policy format of :mod:`zoo.policies`, a few hundred kB at most) under
+a snapshot (the stored-policy format of :mod:`hdt_agent.zoo.policies`, a few hundred kB at
+most) under
 the run folder and evaluated on ``eval_episodes`` episodes, acting as the datasets will
 (sampling from the policy's Gaussian). At the end the chosen snapshots are evaluated on
 ``final_eval_episodes`` episodes and copied to ``zoo/policies/``:
@@ -29,14 +30,13 @@ from typing import Any
 import stable_baselines3
 import torch
 import yaml
+from hdt_agent.zoo.policies import ACTIVATIONS, POLICY_DIR, StoredPolicy, export_policy, policy_stem
+from hdt_agent.zoo.policies.rollout import evaluate
 from stable_baselines3 import A2C, PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
-
-from zoo.policies import ACTIVATIONS, POLICY_DIR, StoredPolicy, export_policy, policy_stem
-from zoo.policies.rollout import evaluate
 
 __all__ = ["CONFIG_PATH", "EVAL_SEED", "LEVELS", "SnapshotCallback", "load_config", "main",
            "make_model", "train"]
@@ -234,8 +234,8 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of ``python -m zoo.behaviour``."""
-    parser = argparse.ArgumentParser(prog="python -m zoo.behaviour", description=__doc__,
+    """Entry point of ``python -m hdt_agent.zoo.behaviour``."""
+    parser = argparse.ArgumentParser(prog="python -m hdt_agent.zoo.behaviour", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("train", help="train and store a behaviour policy")
@@ -248,7 +248,7 @@ def main(argv: list[str] | None = None) -> None:
     run.add_argument("--max-minutes", type=float, default=None, help="wall-time budget")
     args = parser.parse_args(argv)
     command = " ".join(shlex.quote(a) for a in
-                       ["python", "-m", "zoo.behaviour", *(sys.argv[1:] if argv is None
+                       ["python", "-m", "hdt_agent.zoo.behaviour", *(sys.argv[1:] if argv is None
                                                            else argv)])
     train(args.env_id, args.level, args.config, args.out, args.run_dir, args.timesteps,
           args.max_minutes, command=command)

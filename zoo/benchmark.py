@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hdt_agent.zoo.agents import BCAgent, DTAgent
+from hdt_agent.zoo.config import load_budget, load_hyperparameters
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
@@ -30,8 +32,6 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent import HDTAgent, OfflineAgent, load_minari_dataset
-from zoo.agents import BCAgent, DTAgent
-from zoo.config import load_budget, load_hyperparameters
 
 __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "summarize",
            "run_dir"]

@@ -1,14 +1,14 @@
-"""The zoo's command line.
+"""The zoo's command line (``python -m hdt_agent.zoo``, or the ``hdt-zoo`` script).
 
-``python -m zoo datasets list|make|info``   local Minari datasets
-``python -m zoo benchmark``                 HDT vs DT vs BC: train, evaluate, tabulate, plot
-                                            (``--storage URL --worker``: a grid shared by workers)
-``python -m zoo tune``                      Optuna search of an algorithm's hyper-parameters
-``python -m zoo train|eval``                one run of the benchmark, or its evaluation
-``python -m zoo diagnose RUN``              which inputs a run's policy uses; oracle sub-goals
-``python -m zoo quickstart``                HDT on goal-observed PointMaze UMaze in a minute
-``python -m zoo wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
-``python -m zoo bc-check``                  our BC against imitation's BC on the same data
+``datasets list|make|info``   local Minari datasets
+``benchmark``                 HDT vs DT vs BC: train, evaluate, tabulate, plot
+                              (``--storage URL --worker``: a grid shared by workers)
+``tune``                      Optuna search of an algorithm's hyper-parameters
+``train|eval``                one run of the benchmark, or its evaluation
+``diagnose RUN``              which inputs a run's policy uses; oracle sub-goals
+``quickstart``                HDT on goal-observed PointMaze UMaze in a minute
+``wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
+``bc-check``                  our BC against imitation's BC on the same data
 """
 
 from __future__ import annotations
@@ -23,10 +23,9 @@ QUICKSTART_DATASET = "hdt/pointmaze/umaze-goal-v0"
 
 
 def _datasets_list(args: argparse.Namespace) -> None:
+    from hdt_agent.zoo.datasets import ALIASES, DATASETS, dataset_exists
     from rich.console import Console
     from rich.table import Table
-
-    from zoo.datasets import ALIASES, DATASETS, dataset_exists
 
     aliases = {dataset_id: alias for alias, dataset_id in ALIASES.items()}
     table = Table()
@@ -43,7 +42,7 @@ def _datasets_list(args: argparse.Namespace) -> None:
 def _datasets_make(args: argparse.Namespace) -> None:
     import time
 
-    from zoo.datasets import make_dataset, resolve_dataset_id
+    from hdt_agent.zoo.datasets import make_dataset, resolve_dataset_id
 
     dataset_id = resolve_dataset_id(args.name)
     start = time.perf_counter()
@@ -58,8 +57,9 @@ def _datasets_make(args: argparse.Namespace) -> None:
 
 
 def _datasets_info(args: argparse.Namespace) -> None:
+    from hdt_agent.zoo.datasets import resolve_dataset_id
+
     from hdt_agent.data import TrajectoryDataset, load_minari_dataset
-    from zoo.datasets import resolve_dataset_id
 
     dataset_id = resolve_dataset_id(args.name)
     dataset = load_minari_dataset(dataset_id)
@@ -76,11 +76,11 @@ def _datasets_info(args: argparse.Namespace) -> None:
 def _quickstart(args: argparse.Namespace) -> None:
     import minari
     import numpy as np
+    from hdt_agent.zoo.config import load_hyperparameters
+    from hdt_agent.zoo.datasets import dataset_exists, make_dataset
     from stable_baselines3.common.evaluation import evaluate_policy
 
     from hdt_agent import HDTAgent
-    from zoo.config import load_hyperparameters
-    from zoo.datasets import dataset_exists, make_dataset
 
     if not dataset_exists(QUICKSTART_DATASET):
         print(f"making {QUICKSTART_DATASET} ({args.dataset_steps:,} steps) ...")
@@ -112,7 +112,7 @@ def _quickstart(args: argparse.Namespace) -> None:
 
 
 def _ensure_dataset(name: str, steps: int | None, seed: int) -> str:
-    from zoo.datasets import DATASETS, dataset_exists, make_dataset, resolve_dataset_id
+    from hdt_agent.zoo.datasets import DATASETS, dataset_exists, make_dataset, resolve_dataset_id
 
     dataset_id = resolve_dataset_id(name)
     if dataset_id in DATASETS and not dataset_exists(dataset_id):
@@ -122,7 +122,7 @@ def _ensure_dataset(name: str, steps: int | None, seed: int) -> str:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from zoo.benchmark import RunSpec, run_dir, train_run
+    from hdt_agent.zoo.benchmark import RunSpec, run_dir, train_run
 
     dataset_id = _ensure_dataset(args.dataset, args.dataset_steps, 0)
     result = train_run(RunSpec(args.algo, dataset_id, args.seed, total_steps=args.steps),
@@ -134,14 +134,14 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _eval(args: argparse.Namespace) -> None:
-    from zoo.benchmark import evaluate_run
+    from hdt_agent.zoo.benchmark import evaluate_run
 
     mean, std = evaluate_run(args.run, n_episodes=args.episodes, seed=args.seed)
     print(f"{args.run}: return {mean:.2f} ± {std:.2f} over {args.episodes} episodes")
 
 
 def _diagnose(args: argparse.Namespace) -> None:
-    from zoo.diagnose import diagnose_run, format_report
+    from hdt_agent.zoo.diagnose import diagnose_run, format_report
 
     report = diagnose_run(args.run, episodes=args.episodes, seed=args.seed,
                           n_windows=args.windows)
@@ -150,8 +150,8 @@ def _diagnose(args: argparse.Namespace) -> None:
 
 
 def _benchmark(args: argparse.Namespace) -> None:
-    from zoo.benchmark import RunSpec, summarize, train_run
-    from zoo.progress import progress
+    from hdt_agent.zoo.benchmark import RunSpec, summarize, train_run
+    from hdt_agent.zoo.progress import progress
 
     if args.worker and not args.storage:
         raise SystemExit("--worker works a grid shared through --storage URL")
@@ -160,7 +160,7 @@ def _benchmark(args: argparse.Namespace) -> None:
                     eval_episodes=args.eval_episodes)
             for dataset_id in datasets for algo in args.algos for seed in args.seeds]
     if args.storage:
-        from zoo.tune import finished_results, work_grid
+        from hdt_agent.zoo.tune import finished_results, work_grid
 
         try:
             results = (work_grid(runs, args.storage, args.study_name, args.root, args.heartbeat)
@@ -175,7 +175,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         for spec in (bar := progress(runs, desc="runs", unit="run")):
             bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
             results.append(train_run(spec, root=args.root))
-    command = " ".join(["python -m zoo", *args.argv])
+    command = " ".join(["python -m hdt_agent.zoo", *args.argv])
     path = summarize(results, args.results, command)
     table = [line for line in path.read_text().splitlines() if line.startswith("|")]
     print("\n".join(table))
@@ -183,8 +183,8 @@ def _benchmark(args: argparse.Namespace) -> None:
 
 
 def _tune(args: argparse.Namespace) -> None:
-    from zoo.benchmark import ALGOS
-    from zoo.tune import tune, write_tuned
+    from hdt_agent.zoo.benchmark import ALGOS
+    from hdt_agent.zoo.tune import tune, write_tuned
 
     dataset_id = _ensure_dataset(args.dataset, None, 0)
     try:
@@ -204,12 +204,12 @@ def _tune(args: argparse.Namespace) -> None:
         print(f"best trial {best.number}: objective {best.value:.2f} with {best.params}")
     if args.write_config:
         path = write_tuned(study, ALGOS[args.algo][1], dataset_id,
-                           " ".join(["python -m zoo", *args.argv]))
+                           " ".join(["python -m hdt_agent.zoo", *args.argv]))
         print(f"written to {path}")
 
 
 def _bc_check(args: argparse.Namespace) -> None:
-    from zoo.imitation_check import compare_bc
+    from hdt_agent.zoo.imitation_check import compare_bc
 
     dataset_id = _ensure_dataset(args.dataset, None, 0)
     results = compare_bc(dataset_id, steps=args.steps, seed=args.seed, episodes=args.episodes)
@@ -219,7 +219,7 @@ def _bc_check(args: argparse.Namespace) -> None:
 
 
 def _wrapper_study(args: argparse.Namespace) -> None:
-    from zoo.wrapper_study import main as study
+    from hdt_agent.zoo.wrapper_study import main as study
 
     study(args.rest)
 
@@ -232,8 +232,8 @@ class _Policy:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of ``python -m zoo`` and the ``hdt-zoo`` console script."""
-    parser = argparse.ArgumentParser(prog="python -m zoo", description=__doc__,
+    """Entry point of ``python -m hdt_agent.zoo`` and the ``hdt-zoo`` console script."""
+    parser = argparse.ArgumentParser(prog="python -m hdt_agent.zoo", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
 
@@ -260,7 +260,7 @@ def main(argv: list[str] | None = None) -> None:
     quick.add_argument("--out", default="logs/quickstart")
     quick.set_defaults(func=_quickstart)
 
-    from zoo.benchmark import ALGOS
+    from hdt_agent.zoo.benchmark import ALGOS
 
     train = commands.add_parser("train", help="train and evaluate one run (resumable)")
     train.add_argument("--algo", required=True, choices=sorted(ALGOS))
@@ -336,7 +336,8 @@ def main(argv: list[str] | None = None) -> None:
     check.set_defaults(func=_bc_check)
 
     study = commands.add_parser("wrapper-study", add_help=False,
-                                help="PPO raw vs wrapped env (see python -m zoo.wrapper_study -h)")
+                                help="PPO raw vs wrapped env "
+                                     "(see python -m hdt_agent.zoo.wrapper_study -h)")
     study.add_argument("rest", nargs=argparse.REMAINDER)
     study.set_defaults(func=_wrapper_study)
 

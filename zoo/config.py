@@ -2,8 +2,8 @@
 
 Each file has a ``default`` block and per-dataset entries listing only what differs. Besides
 the agent's hyper-parameters an entry may set a benchmark run's budget (:data:`BUDGET_KEYS`).
-``configs/tuned/<algo>.yml``, written by ``python -m zoo tune --write-config``, holds the best
-trial of a study per dataset with its provenance; its hyper-parameters are read over the
+``configs/tuned/<algo>.yml``, written by ``python -m hdt_agent.zoo tune --write-config``, holds
+the best trial of a study per dataset with its provenance; its hyper-parameters are read over the
 entry's. The environment variable ``HDT_ZOO_CONFIGS`` names a folder laid out like
 ``configs/`` to use instead (your own configs, or tiny ones for tests).
 """

@@ -1,4 +1,4 @@
-"""``python -m zoo diagnose RUN``: why a run's policy does what it does.
+"""``python -m hdt_agent.zoo diagnose RUN``: why a run's policy does what it does.
 
 Loads a benchmark run's final model and measures, with :mod:`hdt_agent.diagnostics`, which input
 families each network relies on, the copycat baseline, how the eval episode sits against the
@@ -31,12 +31,12 @@ __all__ = ["diagnose_run", "maze_oracles", "format_report", "plot_maze_rollout"]
 
 
 def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
-    """Oracle sub-goals for a :class:`zoo.envs.PointMazeD4RL` eval env (4-D observations).
+    """Oracle sub-goals for a :class:`hdt_agent.zoo.envs.PointMazeD4RL` eval env (4-D observations).
 
     :param env: the eval env (any wrapper depth).
     :return: ``{"goal": ..., "next-cell": ...}``, each a function of one observation.
     """
-    from zoo.datasets.pointmaze import MazeExpert
+    from hdt_agent.zoo.datasets.pointmaze import MazeExpert
 
     base = env.unwrapped
     target = np.asarray(base.target, dtype=np.float64)
@@ -58,7 +58,7 @@ def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0,
 
     :param agent: a trained :class:`~hdt_agent.HDTAgent` whose sub-goals hold the position
         (its first two entries, with or without ``subgoal_dims``).
-    :param env: a :class:`zoo.envs.PointMazeD4RL` env (not vectorised).
+    :param env: a :class:`hdt_agent.zoo.envs.PointMazeD4RL` env (not vectorised).
     :param path: the PNG to write.
     :param seed: the episode's reset seed.
     :param policy: what acts (default: ``agent`` with its high level), e.g. an
@@ -112,7 +112,8 @@ def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0,
 
 def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
                  n_windows: int = 1024, n_envs: int = 10) -> dict[str, Any]:
-    """Diagnose a run written by :func:`zoo.benchmark.train_run`; writes ``diagnose.json``.
+    """Diagnose a run written by :func:`hdt_agent.zoo.benchmark.train_run`; writes
+    ``diagnose.json``.
 
     :param folder: the run folder (``logs/ALGO/DATASET_seedN``).
     :param episodes: evaluation episodes for the agent and for each oracle.
@@ -121,12 +122,12 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     :param n_envs: parallel evaluation envs.
     :return: the report.
     """
-    from zoo.benchmark import ALGOS, _eval_env
+    from hdt_agent.zoo.benchmark import ALGOS, _eval_env
 
     folder = Path(folder)
     if not (folder / "final_model.zip").exists():
         raise FileNotFoundError(f"{folder} holds no final_model.zip: train it first "
-                                "(python -m zoo train ...)")
+                                "(python -m hdt_agent.zoo train ...)")
     spec = json.loads((folder / "config.json").read_text())["spec"]
     dataset = load_minari_dataset(spec["dataset"])
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip", dataset=dataset)

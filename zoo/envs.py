@@ -10,8 +10,8 @@ time limit is D4RL's (300 / 600 / 800 steps for UMaze / Medium / Large). Reward:
     hdt/PointMazeD4RL_Medium-v0  hdt/PointMazeD4RL_MediumDense-v0
     hdt/PointMazeD4RL_Large-v0   hdt/PointMazeD4RL_LargeDense-v0
 
-Their entry point is the string ``"zoo.envs:PointMazeD4RL"``, so the EnvSpec that Minari stores
-in a dataset rebuilds the env in a fresh process (``gym.make`` imports this module).
+Their entry point is the string ``"hdt_agent.zoo.envs:PointMazeD4RL"``, so the EnvSpec that
+Minari stores in a dataset rebuilds the env in a fresh process (``gym.make`` imports this module).
 
 **FrankaKitchen-v1 on new mujoco.** See :func:`patch_gymnasium_robotics_joint_types`.
 """
@@ -147,7 +147,7 @@ def _register_maze2d() -> None:
         for reward_type in ("sparse", "dense"):
             env_id = d4rl_env_id(maze, reward_type)
             if env_id not in gym.registry:
-                gym.register(env_id, entry_point="zoo.envs:PointMazeD4RL",
+                gym.register(env_id, entry_point="hdt_agent.zoo.envs:PointMazeD4RL",
                              max_episode_steps=episode_steps,
                              kwargs={"maze": maze, "reward_type": reward_type})
 

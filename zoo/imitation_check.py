@@ -1,7 +1,7 @@
 """Our BC checked against a well-known one: ``imitation.algorithms.bc.BC`` on the same data.
 
     .venv/bin/python -m pip install --no-deps imitation==1.0.1   # pins old gymnasium/SB3
-    .venv/bin/python -m zoo bc-check --dataset pointmaze-umaze [--steps 3000] [--seed 0]
+    .venv/bin/python -m hdt_agent.zoo bc-check --dataset pointmaze-umaze [--steps 3000] [--seed 0]
 
 Both learners get the same transitions, batch size, learning rate, number of gradient steps
 and two hidden layers of the same width, and are evaluated with SB3's ``evaluate_policy`` on
@@ -19,14 +19,14 @@ import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium.wrappers import FlattenObservation
+from hdt_agent.zoo.agents import BCAgent
+from hdt_agent.zoo.config import load_budget, load_hyperparameters
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hdt_agent import TrajectoryDataset, load_minari_dataset
-from zoo.agents import BCAgent
-from zoo.config import load_budget, load_hyperparameters
 
 __all__ = ["imitation_transitions", "train_imitation_bc", "compare_bc"]
 

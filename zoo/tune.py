@@ -1,20 +1,21 @@
 """Hyper-parameter search, and benchmark grids shared by many workers, with Optuna (rl-zoo3's way).
 
-``python -m zoo tune``: an Optuna study over the search space of
+``python -m hdt_agent.zoo tune``: an Optuna study over the search space of
 ``configs/search/<config>.yml``. Every trial is a normal zoo run under
-``ROOT/STUDY/trial_N/`` (the layout of :mod:`zoo.benchmark`: config, evaluations,
+``ROOT/STUDY/trial_N/`` (the layout of :mod:`hdt_agent.zoo.benchmark`: config, evaluations,
 checkpoints); its evaluations go to Optuna as they come, so the pruner can stop a poor trial
 early. The objective is the mean return of the evaluations in the second half of the run (the
 best single evaluation would favour the runs that swing most). ``--write-config`` writes the
 best trial into ``configs/tuned/<config>.yml``, which the zoo reads over the hand-written
 entry, with its provenance (study, storage, trials, budget, objective).
 
-``python -m zoo benchmark ... --storage URL --worker``: the grid's runs become trials queued in
-one study; every worker claims waiting runs until none is left, and the runs' folders
+``python -m hdt_agent.zoo benchmark ... --storage URL --worker``: the grid's runs become trials
+queued in one study; every worker claims waiting runs until none is left, and the runs' folders
 (``ROOT/ALGO/DATASET_seedN``) hold their checkpoints. A worker that dies leaves its trial
 without heartbeats; after the grace period (twice ``--heartbeat``) another worker fails it and
 queues it again, and the run resumes from its latest checkpoint, exactly as if it had never
-stopped (:func:`zoo.benchmark.train_run`). The tables are made from the runs that finished.
+stopped (:func:`hdt_agent.zoo.benchmark.train_run`). The tables are made from the runs that
+finished.
 
 Storages: a file path or ``sqlite:///PATH`` (the default, a file beside the logs: no server,
 workers on one machine) or any SQLAlchemy URL Optuna takes, e.g.
@@ -36,9 +37,8 @@ from typing import Any
 
 import numpy as np
 import yaml
-
-from zoo.benchmark import ALGOS, RunSpec, run_dir, train_run
-from zoo.config import config_dir
+from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_dir, train_run
+from hdt_agent.zoo.config import config_dir
 
 __all__ = ["load_search_space", "suggest", "open_storage", "tune",
            "write_tuned", "objective_value", "work_grid", "finished_results"]
@@ -195,7 +195,8 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     """Run (or continue) an Optuna study of ``algo`` on ``dataset`` until it has ``trials``
     finished (complete or pruned) trials.
 
-    :param algo: a key of :data:`zoo.benchmark.ALGOS`; its config file names the search space.
+    :param algo: a key of :data:`hdt_agent.zoo.benchmark.ALGOS`; its config file names the
+        search space.
     :param dataset: a local Minari dataset id.
     :param trials: finished trials the study should hold (a rerun continues it).
     :param budget: gradient steps per trial (``None``: the config's ``total_steps``).
@@ -272,8 +273,8 @@ def write_tuned(study: Any, config_name: str, dataset: str, command: str,
         "hyperparameters": best.params,
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    header = ("# Written by `python -m zoo tune --write-config`: the best trial of a study per "
-              "dataset,\n# read over the hand-written entry of ../" + config_name + ".yml.\n")
+    header = ("# Written by `python -m hdt_agent.zoo tune --write-config`: the best trial of a "
+              f"study per dataset,\n# read over the hand-written entry of ../{config_name}.yml.\n")
     path.write_text(header + yaml.safe_dump(entries, sort_keys=True))
     return path
 

@@ -1,8 +1,9 @@
 """Does HDT's sub-goal help another agent? PPO on the raw env vs PPO on the wrapped env.
 
-``python -m zoo.wrapper_study [--timesteps N] ...`` trains (or loads) an HDT agent on a local
-goal-observed PointMaze dataset, then trains PPO (``MultiInputPolicy``, same seed, same budget)
-three times: on the raw env, on the env wrapped with :class:`wrappers.SubGoalVecEnvWrapper`
+``python -m hdt_agent.zoo.wrapper_study [--timesteps N] ...`` trains (or loads) an HDT agent on a
+local goal-observed PointMaze dataset, then trains PPO (``MultiInputPolicy``, same seed, same
+budget) three times: on the raw env, on the env wrapped with
+:class:`hdt_agent.wrappers.SubGoalVecEnvWrapper`
 (bonus off), and wrapped with the sub-goal reaching bonus on. Each PPO is evaluated on the
 unshaped task (sparse reward, episodes end at the goal, so an episode's return is its success)
 and the success rates are printed side by side, with HDT's own as a reference.
@@ -19,14 +20,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hdt_agent.wrappers import SubGoalVecEnvWrapper
+from hdt_agent.zoo.datasets.pointmaze import make_env
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent import HDTAgent
-from wrappers import SubGoalVecEnvWrapper
-from zoo.datasets.pointmaze import make_env
 
 __all__ = ["main", "build_parser", "run_study"]
 
@@ -34,8 +35,8 @@ EVAL_SEED_OFFSET = 10_000  # evaluation episodes never reuse a training reset se
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command's arguments (``python -m zoo.wrapper_study --help``)."""
-    parser = argparse.ArgumentParser(prog="python -m zoo.wrapper_study",
+    """The command's arguments (``python -m hdt_agent.zoo.wrapper_study --help``)."""
+    parser = argparse.ArgumentParser(prog="python -m hdt_agent.zoo.wrapper_study",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", type=int, default=50_000,
                         help="PPO env steps per run (the fixed budget)")
@@ -62,8 +63,8 @@ def _hdt_agent(args: argparse.Namespace, out: Path) -> HDTAgent:
     """The saved agent given, or one trained on the maze's goal-observed zoo dataset."""
     if args.agent:
         return HDTAgent.load(args.agent, device="cpu")
-    from zoo.config import load_hyperparameters
-    from zoo.datasets import dataset_exists, make_dataset
+    from hdt_agent.zoo.config import load_hyperparameters
+    from hdt_agent.zoo.datasets import dataset_exists, make_dataset
 
     dataset_id = f"hdt/pointmaze/{args.maze}-goal-v0"
     if not dataset_exists(dataset_id):
@@ -141,7 +142,7 @@ def _print_table(args: argparse.Namespace, results: dict[str, dict[str, float]])
 
 
 def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
-    """Entry point of ``python -m zoo.wrapper_study``; returns the results it prints.
+    """Entry point of ``python -m hdt_agent.zoo.wrapper_study``; returns the results it prints.
 
     :param argv: command-line arguments (``None``: ``sys.argv[1:]``).
     """

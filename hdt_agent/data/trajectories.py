@@ -26,7 +26,7 @@ from hdt_agent.subgoals import label_subgoals, resolve_selector
 
 __all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset", "ZOO_MAKE_HINT"]
 
-ZOO_MAKE_HINT = "python -m zoo datasets make pointmaze-medium"
+ZOO_MAKE_HINT = "python -m hdt_agent.zoo datasets make pointmaze-medium"
 _NORM_EPS = 1e-6
 
 
@@ -57,8 +57,8 @@ def load_minari_dataset(dataset_id: str):
         raise FileNotFoundError(
             f"Minari dataset {dataset_id!r} is not on disk (looked in {get_dataset_path()}). "
             "hdt-agent never downloads datasets, and this machine may have no internet: make a "
-            f"local one with `{ZOO_MAKE_HINT}` (`python -m zoo datasets list` shows them all), "
-            f"or copy the dataset into that folder. Local datasets: {local or 'none'}."
+            f"local one with `{ZOO_MAKE_HINT}` (`python -m hdt_agent.zoo datasets list` shows "
+            f"them all), or copy the dataset into that folder. Local datasets: {local or 'none'}."
         ) from None
 
 

@@ -1,4 +1,4 @@
-# Behaviour policies for the locomotion datasets, read by `python -m zoo.behaviour train ENV`.
+# Behaviour policies for the locomotion datasets, read by `python -m hdt_agent.zoo.behaviour train ENV`.
 # `default` holds SB3's own defaults plus the zoo's run settings; an env's entry lists only what
 # differs, each with the reason. `hyperparams` go to the SB3 algorithm unchanged, except
 # `policy_kwargs.activation_fn`, a name (tanh, relu, ...). The merge is shallow: an env's

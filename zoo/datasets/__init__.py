@@ -16,12 +16,11 @@ from pathlib import Path
 
 import gymnasium as gym
 import minari
+from hdt_agent.zoo.datasets import pointmaze
+from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS
+from hdt_agent.zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
+from hdt_agent.zoo.envs import MAZE2D, d4rl_env_id
 from minari.storage.datasets_root_dir import get_dataset_path
-
-from zoo.datasets import pointmaze
-from zoo.datasets.locomotion import LOCOMOTION_DATASETS
-from zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
-from zoo.envs import MAZE2D, d4rl_env_id
 
 __all__ = ["ALIASES", "DATASETS", "DatasetRecipe", "dataset_exists", "make_command",
            "make_dataset", "resolve_dataset_id"]
@@ -63,7 +62,7 @@ def _pointmaze_d4rl_recipe(maze: str, reward_type: str, steps: int) -> DatasetRe
                             f"{_MAZE2D_NOISE} (D4RL maze2d)"),
             code_permalink="zoo/datasets/pointmaze.py", **AUTHOR,
             ref_min_score=ref_min, ref_max_score=ref_max, num_episodes_average_score=100,
-            requirements=["hdt-agent"],  # the eval env's entry point is zoo.envs
+            requirements=["hdt-agent"],  # the eval env's entry point is hdt_agent.zoo.envs
             description=(
                 f"D4RL maze2d-style PointMaze {maze} ({reward_type} reward): observation is "
                 "position and velocity only. A noisy scripted expert drove to random targets one "
@@ -95,7 +94,7 @@ DATASETS: dict[str, DatasetRecipe] = {
     **LOCOMOTION_DATASETS,
 }
 
-# Short names for `python -m zoo datasets make NAME`.
+# Short names for `python -m hdt_agent.zoo datasets make NAME`.
 ALIASES: dict[str, str] = {f"pointmaze-{maze}": f"hdt/pointmaze/{maze}-v0" for maze in MAZE2D}
 
 

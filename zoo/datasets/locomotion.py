@@ -2,8 +2,8 @@
 
 ``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``; ``medium`` and
 ``expert``) holds ``steps`` transitions of the v5 env collected by the policy stored in
-``zoo/policies/<env>-<level>`` (trained by ``python -m zoo.behaviour``). Actions are sampled
-from the policy's own Gaussian, as D4RL sampled its SAC behaviour policies; episodes still
+``zoo/policies/<env>-<level>`` (trained by ``python -m hdt_agent.zoo.behaviour``). Actions are
+sampled from the policy's own Gaussian, as D4RL sampled its SAC behaviour policies; episodes still
 running when the step budget is spent end there, marked truncated. Sixteen envs are stepped
 side by side with one batched policy call per step, so 1M transitions take minutes.
 
@@ -21,13 +21,12 @@ from pathlib import Path
 import gymnasium as gym
 import minari
 import numpy as np
+from hdt_agent.zoo.behaviour import EVAL_SEED, load_config
+from hdt_agent.zoo.datasets.recipe import DatasetRecipe, make_command
+from hdt_agent.zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
+from hdt_agent.zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
+from hdt_agent.zoo.progress import progress
 from minari.data_collector import EpisodeBuffer
-
-from zoo.behaviour import EVAL_SEED, load_config
-from zoo.datasets.recipe import DatasetRecipe, make_command
-from zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
-from zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
-from zoo.progress import progress
 
 __all__ = ["LOCOMOTION_DATASETS", "LOCOMOTION_ENVS", "REF_EPISODES", "make_locomotion_dataset",
            "reference_scores"]

@@ -12,8 +12,8 @@ Two kinds of data:
 - D4RL maze2d (:func:`collect_d4rl_steps`), the paper's setting: one continuing run in which the
   expert drives to random targets one after another, the observation only position and
   velocity, and every reward computed against the one fixed evaluation target of
-  :class:`zoo.envs.PointMazeD4RL`, which is what D4RL's relabelling did. The data never aims at
-  that target on purpose.
+  :class:`hdt_agent.zoo.envs.PointMazeD4RL`, which is what D4RL's relabelling did. The data
+  never aims at that target on purpose.
 """
 
 from __future__ import annotations
@@ -27,10 +27,9 @@ from collections.abc import Iterator
 import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
+from hdt_agent.zoo.envs import d4rl_env_id, maze2d_reward
+from hdt_agent.zoo.progress import progress
 from minari.data_collector import EpisodeBuffer
-
-from zoo.envs import d4rl_env_id, maze2d_reward
-from zoo.progress import progress
 
 __all__ = ["MAZE_ENV_IDS", "REFERENCE_SEED", "MazeExpert", "WaypointPlanner", "collect_d4rl_steps",
            "collect_expert_episodes", "collect_expert_steps", "expert_episodes", "make_env",
@@ -62,7 +61,7 @@ def make_env(maze: str = "umaze", reward_type: str = "sparse", **kwargs) -> gym.
 class MazeExpert:
     """BFS over free cells + PD controller toward the next cell's centre.
 
-    :param env: a PointMaze or :class:`zoo.envs.PointMazeD4RL` env (any wrapper depth).
+    :param env: a PointMaze or :class:`hdt_agent.zoo.envs.PointMazeD4RL` env (any wrapper depth).
     :param noise: standard deviation of Gaussian noise added to each action before clipping.
     :param seed: seed of the noise generator.
     :param goal: where to drive for 4-D (goal-less) observations; default the env's fixed
@@ -270,8 +269,8 @@ def collect_d4rl_steps(env: gym.Env, n_steps: int, noise: float = 0.5,
     terminations, since the task itself never ends. Rewards are the env's, i.e. against its
     fixed evaluation target, not the target the planner was driving to.
 
-    :param env: a :class:`zoo.envs.PointMazeD4RL` made with ``gym.make`` (its time limit sets
-        the longest episode; the run itself ignores it).
+    :param env: a :class:`hdt_agent.zoo.envs.PointMazeD4RL` made with ``gym.make`` (its time
+        limit sets the longest episode; the run itself ignores it).
     :param n_steps: transitions in total (the last episode is cut there).
     :param noise: the planner's Gaussian action noise (D4RL used 0.5).
     :param seed: seeds the one reset, the targets, the waypoints and the action noise.

@@ -33,7 +33,7 @@ def make_command(dataset_id: str, steps: int, seed: int) -> str:
     :param steps: transitions.
     :param seed: the seed.
     """
-    return f"python -m zoo datasets make {dataset_id} --steps {steps} --seed {seed}"
+    return f"python -m hdt_agent.zoo datasets make {dataset_id} --steps {steps} --seed {seed}"
 
 
 def record_command(dataset: minari.MinariDataset, dataset_id: str, steps: int,

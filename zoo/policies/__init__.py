@@ -225,5 +225,5 @@ def load_policy(env_id: str, level: str, seed: int | None = None,
     if not stem.with_suffix(".json").exists():
         raise FileNotFoundError(
             f"no stored {level} policy for {env_id} at {stem}.json; train one with "
-            f"`python -m zoo.behaviour train {env_id} --level {level}`")
+            f"`python -m hdt_agent.zoo.behaviour train {env_id} --level {level}`")
     return StoredPolicy.load(stem, seed=seed)

@@ -1,4 +1,4 @@
-# Optuna search space of `python -m zoo tune --algo dt*`; the format is hdt.yml's.
+# Optuna search space of `python -m hdt_agent.zoo tune --algo dt*`; the format is hdt.yml's.
 learning_rate: {type: float, low: 1.0e-4, high: 3.0e-3, log: true}
 warmup_steps: {type: categorical, choices: [100, 200, 500, 1000]}
 embed_dim: {type: categorical, choices: [32, 64, 128]}

@@ -1,4 +1,4 @@
-# Optuna search space of `python -m zoo tune --algo hdt*` (rl-zoo3 style). Each entry is one
+# Optuna search space of `python -m hdt_agent.zoo tune --algo hdt*` (rl-zoo3 style). Each entry is one
 # hyper-parameter: `float` or `int` with `low`, `high` and optional `log` (or `step`), or
 # `categorical` with `choices`. Values not searched come from hdt.yml's entry for the dataset.
 learning_rate: {type: float, low: 1.0e-4, high: 3.0e-3, log: true}
