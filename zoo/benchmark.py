@@ -40,33 +40,42 @@ __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "su
 HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
              "past_actions": "keep", "action_dropout": 0.0, "relative_subgoal": False,
              "subgoal_dims": None, "timestep_mode": "episode"}
+# The maze entry's labels before they went 25 steps ahead: the episode's final state where no
+# reward lies ahead.
+FINAL = {"subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": "final"}}
 # name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
     "hdt-paper": (HDTAgent, "hdt", HDT_PAPER),
-    # The steps from the paper's HDT to the maze entry's (zoo/results/hierarchy/): hindsight
+    # The steps from the paper's HDT to the maze entry's (zoo/results/hierarchy/), measured with
+    # the episode's final state as the label where no reward lies ahead (FINAL): hindsight
     # labels, a reward-only high level and window timesteps, sub-goals whole and absolute ...
-    "hdt-hindsight": (HDTAgent, "hdt", {"relative_subgoal": False, "subgoal_dims": None}),
+    "hdt-hindsight": (HDTAgent, "hdt", {**FINAL, "relative_subgoal": False,
+                                        "subgoal_dims": None}),
     # ... with the past actions kept, ...
-    "hdt-hindsight-keep": (HDTAgent, "hdt", {"relative_subgoal": False, "subgoal_dims": None,
-                                             "past_actions": "keep"}),
-    # ... and seen as offsets from the state; "hdt" then keeps only the position.
-    "hdt-relative": (HDTAgent, "hdt", {"subgoal_dims": None}),
-    # The maze entry with the learning rate decayed to a tenth over 20k steps.
+    "hdt-hindsight-keep": (HDTAgent, "hdt", {**FINAL, "relative_subgoal": False,
+                                             "subgoal_dims": None, "past_actions": "keep"}),
+    # ... and seen as offsets from the state; "hdt-final-label" then keeps only the position.
+    "hdt-relative": (HDTAgent, "hdt", {**FINAL, "subgoal_dims": None}),
+    # The maze entry before its labels went 25 steps ahead.
+    "hdt-final-label": (HDTAgent, "hdt", FINAL),
+    # The entry with the learning rate decayed to a tenth over 20k steps, or acting with a
+    # moving average of the weights over about 1,000 steps (both measured on the maze entry
+    # with FINAL labels, zoo/results/hierarchy/).
     "hdt-decay": (HDTAgent, "hdt", {"decay_steps": 20_000}),
+    "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
     # The low level's labels where no reward lies ahead: a random later state (hindsight
-    # "future") or the state 25 steps ahead, instead of the episode's final state.
+    # "future") or the state 25 steps ahead (now the maze entry's own).
     "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
     "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
     # Sub-goals at most 50 steps ahead (about a cell and a half), with either fallback.
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
-    # The maze entries acting with a moving average of their weights over about 1,000 steps.
-    "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
-    "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon"}),  # selector ablation
-    "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final"}),
+    # Selector ablation (each selector with its own defaults).
+    "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon", "subgoal_options": {}}),
+    "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final", "subgoal_options": {}}),
     "dt": (DTAgent, "dt", {"target_return": "max"}),  # Table 1: target = best dataset return
     "dt-ema": (DTAgent, "dt", {"target_return": "max", "ema_decay": 0.999}),
     "dt-half": (DTAgent, "dt", {"target_return": "half"}),
