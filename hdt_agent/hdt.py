@@ -11,8 +11,9 @@ The defaults are the paper's. On sparse data such as D4RL's maze2d that HDT lear
 "the next state", and the low level copies its past actions instead of following sub-goals.
 The options that make the hierarchy work there, each measured in ``zoo/results/hierarchy/``:
 
-- ``subgoal_method="reward_rate_hindsight"``: the paper's label where reward lies ahead, the
-  episode's final state (a state it really reached) elsewhere;
+- ``subgoal_method="reward_rate_hindsight"``: the paper's label where reward lies ahead, a
+  state the episode really reached elsewhere (``subgoal_options={"fallback": 25}``: the state
+  25 steps on, which the low level leans on most);
 - ``high_level_steps="rewarded"``: the high level learns where the reward is, from the steps
   with reward ahead only, while the low level learns to reach any labelled state from all;
 - ``past_actions="remove"`` (:class:`~hdt_agent.sequence.SequenceConfig`): no action tokens to

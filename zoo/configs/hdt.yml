@@ -53,8 +53,9 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   high_level_steps: rewarded
   # Where no reward lies ahead, the label is the state 25 steps on (not the episode's final
   # state, the planner's target): the low level then leans on its sub-goal (its loss rises
-  # 4.9x with the sub-goal shuffled, against 1.7-2.0x) and follows the maze's goal better
-  # (171 against 143), for the same return (Medium, 20k steps, 3 seeds; zoo/results/hierarchy/).
+  # 4.9x with the sub-goal shuffled, against 1.7-2.0x), and the return rises a little
+  # (Medium, 20k steps, 3 seeds: best 187.2 against 158.5, mean of the 20 evaluations 112.2
+  # against 100.0; zoo/results/hierarchy/).
   subgoal_options: {fallback: 25}
   # Past actions kept, the low level copies them: driven by the goal as its sub-goal it
   # returns 23.2 with them, 56.0 without (5k steps, 10 episodes).
