@@ -2,6 +2,7 @@
 SQLite files, real processes, a worker killed with SIGKILL."""
 
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -104,6 +105,24 @@ def test_clear_errors_for_a_changed_study_and_a_storage_that_cannot_open(umaze_d
     (tmp_path / "a_file").write_text("")
     with pytest.raises((ValueError, OSError)):
         open_storage(tmp_path / "a_file" / "s.db")
+
+
+def _open_at(path, barrier):
+    barrier.wait()
+    open_storage(path)
+
+
+def test_workers_opening_a_new_storage_at_once_all_succeed(tmp_path):
+    """They race to create the tables; the losers must not fail (seen with two workers)."""
+    context = multiprocessing.get_context("spawn")
+    barrier = context.Barrier(6)
+    workers = [context.Process(target=_open_at, args=(tmp_path / "new.db", barrier))
+               for _ in range(6)]
+    for process in workers:
+        process.start()
+    for process in workers:
+        process.join(120)
+    assert [p.exitcode for p in workers] == [0] * 6
 
 
 GRID = ["--algos", "hdt", "bc", "--datasets", DATASET, "--seeds", "0", "1", "--steps", "4",

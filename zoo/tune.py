@@ -105,20 +105,31 @@ def open_storage(url: str | Path, heartbeat: int = 60) -> Any:
     :raises ValueError: when the storage cannot be opened, with the reason.
     """
     optuna = _optuna()
+    import sqlalchemy  # Optuna's own dependency for RDB storages
+
     url = str(url)
     if "://" not in url:
         Path(url).parent.mkdir(parents=True, exist_ok=True)
         url = f"sqlite:///{Path(url).resolve()}"
     # Several processes write one SQLite file: wait for its lock rather than fail at once.
     engine = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
-    try:
-        return optuna.storages.RDBStorage(
-            url, engine_kwargs=engine, heartbeat_interval=heartbeat, grace_period=2 * heartbeat,
-            heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(
-                max_retry=3))
-    except Exception as error:  # SQLAlchemy raises many kinds: bad URL, no driver, no server
-        raise ValueError(f"cannot open the Optuna storage {url!r}: "
-                         f"{type(error).__name__}: {error}") from None
+    error: Exception | None = None
+    for attempt in range(5):
+        try:
+            return optuna.storages.RDBStorage(
+                url, engine_kwargs=engine, heartbeat_interval=heartbeat,
+                grace_period=2 * heartbeat,
+                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(
+                    max_retry=3))
+        except Exception as caught:  # SQLAlchemy raises many kinds: bad URL, driver, server
+            error = caught
+            # Workers opening a new storage together race to create its tables (a table or
+            # version row that already exists): the losers find them made on a second look.
+            if not isinstance(caught, sqlalchemy.exc.DBAPIError):
+                break
+            time.sleep(0.2 * (attempt + 1))
+    raise ValueError(f"cannot open the Optuna storage {url!r}: "
+                     f"{type(error).__name__}: {error}") from None
 
 
 def _study(storage: Any, name: str, attrs: dict[str, Any], what: str, **create: Any) -> Any:
