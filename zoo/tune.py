@@ -333,9 +333,12 @@ def work_grid(runs: Sequence[RunSpec], storage: str, study_name: str = "benchmar
 
     def objective(trial: Any) -> float:
         index = trial.suggest_categorical("run", list(range(len(runs))))
+        # A queued trial's run is in its fixed params from the moment it is claimed (its
+        # params only once its objective has asked for them).
         claims = [t for t in study.get_trials(deepcopy=False, states=(state.RUNNING,
                                                                       state.COMPLETE))
-                  if t.params.get("run") == index and t.number != trial.number]
+                  if (t.system_attrs.get("fixed_params") or t.params).get("run") == index
+                  and t.number != trial.number]
         taken = [t for t in claims if t.state == state.COMPLETE or t.number < trial.number]
         if not trial.user_attrs.get("queued") or taken:  # not from the queue, or a copy
             trial.set_user_attr("skipped", True)
