@@ -68,10 +68,8 @@ def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = Non
             prediction = net(level.inputs, level.timesteps, level.padding)
             row = {"loss": float(masked_mse(prediction, level.target, level.mask))}
             for family in [*level.inputs, "timesteps"]:
-                shuffled = _shuffled(level, family, permutation)
-                row[f"shuffled:{family}"] = float(masked_mse(
-                    net(shuffled.inputs, shuffled.timesteps, shuffled.padding), shuffled.target,
-                    shuffled.mask))
+                row[f"shuffled:{family}"] = float(
+                    agent._level_loss(name, _shuffled(level, family, permutation), net))
             if name in ACTION_TARGETS:
                 previous = level.mask[:, 1:] & level.mask[:, :-1]
                 row["loss_with_previous"] = float(masked_mse(

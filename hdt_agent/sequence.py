@@ -190,9 +190,12 @@ class SequenceAgent(OfflineAgent):
         corruption such as action dropout)."""
         raise NotImplementedError
 
-    def _level_loss(self, name: str, level: LevelBatch) -> torch.Tensor:
-        """Network ``name``'s masked mean squared error on ``level``."""
-        prediction = self.networks[name](level.inputs, level.timesteps, level.padding)
+    def _level_loss(self, name: str, level: LevelBatch,
+                    network: torch.nn.Module | None = None) -> torch.Tensor:
+        """Network ``name``'s masked mean squared error on ``level`` (``network``: another
+        module in its place, e.g. its weight average)."""
+        network = self.networks[name] if network is None else network
+        prediction = network(level.inputs, level.timesteps, level.padding)
         return masked_mse(prediction, level.target, level.mask)
 
     def _train_step(self, batch: Batch) -> dict[str, float]:
