@@ -9,15 +9,16 @@ import subprocess
 import sys
 import time
 import zipfile
+from pathlib import Path
 
 import optuna
 import pytest
 import yaml
 from hdt_agent.zoo.benchmark import run_dir
-from hdt_agent.zoo.config import load_hyperparameters
+from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
 from hdt_agent.zoo.tune import load_search_space, objective_value, open_storage, tune, write_tuned
 
-from hdt_agent import HDTAgent
+from hdt_agent import HDTAgent, HDTConfig
 
 DATASET = "test/pointmaze/umaze-v0"
 TINY = {"batch_size": 8, "context_length": 4, "embed_dim": 16, "n_layers": 1, "warmup_steps": 1}
@@ -26,15 +27,19 @@ TINY = {"batch_size": 8, "context_length": 4, "embed_dim": 16, "n_layers": 1, "w
 @pytest.fixture(autouse=True)
 def tiny_configs(tmp_path, monkeypatch):
     """A configs folder (HDT_ZOO_CONFIGS, inherited by the workers) of models small enough for
-    a run in seconds, with HDT searched over two hyper-parameters."""
+    a run in seconds, with HDT searched over two hyper-parameters and, on DATASET only, one
+    field of a dict option."""
     folder = tmp_path / "configs"
     (folder / "search").mkdir(parents=True)
-    (folder / "hdt.yml").write_text(yaml.safe_dump({"default": TINY}))
+    (folder / "hdt.yml").write_text(yaml.safe_dump({"default": TINY, DATASET: {
+        "subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": 25}}}))
     (folder / "bc.yml").write_text(yaml.safe_dump({"default": {"hidden_size": 16,
                                                                "batch_size": 8}}))
     (folder / "search" / "hdt.yml").write_text(yaml.safe_dump({
         "learning_rate": {"type": "float", "low": 1e-4, "high": 1e-2, "log": True},
-        "dropout": {"type": "categorical", "choices": [0.0, 0.1]}}))
+        "dropout": {"type": "categorical", "choices": [0.0, 0.1]},
+        "datasets": {DATASET: {"subgoal_options.fallback": {"type": "categorical",
+                                                             "choices": [3, 5]}}}}))
     monkeypatch.setenv("HDT_ZOO_CONFIGS", str(folder))
     return folder
 
@@ -53,10 +58,13 @@ def finish(process, timeout=300):
 
 
 def test_search_spaces_of_the_zoo_are_valid(monkeypatch):
+    assert "subgoal_options.fallback" in load_search_space("hdt", DATASET)
+    assert "subgoal_options.fallback" not in load_search_space("hdt", "other/dataset-v0")
     monkeypatch.delenv("HDT_ZOO_CONFIGS")
     for name in ("hdt", "dt", "bc"):
         space = load_search_space(name)
         assert {"learning_rate", "batch_size", "dropout"} <= set(space)
+    assert "subgoal_options.fallback" in load_search_space("hdt", "hdt/pointmaze/medium-v0")
 
 
 def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp_path):
@@ -70,6 +78,14 @@ def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp
                              / "result.json").read_text())
         assert trial.value == pytest.approx(objective_value(result))
         assert set(trial.intermediate_values) == {2, 4}
+        used = json.loads((Path(trial.user_attrs["run"]) / "config.json").read_text())
+        assert used["hyperparameters"]["subgoal_options"] == {
+            "fallback": trial.params["subgoal_options.fallback"]}
+    first = study.trials[0]  # the config's own values, where the space holds them
+    assert first.user_attrs["source"] == "config"
+    assert first.params["learning_rate"] == HDTConfig().learning_rate
+    assert first.params["dropout"] == HDTConfig().dropout
+    assert first.params["subgoal_options.fallback"] in (3, 5)  # 25 lies outside: drawn
     assert len(tune("hdt", DATASET, 3, **kwargs).trials) == 3  # already there: nothing to do
     assert len(tune("hdt", DATASET, 4, **kwargs).trials) == 4  # continues the same study
 
@@ -77,7 +93,8 @@ def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp
     assert path == tmp_path / "configs" / "tuned" / "hdt.yml"
     best = study.best_trial
     loaded = load_hyperparameters("hdt", DATASET)
-    assert {k: loaded[k] for k in best.params} == best.params
+    assert loaded["learning_rate"] == best.params["learning_rate"]
+    assert loaded["subgoal_options"] == {"fallback": best.params["subgoal_options.fallback"]}
     assert path.read_text().count(f"best_trial: {best.number}") == 1
     agent = HDTAgent(umaze_dataset, **loaded)
     assert agent.config.learning_rate == best.params["learning_rate"]
@@ -188,3 +205,13 @@ def test_a_killed_worker_loses_no_run_and_its_run_resumes_exactly(umaze_dataset,
         weights = [zipfile.ZipFile(run_dir(r, "hdt", DATASET, seed) / "final_model.zip").read(
             "model.safetensors") for r in (root, alone)]
         assert weights[0] == weights[1]
+
+
+def test_dotted_keys_update_one_field_of_a_dict_option():
+    base = {"subgoal_options": {"fallback": 25, "seed": 1}, "learning_rate": 1e-3}
+    merged = merge_hyperparameters(base, {"subgoal_options.fallback": 50}, {"learning_rate": 1})
+    assert merged == {"subgoal_options": {"fallback": 50, "seed": 1}, "learning_rate": 1}
+    assert base["subgoal_options"]["fallback"] == 25  # the base is not changed
+    assert merge_hyperparameters({}, {"a.b": 2}) == {"a": {"b": 2}}
+    with pytest.raises(ValueError, match="not a dict of options"):
+        merge_hyperparameters({"learning_rate": 1e-3}, {"learning_rate.x": 1})

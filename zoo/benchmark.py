@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 from hdt_agent.zoo.agents import BCAgent, DTAgent
-from hdt_agent.zoo.config import load_budget, load_hyperparameters
+from hdt_agent.zoo.config import load_budget, load_hyperparameters, merge_hyperparameters
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
@@ -155,7 +155,8 @@ class RunSpec:
     :param eval_episodes: episodes per evaluation (``None``: the config's).
     :param n_envs: parallel evaluation envs.
     :param hyperparameters: overrides on top of the config entry and the algorithm's own (a
-        tuning trial's choices).
+        tuning trial's choices; a dotted key such as ``"subgoal_options.fallback"`` sets one
+        field of a dict option, see :func:`~hdt_agent.zoo.config.merge_hyperparameters`).
     """
 
     algo: str
@@ -267,8 +268,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     if (folder / "result.json").exists():
         return json.loads((folder / "result.json").read_text())
     agent_class, config_name, overrides = ALGOS[spec.algo]
-    table = {**load_hyperparameters(config_name, spec.dataset), **overrides,
-             **(spec.hyperparameters or {})}
+    table = merge_hyperparameters(load_hyperparameters(config_name, spec.dataset), overrides,
+                                  spec.hyperparameters or {})
     budget = load_budget(config_name, spec.dataset)
     total = spec.total_steps or budget.get("total_steps", 10_000)
     eval_freq = spec.eval_freq or budget.get("eval_freq", max(1, total // 10))

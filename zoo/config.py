@@ -16,7 +16,8 @@ from typing import Any
 
 import yaml
 
-__all__ = ["BUDGET_KEYS", "load_hyperparameters", "load_budget", "config_dir"]
+__all__ = ["BUDGET_KEYS", "load_hyperparameters", "load_budget", "config_dir",
+           "merge_hyperparameters"]
 
 BUDGET_KEYS = ("total_steps", "eval_freq", "eval_episodes", "checkpoint_freq")
 
@@ -25,6 +26,30 @@ def config_dir() -> Path:
     """The configs folder: ``$HDT_ZOO_CONFIGS`` when set, else the zoo's own ``configs/``
     (``<algo>.yml``, ``search/<algo>.yml``, ``tuned/<algo>.yml``)."""
     return Path(os.environ.get("HDT_ZOO_CONFIGS") or Path(__file__).parent / "configs")
+
+
+def merge_hyperparameters(base: dict[str, Any], *updates: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by each of ``updates`` in turn, where a dotted key updates one field
+    of a dict-valued option (``{"subgoal_options.fallback": 50}`` keeps the other
+    ``subgoal_options``): how tuned values reach nested options.
+
+    >>> merge_hyperparameters({"subgoal_options": {"fallback": 25, "seed": 1}},
+    ...                       {"subgoal_options.fallback": 50})
+    {'subgoal_options': {'fallback': 50, 'seed': 1}}
+    """
+    table = dict(base)
+    for update in updates:
+        for key, value in update.items():
+            option, dot, field = key.partition(".")
+            if not dot:
+                table[key] = value
+                continue
+            inner = table.get(option) or {}
+            if not isinstance(inner, dict):
+                raise ValueError(f"{key!r} sets a field of {option!r}, which is {inner!r}, "
+                                 "not a dict of options")
+            table[option] = {**inner, field: value}
+    return table
 
 
 def _entry(algo: str, dataset_id: str) -> dict[str, Any]:
@@ -36,8 +61,8 @@ def _entry(algo: str, dataset_id: str) -> dict[str, Any]:
     table = yaml.safe_load(path.read_text()) or {}
     tuned_path = folder / "tuned" / f"{algo}.yml"
     tuned = (yaml.safe_load(tuned_path.read_text()) or {}) if tuned_path.exists() else {}
-    return {**table.get("default", {}), **table.get(dataset_id, {}),
-            **tuned.get(dataset_id, {}).get("hyperparameters", {})}
+    return merge_hyperparameters(table.get("default", {}), table.get(dataset_id, {}),
+                                 tuned.get(dataset_id, {}).get("hyperparameters", {}))
 
 
 def load_hyperparameters(algo: str, dataset_id: str) -> dict[str, Any]:

@@ -25,6 +25,7 @@ machines share the storage and the logs folder (e.g. on NFS); nothing else.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import multiprocessing
 import os
@@ -38,9 +39,9 @@ from typing import Any
 import numpy as np
 import yaml
 from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_dir, train_run
-from hdt_agent.zoo.config import config_dir
+from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
 
-__all__ = ["load_search_space", "suggest", "open_storage", "tune",
+__all__ = ["load_search_space", "suggest", "config_values", "open_storage", "tune",
            "write_tuned", "objective_value", "work_grid", "finished_results"]
 
 KINDS = {"float": {"low", "high", "log", "step"}, "int": {"low", "high", "log", "step"},
@@ -58,8 +59,13 @@ def _optuna():
     return optuna
 
 
-def load_search_space(config_name: str) -> dict[str, dict[str, Any]]:
+def load_search_space(config_name: str, dataset_id: str | None = None) -> dict[str, dict[str, Any]]:
     """The search space of ``configs/search/<config_name>.yml``, checked entry by entry.
+
+    Entries at the top level hold for every dataset; those under ``datasets: {ID: {...}}`` are
+    added for that dataset only (options that exist only there, e.g. the maze's sub-goal
+    fallback horizon). A dotted name (``subgoal_options.fallback``) searches one field of a
+    dict option.
 
     :raises FileNotFoundError: when the algorithm has no search space.
     :raises ValueError: naming an entry that is not a valid float, int or categorical range.
@@ -70,7 +76,11 @@ def load_search_space(config_name: str) -> dict[str, dict[str, Any]]:
         known = sorted(p.stem for p in folder.glob("*.yml"))
         raise FileNotFoundError(f"no search space for {config_name!r} in {folder}; "
                                 f"known: {known}")
-    space = yaml.safe_load(path.read_text()) or {}
+    table = yaml.safe_load(path.read_text()) or {}
+    per_dataset = table.pop("datasets", None) or {}
+    if not isinstance(per_dataset, dict):
+        raise ValueError(f"{path}: datasets must map dataset ids to entries, got {per_dataset!r}")
+    space = {**table, **(per_dataset.get(dataset_id) or {})}
     for name, entry in space.items():
         kind = entry.get("type") if isinstance(entry, dict) else None
         if kind not in KINDS or set(entry) - {"type"} - KINDS[kind]:
@@ -94,6 +104,24 @@ def suggest(trial: Any, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
             options = {k: entry[k] for k in ("log", "step") if k in entry}
             params[name] = method(name, entry["low"], entry["high"], **options)
     return params
+
+
+def config_values(space: dict[str, dict[str, Any]], table: dict[str, Any]) -> dict[str, Any]:
+    """The values of the config ``table`` for the names of ``space`` that it holds within the
+    searched range (dotted names read a field of a dict option): the study's first trial, so
+    the tuned config has to beat the hand-picked one at the same budget."""
+    values = {}
+    for name, entry in space.items():
+        option, dot, field = name.partition(".")
+        value = (table.get(option) or {}).get(field) if dot else table.get(name)
+        if entry["type"] == "categorical":
+            inside = value in entry["choices"]
+        else:
+            inside = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                      and entry["low"] <= value <= entry["high"])
+        if inside:
+            values[name] = value
+    return values
 
 
 def open_storage(url: str | Path, heartbeat: int = 60) -> Any:
@@ -204,7 +232,8 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
          root: str | Path = "logs/tune", heartbeat: int = 60, eval_freq: int | None = None,
          eval_episodes: int | None = None) -> Any:
     """Run (or continue) an Optuna study of ``algo`` on ``dataset`` until it has ``trials``
-    finished (complete or pruned) trials.
+    finished (complete or pruned) trials. A new study's first trial is the config's own
+    entry (:func:`config_values`), so its result is the baseline the others must beat.
 
     :param algo: a key of :data:`hdt_agent.zoo.benchmark.ALGOS`; its config file names the
         search space.
@@ -232,13 +261,20 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
                          f"got {sampler!r}, {pruner!r}")
     if not (isinstance(trials, int) and trials >= 1 and isinstance(n_jobs, int) and n_jobs >= 1):
         raise ValueError(f"trials and n_jobs must be integers >= 1, got {trials!r}, {n_jobs!r}")
-    space = load_search_space(ALGOS[algo][1])
+    space = load_search_space(ALGOS[algo][1], dataset)
     study_name = study_name or f"{algo}_{dataset.replace('/', '_')}"
     storage = storage or str(Path(root) / f"{study_name}.db")
     attrs = {"algo": algo, "dataset": dataset, "budget": budget, "seed": seed,
              "search_space": json.loads(json.dumps(space))}
     study = _study(open_storage(storage, heartbeat), study_name, attrs,
                    "algorithm, dataset, budget or search space")
+    if not study.trials:
+        agent_class, config_name, overrides = ALGOS[algo]
+        defaults = dataclasses.asdict(agent_class.config_class())
+        table = merge_hyperparameters(defaults, load_hyperparameters(config_name, dataset),
+                                      overrides)
+        study.enqueue_trial(config_values(space, table), user_attrs={"source": "config"},
+                            skip_if_exists=True)
     settings = {"algo": algo, "dataset": dataset, "space": space, "trials": trials,
                 "budget": budget, "storage": storage, "study_name": study_name, "seed": seed,
                 "sampler": sampler, "pruner": pruner, "root": str(root), "heartbeat": heartbeat,

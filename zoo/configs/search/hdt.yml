@@ -10,3 +10,8 @@ dropout: {type: float, low: 0.0, high: 0.2}
 batch_size: {type: categorical, choices: [32, 64, 128]}
 # Acting with a moving average of the weights (issue 13), off or over ~100 or ~1,000 steps.
 ema_decay: {type: categorical, choices: [0.0, 0.99, 0.999]}
+# Options that exist for one dataset only.
+datasets:
+  hdt/pointmaze/medium-v0:
+    # Steps ahead of the hindsight label where no reward lies ahead (the hand-picked 25).
+    subgoal_options.fallback: {type: categorical, choices: [10, 25, 50, 100]}
