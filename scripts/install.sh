@@ -23,4 +23,10 @@ if [[ ",$EXTRAS," == *",dev,"* ]]; then
   # imitation (the BC cross-check in tests/test_zoo_agents.py) pins old gymnasium and SB3;
   # its BC runs on ours, so it goes in without its dependencies.
   .venv/bin/python -m pip install --quiet --no-deps "imitation==1.0.1"
+  # d3rlpy (the DT cross-check, `zoo dt-check`) pins gymnasium 1.0.0 and imports gym: it goes
+  # in without its pins, beside gym 0.26.2 and the small packages it imports (not gym-notices,
+  # whose notice gym would print on every import of SB3).
+  .venv/bin/python -m pip install --quiet --no-deps "d3rlpy==2.8.1" "gym==0.26.2" \
+    structlog colorama click "dataclasses-json" "marshmallow>=3.18,<4" typing-inspect \
+    mypy-extensions scikit-learn scipy joblib threadpoolctl narwhals
 fi

@@ -118,3 +118,24 @@ def test_our_bc_and_imitations_bc_both_learn_the_same_data(umaze_dataset):
     print(results)
     for name, (mean, _) in results.items():
         assert mean >= 0.6, (name, results)  # random actions: 0.15 to 0.4 success here
+
+
+@pytest.mark.slow
+def test_our_dt_and_d3rlpys_dt_both_learn_the_same_data(umaze_dataset):
+    """The cross-check against d3rlpy's DT (``zoo dt-check``): the same episodes reach d3rlpy,
+    and on clean expert data both learners beat the random policy (0.15 to 0.4 success)."""
+    pytest.importorskip("d3rlpy")
+    from hdt_agent.zoo.dt_check import compare_dt, d3rlpy_dataset
+
+    data = TrajectoryDataset.from_minari(umaze_dataset)
+    theirs = d3rlpy_dataset(data)
+    assert [e.size() for e in theirs.episodes] == data.episode_lengths.tolist()
+    first = data.episode(0)
+    np.testing.assert_array_equal(theirs.episodes[0].observations, first.observations[:-1])
+    np.testing.assert_array_equal(theirs.episodes[0].actions, first.actions)
+    results = compare_dt("test/pointmaze/umaze-v0", steps=400, episodes=10,
+                         learning_rate=1e-3, warmup_steps=50, dropout=0.0, batch_size=32,
+                         embed_dim=32, n_layers=1, context_length=5)
+    print(results)
+    for name in ("ours", "d3rlpy"):
+        assert len(results[name]) == 10 and np.mean(results[name]) >= 0.6, (name, results)

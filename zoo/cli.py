@@ -9,6 +9,7 @@
 ``quickstart``                HDT on goal-observed PointMaze UMaze in a minute
 ``wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
 ``bc-check``                  our BC against imitation's BC on the same data
+``dt-check``                  our DT against d3rlpy's DT on the same data
 """
 
 from __future__ import annotations
@@ -218,6 +219,31 @@ def _bc_check(args: argparse.Namespace) -> None:
         print(f"  {name:10s} return {mean:.2f} ± {std:.2f}")
 
 
+def _dt_check(args: argparse.Namespace) -> None:
+    import json
+
+    import numpy as np
+    from hdt_agent.zoo.dt_check import compare_dt
+
+    dataset_id = _ensure_dataset(args.dataset, None, 0)
+    runs = []
+    print(f"DT on {dataset_id}, {args.episodes} evaluation episodes per seed and learner:")
+    for seed in args.seeds:
+        result = compare_dt(dataset_id, steps=args.steps, seed=seed, episodes=args.episodes)
+        runs.append({"seed": seed, **result})
+        print(f"  seed {seed}: " + ", ".join(
+            f"{name} {np.mean(result[name]):.1f} ± {np.std(result[name]):.1f}"
+            for name in ("ours", "d3rlpy")))
+    means = {name: [float(np.mean(run[name])) for run in runs] for name in ("ours", "d3rlpy")}
+    print("  mean of seeds: " + ", ".join(
+        f"{name} {np.mean(values):.1f} ± {np.std(values):.1f}" for name, values in means.items()))
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(json.dumps(
+            {"command": " ".join(["python -m hdt_agent.zoo", *args.argv]), "dataset": dataset_id,
+             "runs": runs, "mean_of_seeds": means}, indent=2))
+
+
 def _wrapper_study(args: argparse.Namespace) -> None:
     from hdt_agent.zoo.wrapper_study import main as study
 
@@ -334,6 +360,16 @@ def main(argv: list[str] | None = None) -> None:
     check.add_argument("--seed", type=int, default=0)
     check.add_argument("--episodes", type=int, default=20)
     check.set_defaults(func=_bc_check)
+
+    dt_check = commands.add_parser("dt-check", help="our DT against d3rlpy's DT, same data")
+    dt_check.add_argument("--dataset", default="hdt/hopper/medium-v0",
+                          help="Minari id or zoo alias")
+    dt_check.add_argument("--steps", type=int, default=None,
+                          help="gradient steps (default: config)")
+    dt_check.add_argument("--seeds", type=int, nargs="+", default=[0])
+    dt_check.add_argument("--episodes", type=int, default=5)
+    dt_check.add_argument("--output", default=None, help="write the returns as JSON here")
+    dt_check.set_defaults(func=_dt_check)
 
     study = commands.add_parser("wrapper-study", add_help=False,
                                 help="PPO raw vs wrapped env "

@@ -1,0 +1,141 @@
+"""Our DT checked against a well-known one: d3rlpy's ``DecisionTransformer`` on the same data.
+
+    EXTRAS=dev scripts/install.sh          # puts d3rlpy 2.8.1 in without its pins
+    .venv/bin/python -m hdt_agent.zoo dt-check --dataset hdt/hopper/medium-v0 [--steps 1200]
+
+Both learners get the same transitions and the zoo's DT hyper-parameters for the dataset
+(context length, width, layers, heads, dropout, batch size, AdamW learning rate, warm-up,
+weight decay, gradient clipping), returns-to-go divided by the same scale, states standardised,
+and the same target return; both are evaluated on the same seeded episodes of the dataset's
+eval env, in one plain loop that hands each the reward of its last step. d3rlpy's states are
+embedded by one linear layer (``VectorEncoderFactory([width], exclude_last_activation=True)``,
+as in d3rlpy's own DT reproduction), so the two differ only where the libraries do: trunk,
+initialisation, loss, padding and the optimizer's parameter groups.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from hdt_agent.zoo.agents import DTAgent
+from hdt_agent.zoo.config import load_budget, load_hyperparameters
+
+from hdt_agent import TrajectoryDataset, load_minari_dataset
+from hdt_agent.rollout import flatten_observation
+
+__all__ = ["d3rlpy_dataset", "train_d3rlpy_dt", "play_episodes", "compare_dt"]
+
+Policy = Callable[[np.ndarray, float, bool], np.ndarray]
+
+
+def _d3rlpy() -> Any:
+    try:
+        import d3rlpy
+    except ImportError:
+        raise ImportError("the DT cross-check needs d3rlpy: EXTRAS=dev scripts/install.sh, or "
+                          ".venv/bin/python -m pip install --no-deps d3rlpy==2.8.1 gym==0.26.2 "
+                          "(see scripts/install.sh for its small dependencies)") from None
+    return d3rlpy
+
+
+def d3rlpy_dataset(data: TrajectoryDataset) -> Any:
+    """Every episode of ``data`` as a ``d3rlpy.dataset.MDPDataset`` (flat observations); an
+    episode that ends neither terminated nor truncated counts as truncated."""
+    d3rlpy = _d3rlpy()
+    ends = np.zeros(len(data), dtype=bool)
+    ends[np.cumsum(data.episode_lengths) - 1] = True
+    timeouts = (data.truncations | ends) & ~data.terminations
+    return d3rlpy.dataset.MDPDataset(
+        observations=data.observations[data.observation_rows()], actions=data.actions,
+        rewards=data.rewards.astype(np.float32), terminals=data.terminations.astype(np.float32),
+        timeouts=timeouts.astype(np.float32))
+
+
+def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale: float,
+                    max_timestep: int, seed: int) -> Any:
+    """d3rlpy's DT with the hyper-parameters of our ``config`` (a :class:`DTConfig`), trained
+    ``steps`` gradient steps on CPU; returns the algorithm."""
+    import structlog  # d3rlpy's logger: keep its per-step info lines out of the output
+
+    d3rlpy = _d3rlpy()
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
+    d3rlpy.seed(seed)
+    optimizer = d3rlpy.optimizers.GPTAdamWFactory(
+        weight_decay=config.weight_decay, clip_grad_norm=config.grad_clip,
+        lr_scheduler_factory=d3rlpy.optimizers.WarmupSchedulerFactory(config.warmup_steps))
+    algo = d3rlpy.algos.DecisionTransformerConfig(
+        batch_size=config.batch_size, learning_rate=config.learning_rate,
+        optim_factory=optimizer,
+        encoder_factory=d3rlpy.models.VectorEncoderFactory([config.embed_dim],
+                                                           exclude_last_activation=True),
+        observation_scaler=d3rlpy.preprocessing.StandardObservationScaler(),
+        reward_scaler=d3rlpy.preprocessing.MultiplyRewardScaler(1.0 / rtg_scale),
+        context_size=config.context_length, max_timestep=max_timestep,
+        num_heads=config.n_heads, num_layers=config.n_layers, attn_dropout=config.dropout,
+        resid_dropout=config.dropout, embed_dropout=config.dropout,
+    ).create(device="cpu:0")
+    algo.fit(d3rlpy_dataset(data), n_steps=steps, n_steps_per_epoch=steps, show_progress=False,
+             logger_adapter=d3rlpy.logging.NoopAdapterFactory(), save_interval=steps + 1)
+    return algo
+
+
+def play_episodes(make_policy: Callable[[], Policy], env: Any, episodes: int,
+                  seed: int) -> list[float]:
+    """Returns of ``episodes`` episodes of ``env``, episode ``i`` reset with ``seed + i``; a
+    fresh ``make_policy()`` is called as ``policy(observation, last_reward, first)``."""
+    returns = []
+    for episode in range(episodes):
+        policy = make_policy()
+        observation, _ = env.reset(seed=seed + episode)
+        reward, total, first, done = 0.0, 0.0, True, False
+        while not done:
+            observation, reward, terminated, truncated, _ = env.step(
+                policy(observation, reward, first))
+            total, first, done = total + float(reward), False, terminated or truncated
+        returns.append(total)
+    return returns
+
+
+def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: int = 5,
+               **hyperparameters: Any) -> dict[str, Any]:
+    """Train our DT and d3rlpy's on ``dataset`` with the zoo's DT config; play both on the
+    same seeded episodes.
+
+    :param dataset: a Minari dataset id on disk with an eval env.
+    :param steps: gradient steps (default: the config's ``total_steps``).
+    :param seed: training seed; episode ``i`` is reset with ``seed * 1000 + i``.
+    :param episodes: evaluation episodes each.
+    :param hyperparameters: DT hyper-parameters in place of the config's (both learners).
+    :return: ``{"ours": returns, "d3rlpy": returns, "config": DTConfig as a dict}``, one
+        return per episode.
+    """
+    _d3rlpy()
+    table = {**load_hyperparameters("dt", dataset), **hyperparameters}
+    steps = steps or load_budget("dt", dataset).get("total_steps", 10_000)
+    source = load_minari_dataset(dataset)
+    ours = DTAgent(source, seed=seed, device="cpu", **table)
+    ours.learn(steps)
+    env = source.recover_environment(eval_env=True)
+    horizon = env.spec.max_episode_steps or int(ours.dataset.episode_lengths.max())
+    theirs = train_d3rlpy_dt(ours.dataset, steps, ours.config, ours.data_stats.rtg_scale,
+                             max(horizon, int(ours.dataset.episode_lengths.max())), seed)
+    target = ours.data_stats.target_return
+
+    def ours_policy() -> Policy:
+        ours.reset()
+        return lambda obs, reward, first: ours.predict(
+            obs, episode_start=np.array([first]), reward=reward)[0]
+
+    def theirs_policy() -> Policy:
+        wrapper = theirs.as_stateful_wrapper(target_return=target)
+        # d3rlpy reads flat observations, flattened as our agent flattens them.
+        return lambda obs, reward, first: wrapper.predict(
+            flatten_observation(ours.observation_space, obs)[0][0], reward)
+
+    return {"ours": play_episodes(ours_policy, env, episodes, seed * 1000),
+            "d3rlpy": play_episodes(theirs_policy, env, episodes, seed * 1000),
+            "config": dataclasses.asdict(ours.config)}
