@@ -4,16 +4,27 @@
         wd-groups --seeds 0 1 2 [--steps 1200] [--episodes 5] [--output FILE]
 
 Each variant is our ``DTAgent`` with the zoo's DT config for the dataset and one of d3rlpy's
-choices put in after construction; every one plays the seeded episodes of
+choices (or our former one) put in after construction; every one plays the seeded episodes of
 ``hdt_agent.zoo.dt_check`` (episode ``i`` of seed ``s`` reset with ``1000 s + i``), so its
 returns sit beside ``python -m hdt_agent.zoo dt-check``'s for d3rlpy.
 
+- ``torch-init``: torch's default initialisation everywhere, our default until issue 17 (the
+  timestep embedding from N(0, 1)); today's default is ``d3rlpy-init``'s (see
+  :func:`hdt_agent.models.gpt_init`), so the rows of issue 17 measured on top of the old
+  default are ``torch-init+relu`` and so on.
 - ``timestep-init``: the timestep embedding drawn from N(0, 0.02) (torch's default: N(0, 1)).
 - ``gpt-init``: every linear and embedding weight from N(0, 0.02), biases 0 (GPT-2's, as in
   d3rlpy's trunk and HuggingFace's DT).
+- ``d3rlpy-init``: d3rlpy's initialisation: the blocks' linear weights and the timestep
+  embedding from N(0, 0.02), biases 0, but the token embeddings and the head as torch makes
+  them (d3rlpy builds those after applying its init).
+- ``sum-loss``: d3rlpy's loss, squared errors summed over action dimensions and averaged over
+  every step of the batch, padding included (ours: the mean over dimensions and real steps).
 - ``relu``: ReLU in the blocks' MLPs (ours: GELU).
 - ``wd-groups``: weight decay only on linear weights (d3rlpy's GPTAdamW), not on biases, layer
   norms and embeddings.
+
+Variants join with ``+`` (``gpt-init+relu+wd-groups``: all of d3rlpy's choices at once).
 """
 
 from __future__ import annotations
@@ -31,8 +42,14 @@ from hdt_agent.zoo.config import load_hyperparameters
 from hdt_agent.zoo.dt_check import play_episodes
 from torch import nn
 
-from hdt_agent import load_minari_dataset
+from hdt_agent import load_minari_dataset, sequence
 from hdt_agent import models as trunk
+
+
+def _torch_init(agent: DTAgent) -> None:
+    for module in agent.networks["policy"].modules():
+        if isinstance(module, (nn.Linear, nn.Embedding, nn.LayerNorm)):
+            module.reset_parameters()
 
 
 def _timestep_init(agent: DTAgent) -> None:
@@ -45,6 +62,19 @@ def _gpt_init(agent: DTAgent) -> None:
             nn.init.normal_(module.weight, std=0.02)
         if isinstance(module, nn.Linear) and module.bias is not None:
             nn.init.zeros_(module.bias)
+
+
+def _d3rlpy_init(agent: DTAgent) -> None:
+    policy = agent.networks["policy"]
+    for module in policy.trunk.modules():
+        if isinstance(module, nn.Linear):
+            nn.init.normal_(module.weight, std=0.02)
+            nn.init.zeros_(module.bias)
+    nn.init.normal_(policy.embed_timestep.weight, std=0.02)
+
+
+def _sum_loss(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    return (((prediction - target) ** 2).sum(dim=-1) * mask).mean()
 
 
 def _wd_groups(agent: DTAgent) -> None:
@@ -63,20 +93,24 @@ def _relu_forward(self: trunk.MLP, x: torch.Tensor) -> torch.Tensor:
 
 
 VARIANTS: dict[str, Callable[[DTAgent], None] | None] = {
-    "ours": None, "timestep-init": _timestep_init, "gpt-init": _gpt_init, "relu": None,
-    "wd-groups": _wd_groups}
+    "ours": None, "torch-init": _torch_init, "timestep-init": _timestep_init, "gpt-init": _gpt_init,
+    "d3rlpy-init": _d3rlpy_init, "sum-loss": None, "relu": None, "wd-groups": _wd_groups}
 
 
 def run(variant: str, dataset: str, steps: int, seed: int, episodes: int) -> list[float]:
     """Returns of ``variant`` trained ``steps`` steps with ``seed`` on ``episodes`` episodes."""
-    gelu_forward = trunk.MLP.forward
-    if variant == "relu":
+    names = variant.split("+")
+    gelu_forward, mean_loss = trunk.MLP.forward, sequence.masked_mse
+    if "relu" in names:
         trunk.MLP.forward = _relu_forward
+    if "sum-loss" in names:
+        sequence.masked_mse = _sum_loss
     try:
         source = load_minari_dataset(dataset)
         agent = DTAgent(source, seed=seed, device="cpu", **load_hyperparameters("dt", dataset))
-        if VARIANTS[variant] is not None:
-            VARIANTS[variant](agent)
+        for name in names:
+            if VARIANTS[name] is not None:
+                VARIANTS[name](agent)
         agent.learn(steps)
 
         def policy() -> Callable:
@@ -87,18 +121,22 @@ def run(variant: str, dataset: str, steps: int, seed: int, episodes: int) -> lis
         return play_episodes(policy, source.recover_environment(eval_env=True), episodes,
                              seed * 1000)
     finally:
-        trunk.MLP.forward = gelu_forward
+        trunk.MLP.forward, sequence.masked_mse = gelu_forward, mean_loss
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dataset", default="hdt/hopper/medium-v0")
-    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--variants", nargs="+", default=list(VARIANTS),
+                        help=f"of {list(VARIANTS)}, or several joined with +")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--steps", type=int, default=1200)
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--output", default=None)
     args = parser.parse_args()
+    for variant in args.variants:
+        if not set(variant.split("+")) <= set(VARIANTS):
+            parser.error(f"unknown variant {variant!r}; choose from {list(VARIANTS)}")
     table = {}
     for variant in args.variants:
         returns = {seed: run(variant, args.dataset, args.steps, seed, args.episodes)

@@ -34,7 +34,7 @@ import torch.nn.functional as F
 from torch import nn
 
 __all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel", "KVCache", "Dropout",
-           "masked_mse", "register_bounds", "squash_to_bounds"]
+           "gpt_init", "masked_mse", "register_bounds", "squash_to_bounds"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,20 @@ class TrunkConfig:
     n_heads: int = 1  # attention heads (embed_dim must divide by it)
     dropout: float = 0.1  # on embeddings, attention weights and residual branches
     max_timestep: int = 1000  # episode steps the timestep embedding covers
+
+
+def gpt_init(module: nn.Module) -> None:
+    """GPT-2's initialisation, for ``module.apply``: linear weights and embeddings from
+    N(0, 0.02), biases 0 (layer norms keep 1 and 0). d3rlpy's and HuggingFace's decision
+    transformers start their trunks and timestep embeddings so; torch's defaults (a timestep
+    embedding from N(0, 1), larger than the state's token) left our DT at the data's average
+    return on Hopper (``benchmarks/dt_parity.py``)."""
+    if isinstance(module, nn.Linear):
+        nn.init.normal_(module.weight, std=0.02)
+        if module.bias is not None:
+            nn.init.zeros_(module.bias)
+    elif isinstance(module, nn.Embedding):
+        nn.init.normal_(module.weight, std=0.02)
 
 
 def additive_mask(allowed: torch.Tensor) -> torch.Tensor:
@@ -203,6 +217,7 @@ class CausalTransformer(nn.Module):
         self.drop = Dropout(config.dropout)
         self.blocks = nn.ModuleList(Block(config) for _ in range(config.n_layers))
         self.ln_f = nn.LayerNorm(config.embed_dim)
+        self.apply(gpt_init)
 
     def forward(self, tokens: torch.Tensor, token_mask: torch.Tensor,
                 rows: slice | None = None) -> torch.Tensor:
@@ -278,6 +293,7 @@ class TokenSequenceModel(nn.Module):
         self.embed = nn.ModuleDict(
             {k: nn.Linear(d, config.embed_dim) for k, d in token_dims.items()})
         self.embed_timestep = nn.Embedding(config.max_timestep, config.embed_dim)
+        gpt_init(self.embed_timestep)  # the token embeddings and the head keep torch's
         self.embed_ln = nn.LayerNorm(config.embed_dim)
         self.trunk = CausalTransformer(config)
         self.head = nn.Linear(config.embed_dim, out_dim)

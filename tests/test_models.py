@@ -177,3 +177,18 @@ def test_training_attention_path_equals_sdpa():
         trained = net.train()(x, t, mask)
         evaluated = net.eval()(x, t, mask)
     torch.testing.assert_close(trained, evaluated, rtol=1e-5, atol=1e-5)
+
+
+def test_trunk_and_timestep_embedding_start_as_gpt2s():
+    """GPT-2's initialisation where d3rlpy's DT has it (issue 17): trunk weights and the
+    timestep embedding from N(0, 0.02), biases 0; token embeddings keep torch's default."""
+    torch.manual_seed(0)
+    model = TokenSequenceModel({"state": 4, "action": 2}, "state", 2,
+                               TrunkConfig(embed_dim=64, n_layers=2, max_timestep=500))
+    assert abs(float(model.embed_timestep.weight.std()) - 0.02) < 0.002
+    for module in model.trunk.modules():
+        if isinstance(module, torch.nn.Linear):
+            assert abs(float(module.weight.std()) - 0.02) < 0.003
+            assert not module.bias.any()
+    # torch's default for Linear(4, 64): uniform in +-1/2 (std 0.29), far from 0.02
+    assert float(model.embed["state"].weight.std()) > 0.2
