@@ -1,11 +1,12 @@
-"""The base class of every offline agent: data, env, device, seeding, training loop, logging,
-callbacks, ``predict`` with per-env context, and save/load.
+"""The base class of every offline agent: data, env, device, seeding, the training loop,
+logging, ``predict`` with per-env context, and save/load.
 
 Subclasses (HDT here, DT and BC in the zoo) say only what is theirs: a hyper-parameter
 dataclass, the networks, one gradient step on a batch, and one action from a context. The
 pieces live beside this file: hyper-parameters and the agent's spec in :mod:`hdt_agent.config`,
-the rollout context in :mod:`hdt_agent.rollout`, the file's metadata in
-:mod:`hdt_agent.metadata` and its tensors in :mod:`hdt_agent.save_format`.
+the loop's callbacks and optimizer step in :mod:`hdt_agent.training`, the rollout context in
+:mod:`hdt_agent.rollout`, the file's metadata in :mod:`hdt_agent.metadata` and its tensors in
+:mod:`hdt_agent.save_format`.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from __future__ import annotations
 import abc
 import dataclasses
 import json
-import numbers
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
@@ -21,12 +21,6 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3.common.callbacks import (
-    BaseCallback,
-    CallbackList,
-    ConvertCallback,
-    ProgressBarCallback,
-)
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import configure_logger, get_device, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv
@@ -64,16 +58,9 @@ from hdt_agent.save_format import (
     read_agent_file,
     write_agent_file,
 )
+from hdt_agent.training import check_gradient_steps, clipped_step, init_callback
 
 __all__ = ["OfflineAgent"]
-
-
-class _GradientStepProgressBar(ProgressBarCallback):
-    """SB3's progress bar, advancing by one gradient step (not by the number of envs)."""
-
-    def _on_step(self) -> bool:
-        self.pbar.update(1)
-        return True
 
 
 class OfflineAgent(abc.ABC):
@@ -316,26 +303,8 @@ class OfflineAgent(abc.ABC):
     def _update(self, name: str, loss: torch.Tensor) -> float:
         """Backward, clip and step network ``name``'s optimizer at the warm-up learning rate;
         returns the gradient norm before clipping."""
-        optimizer = self.optimizers[name]
-        for group in optimizer.param_groups:
-            group["lr"] = self._learning_rate()
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        norm = torch.nn.utils.clip_grad_norm_(self.networks[name].parameters(),
-                                              self.config.grad_clip)
-        optimizer.step()
-        return float(norm)
-
-
-    def _init_callback(self, callback: Any, progress_bar: bool) -> BaseCallback:
-        if isinstance(callback, list):
-            callback = CallbackList(callback)
-        if not isinstance(callback, BaseCallback):
-            callback = ConvertCallback(callback)
-        if progress_bar:
-            callback = CallbackList([callback, _GradientStepProgressBar()])
-        callback.init_callback(self)
-        return callback
+        return clipped_step(self.optimizers[name], self.networks[name].parameters(), loss,
+                            self._learning_rate(), self.config.grad_clip)
 
     def learn(
         self,
@@ -371,12 +340,7 @@ class OfflineAgent(abc.ABC):
         GPU model, at some speed cost. Results never match bit for bit across CPU and GPU, GPU
         models, or torch versions.
         """
-        # Whole floats pass, as in SB3, where learn(1e5) is common.
-        if (not isinstance(total_timesteps, numbers.Real) or isinstance(total_timesteps, bool)
-                or not float(total_timesteps).is_integer() or total_timesteps < 0):
-            raise ValueError(f"total_timesteps (gradient steps) must be an integer >= 0, got "
-                             f"{total_timesteps!r}")
-        total_timesteps = int(total_timesteps)
+        total_timesteps = check_gradient_steps(total_timesteps)
         if self.sampler is None:
             raise RuntimeError("this agent has no dataset to learn from: pass one to "
                                "load(..., dataset=...) or call set_dataset(...)")
@@ -386,7 +350,7 @@ class OfflineAgent(abc.ABC):
             self._logger = configure_logger(self.verbose, self.tensorboard_log,
                                             tb_log_name or self.default_log_name,
                                             reset_num_timesteps)
-        callback = self._init_callback(callback, progress_bar)
+        callback = init_callback(callback, progress_bar, self)
         total_timesteps = self.num_timesteps + total_timesteps
         callback.on_training_start(locals(), globals())
         if self._saved_torch_rng is not None:  # continue a loaded run's dropout draws, once

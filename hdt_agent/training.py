@@ -1,0 +1,81 @@
+"""The pieces of :meth:`OfflineAgent.learn <hdt_agent.base.OfflineAgent.learn>`'s loop: its
+step count checked, the callbacks SB3 accepts made one (with a progress bar counted in gradient
+steps), and one clipped optimizer step."""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Iterable
+from typing import Any
+
+import torch
+from stable_baselines3.common.callbacks import (
+    BaseCallback,
+    CallbackList,
+    ConvertCallback,
+    ProgressBarCallback,
+)
+
+__all__ = ["GradientStepProgressBar", "check_gradient_steps", "clipped_step", "init_callback"]
+
+
+def check_gradient_steps(total_timesteps: Any) -> int:
+    """``learn``'s ``total_timesteps`` as an int; whole floats pass, as in SB3, where
+    ``learn(1e5)`` is common.
+
+    :param total_timesteps: the gradient steps asked for.
+    :raises ValueError: if it is not a whole number >= 0.
+    """
+    if (not isinstance(total_timesteps, numbers.Real) or isinstance(total_timesteps, bool)
+            or not float(total_timesteps).is_integer() or total_timesteps < 0):
+        raise ValueError(f"total_timesteps (gradient steps) must be an integer >= 0, got "
+                         f"{total_timesteps!r}")
+    return int(total_timesteps)
+
+
+class GradientStepProgressBar(ProgressBarCallback):
+    """SB3's progress bar, advancing by one gradient step (not by the number of envs)."""
+
+    def _on_step(self) -> bool:
+        self.pbar.update(1)
+        return True
+
+
+def init_callback(callback: Any, progress_bar: bool, agent: Any) -> BaseCallback:
+    """``callback`` as one SB3 callback, initialised for ``agent``.
+
+    :param callback: a ``BaseCallback``, a list of them, a callable ``(locals, globals) ->
+        bool``, or ``None``.
+    :param progress_bar: add a :class:`GradientStepProgressBar` after ``callback``.
+    :param agent: the agent that trains (SB3 calls it the model).
+    :return: the callback to call ``on_step`` on.
+    """
+    if isinstance(callback, list):
+        callback = CallbackList(callback)
+    if not isinstance(callback, BaseCallback):
+        callback = ConvertCallback(callback)
+    if progress_bar:
+        callback = CallbackList([callback, GradientStepProgressBar()])
+    callback.init_callback(agent)
+    return callback
+
+
+def clipped_step(optimizer: torch.optim.Optimizer, parameters: Iterable[torch.nn.Parameter],
+                 loss: torch.Tensor, learning_rate: float, grad_clip: float) -> float:
+    """Backward ``loss``, clip the gradient norm of ``parameters`` to ``grad_clip`` and step
+    ``optimizer`` at ``learning_rate``.
+
+    :param optimizer: the optimizer of ``parameters``.
+    :param parameters: one network's parameters.
+    :param loss: a scalar that depends on them.
+    :param learning_rate: this step's learning rate (the warm-up schedule's).
+    :param grad_clip: the largest gradient norm.
+    :return: the gradient norm before clipping.
+    """
+    for group in optimizer.param_groups:
+        group["lr"] = learning_rate
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    norm = torch.nn.utils.clip_grad_norm_(parameters, grad_clip)
+    optimizer.step()
+    return float(norm)
