@@ -4,9 +4,9 @@ logging, ``predict`` with per-env context, and save/load.
 Subclasses (HDT here, DT and BC in the zoo) say only what is theirs: a hyper-parameter
 dataclass, the networks, one gradient step on a batch, and one action from a context. The
 pieces live beside this file: hyper-parameters and the agent's spec in :mod:`hdt_agent.config`,
-the loop's callbacks and optimizer step in :mod:`hdt_agent.training`, the rollout context in
-:mod:`hdt_agent.rollout`, the file's metadata in :mod:`hdt_agent.metadata` and its tensors in
-:mod:`hdt_agent.save_format`.
+the loop's callbacks and optimizer step in :mod:`hdt_agent.training`, the rollout context and
+the steps of acting in :mod:`hdt_agent.rollout`, the file's metadata in
+:mod:`hdt_agent.metadata` and its tensors in :mod:`hdt_agent.save_format`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import abc
 import dataclasses
 import json
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -45,11 +44,14 @@ from hdt_agent.metadata import (
     torch_rng_states,
 )
 from hdt_agent.rollout import (
+    ActFunction,
     RolloutContext,
     as_vec_env,
     check_spaces,
-    episode_starts,
-    flatten_observation,
+    choose_context,
+    env_actions,
+    normalised_states,
+    start_episodes,
 )
 from hdt_agent.save_format import (
     AgentFileError,
@@ -387,12 +389,6 @@ class OfflineAgent(abc.ABC):
 
     # ------------------------------------------------------------------ acting
 
-    def _flatten(self, observation: Any) -> tuple[torch.Tensor, bool]:
-        """Normalised ``(n, obs_dim)`` states of ``observation``, and whether it was a batch."""
-        flat, batched = flatten_observation(self.observation_space, observation)
-        flat = torch.as_tensor(flat, device=self.device)
-        return (flat - self.state_mean) / self.state_std, batched
-
     def reset(self) -> None:
         """Forget the agent's own context (the one :meth:`predict` uses with ``state=None``)."""
         self._context = None
@@ -416,50 +412,24 @@ class OfflineAgent(abc.ABC):
         """
         return self._predict_with(self._act, observation, state, episode_start)
 
-    def _predict_with(
-        self,
-        act: Callable[[RolloutContext, torch.Tensor], torch.Tensor],
-        observation: Any,
-        state: RolloutContext | None,
-        episode_start: np.ndarray | None,
-    ) -> tuple[np.ndarray, RolloutContext]:
+    def _predict_with(self, act: ActFunction, observation: Any, state: RolloutContext | None,
+                      episode_start: np.ndarray | None) -> tuple[np.ndarray, RolloutContext]:
         """:meth:`predict` with ``act`` in place of :meth:`_act` (e.g. an oracle sub-goal)."""
         actions, context, batched = self._advance(observation, state, episode_start, act)
-        n = context.n_envs
-        actions = actions.cpu().numpy().astype(self.action_space.dtype)
-        actions = np.clip(actions, self.action_space.low, self.action_space.high)
-        actions = actions.reshape(n, *self.action_space.shape)
+        actions = env_actions(actions, self.action_space, context.n_envs)
         return (actions if batched else actions[0]), context
 
-    def _advance(
-        self,
-        observation: Any,
-        state: RolloutContext | None,
-        episode_start: np.ndarray | None,
-        step: Callable[[RolloutContext, torch.Tensor], torch.Tensor],
-    ) -> tuple[torch.Tensor, RolloutContext, bool]:
+    def _advance(self, observation: Any, state: RolloutContext | None,
+                 episode_start: np.ndarray | None,
+                 step: ActFunction) -> tuple[torch.Tensor, RolloutContext, bool]:
         """Flatten and normalise ``observation``, pick and reset the context, then run
         ``step(context, states)`` in inference mode; returns its output, the context and
         whether the input was batched. :meth:`predict` steps with :meth:`_act`."""
-        states, batched = self._flatten(observation)
-        n = len(states)
-        if state is not None:
-            if not isinstance(state, RolloutContext):
-                raise TypeError(f"state must be the RolloutContext that predict() returned (or "
-                                f"None), got {type(state).__name__}")
-            state.check(n, self.config.context_length, self._context_widths())
-        context = self._context if state is None else state
-        if context is None or context.n_envs != n:
-            context = RolloutContext(n, self.config.context_length, self._context_widths(),
-                                     self.device, keep=self.context_keep)
-        if episode_start is not None:
-            context.reset(episode_starts(episode_start, n))
-        max_t = self.data_stats.max_timestep
-        if bool((context.t >= max_t).any()):
-            raise RuntimeError(
-                f"the context has run past the {max_t} timesteps the model knows; a new episode "
-                "began without notice: pass episode_start to predict() or call agent.reset()"
-            )
+        states, batched = normalised_states(self.observation_space, observation, self.state_mean,
+                                            self.state_std)
+        context = choose_context(state, self._context, len(states), self.config.context_length,
+                                 self._context_widths(), self.device, self.context_keep)
+        start_episodes(context, episode_start, self.data_stats.max_timestep)
         for net in self.networks.values():
             if net.training:  # eval() walks every module: only switch when needed
                 net.eval()

@@ -7,7 +7,7 @@ the recent steps as left-padded tensors, and each network's key/value cache.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -20,8 +20,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from hdt_agent.models import KVCache
 from hdt_agent.spaces import batch_of_one, batch_size_of, flat_dim, flatten_batch
 
-__all__ = ["RolloutContext", "as_vec_env", "check_spaces", "episode_starts",
-           "flatten_observation", "nested_dict"]
+__all__ = ["ActFunction", "RolloutContext", "as_vec_env", "check_spaces", "choose_context",
+           "env_actions", "episode_starts", "flatten_observation", "nested_dict",
+           "normalised_states", "start_episodes"]
 
 
 class RolloutContext:
@@ -106,6 +107,66 @@ class RolloutContext:
             )
 
 
+# What acts in a context: ``(context, normalised states (n, obs_dim)) -> output``, e.g. an
+# agent's ``_act``.
+ActFunction = Callable[[RolloutContext, torch.Tensor], torch.Tensor]
+
+
+def choose_context(state: Any, own: RolloutContext | None, n_envs: int, context_length: int,
+                   widths: Mapping[str, int], device: torch.device,
+                   keep: int | None) -> RolloutContext:
+    """The context a ``predict`` call of ``n_envs`` observations acts in.
+
+    :param state: the ``state`` that ``predict`` was given: ``None``, or a context that must
+        fit ``n_envs`` and the agent (``context_length`` steps of ``widths``).
+    :param own: the agent's own context, used when ``state`` is ``None``.
+    :param n_envs: the number of observations.
+    :param context_length: the agent's K.
+    :param widths: the agent's context fields and their widths.
+    :param device: where a new context's tensors live.
+    :param keep: the agent's ``context_keep``, for a new context.
+    :return: ``state`` or ``own``, or a new context where that is ``None`` or holds another
+        number of envs.
+    :raises TypeError: if ``state`` is not a :class:`RolloutContext`.
+    :raises ValueError: if ``state`` does not fit.
+    """
+    if state is not None:
+        if not isinstance(state, RolloutContext):
+            raise TypeError(f"state must be the RolloutContext that predict() returned (or "
+                            f"None), got {type(state).__name__}")
+        state.check(n_envs, context_length, widths)
+    context = own if state is None else state
+    if context is None or context.n_envs != n_envs:
+        context = RolloutContext(n_envs, context_length, widths, device, keep=keep)
+    return context
+
+
+def start_episodes(context: RolloutContext, episode_start: Any, max_timestep: int) -> None:
+    """Clear the history of the envs whose episode starts, then refuse a context that has run
+    past the timesteps the model knows (an episode that began without notice).
+
+    :param context: the context about to act.
+    :param episode_start: one flag per env, True where a new episode begins; ``None``: none.
+    :param max_timestep: the rows of the model's timestep embedding.
+    :raises RuntimeError: if an env's next timestep is ``max_timestep`` or more.
+    """
+    if episode_start is not None:
+        context.reset(episode_starts(episode_start, context.n_envs))
+    if bool((context.t >= max_timestep).any()):
+        raise RuntimeError(
+            f"the context has run past the {max_timestep} timesteps the model knows; a new "
+            "episode began without notice: pass episode_start to predict() or call agent.reset()"
+        )
+
+
+def env_actions(actions: torch.Tensor, action_space: spaces.Box, n_envs: int) -> np.ndarray:
+    """The networks' ``actions`` as the envs take them: ``(n_envs, *action_space.shape)`` of
+    the space's dtype, clipped to its bounds."""
+    actions = actions.cpu().numpy().astype(action_space.dtype)
+    actions = np.clip(actions, action_space.low, action_space.high)
+    return actions.reshape(n_envs, *action_space.shape)
+
+
 def episode_starts(episode_start: Any, n: int) -> np.ndarray:
     """``episode_start`` as ``(n,)`` bools; any other length is an error, not a reshape."""
     starts = np.asarray(episode_start)
@@ -151,6 +212,22 @@ def flatten_observation(space: spaces.Space, observation: Any) -> tuple[np.ndarr
         where = f" (env {int(np.argmin(finite))})" if batched else ""
         raise ValueError(f"observation contains NaN or inf{where}")
     return flat, batched
+
+
+def normalised_states(space: spaces.Space, observation: Any, state_mean: torch.Tensor,
+                      state_std: torch.Tensor) -> tuple[torch.Tensor, bool]:
+    """``observation`` (one or a batch, see :func:`flatten_observation`) as the ``(n, obs_dim)``
+    normalised states the networks take, on the device of ``state_mean``, and whether it was
+    a batch.
+
+    :param space: the agent's observation space.
+    :param observation: what ``predict`` was given.
+    :param state_mean: the flat observations' mean over the data.
+    :param state_std: their standard deviation (> 0).
+    """
+    flat, batched = flatten_observation(space, observation)
+    flat = torch.as_tensor(flat, device=state_mean.device)
+    return (flat - state_mean) / state_std, batched
 
 
 def as_vec_env(env: gym.Env | VecEnv) -> VecEnv:
