@@ -24,7 +24,7 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import configure_logger, get_device, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv
 
-from hdt_agent.averaging import AVERAGE_PREFIX, WeightAverage
+from hdt_agent.averaging import WeightAverage
 from hdt_agent.config import (
     AgentSpec,
     DataStats,
@@ -37,12 +37,7 @@ from hdt_agent.config import (
     make_config,
 )
 from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
-from hdt_agent.metadata import (
-    agent_metadata,
-    parse_metadata,
-    restore_torch_rng,
-    torch_rng_states,
-)
+from hdt_agent.metadata import agent_metadata, parse_metadata, restore_torch_rng, torch_rng_states
 from hdt_agent.rollout import (
     ActFunction,
     RolloutContext,
@@ -54,9 +49,9 @@ from hdt_agent.rollout import (
     start_episodes,
 )
 from hdt_agent.save_format import (
-    AgentFileError,
     check_weights,
     load_states,
+    network_layout,
     read_agent_file,
     write_agent_file,
 )
@@ -183,18 +178,6 @@ class OfflineAgent(abc.ABC):
     def _saved_networks(self) -> dict[str, torch.nn.Module]:
         """The networks a file holds: the trained ones and their averages."""
         return {**self.networks, **(self.average.saved() if self.average else {})}
-
-    def _network_layout(self) -> dict[str, dict[str, tuple[tuple[int, ...], torch.dtype]]]:
-        """Per network, per tensor, the ``(shape, dtype)`` that :meth:`_build_networks` makes,
-        found on the meta device: no memory is allocated, whatever sizes the config asks for."""
-        with torch.device("meta"):
-            networks = self._build_networks()
-        layout = {name: {key: (tuple(value.shape), value.dtype)
-                         for key, value in net.state_dict().items()}
-                  for name, net in networks.items()}
-        if self.config.ema_decay:
-            layout.update({AVERAGE_PREFIX + name: tensors for name, tensors in layout.items()})
-        return layout
 
     # ------------------------------------------------------------------ for subclasses
 
@@ -497,11 +480,7 @@ class OfflineAgent(abc.ABC):
         agent = cls.__new__(cls)
         agent._setup(saved.config, saved.spec, device, kwargs.get("verbose", 0),
                      kwargs.get("tensorboard_log"), context_keep, build_networks=False)
-        try:
-            layout = agent._network_layout()
-        except (ValueError, TypeError, RuntimeError, IndexError, KeyError) as error:
-            raise AgentFileError(f"{path}: the metadata describes a model that cannot be built "
-                                 f"({type(error).__name__}: {error})") from None
+        layout = network_layout(path, agent._build_networks, bool(saved.config.ema_decay))
         check_weights(path, layout, weights)
         agent._setup_networks()
         load_states(path, agent._saved_networks(), agent.optimizers, weights, optim_tensors,

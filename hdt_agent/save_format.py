@@ -24,7 +24,7 @@ import os
 import secrets
 import zipfile
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,8 +33,11 @@ from safetensors import SafetensorError
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
+from hdt_agent.averaging import AVERAGE_PREFIX
+
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "AgentFileError", "write_agent_file", "optimizer_state",
-           "read_agent_file", "zip_path", "check_weights", "check_optimizer", "load_states"]
+           "read_agent_file", "zip_path", "network_layout", "check_weights", "check_optimizer",
+           "load_states"]
 
 FORMAT_NAME = "hdt-agent"
 FORMAT_VERSION = 1
@@ -224,6 +227,35 @@ def _tensor_problem(key: str, value: torch.Tensor, shape: Sequence[int] | None,
     if value.is_floating_point() and not bool(torch.isfinite(value).all()):
         return f"{key} contains NaN or inf"
     return None
+
+
+def network_layout(
+    path: str | Path,
+    build_networks: Callable[[], Mapping[str, torch.nn.Module]],
+    averaged: bool,
+) -> dict[str, dict[str, tuple[tuple[int, ...], torch.dtype]]]:
+    """Per network, per tensor, the ``(shape, dtype)`` of the model a file's metadata describes,
+    for :func:`check_weights`. The networks are built on the meta device: no memory is
+    allocated, whatever sizes the metadata asks for.
+
+    :param path: the file (for the message).
+    :param build_networks: makes the networks by name, as the agent does.
+    :param averaged: the file holds each network's weight average too
+        (:mod:`hdt_agent.averaging`).
+    :raises AgentFileError: if the networks cannot be built.
+    """
+    try:
+        with torch.device("meta"):
+            networks = build_networks()
+    except (ValueError, TypeError, RuntimeError, IndexError, KeyError) as error:
+        raise AgentFileError(f"{path}: the metadata describes a model that cannot be built "
+                             f"({type(error).__name__}: {error})") from None
+    layout = {name: {key: (tuple(value.shape), value.dtype)
+                     for key, value in net.state_dict().items()}
+              for name, net in networks.items()}
+    if averaged:
+        layout.update({AVERAGE_PREFIX + name: tensors for name, tensors in layout.items()})
+    return layout
 
 
 def check_weights(
