@@ -190,15 +190,6 @@ class OfflineAgent(abc.ABC):
         """The agent's networks by name, each with its own optimizer (read the spec's fields
         and ``self.config``)."""
 
-    def _action_bounds(self) -> dict[str, torch.Tensor | None]:
-        """``out_low`` / ``out_high`` for a policy network: the action space's bounds, or
-        ``None`` for both when any is infinite (see :func:`hdt_agent.models.register_bounds`)."""
-        low, high = self.action_space.low.reshape(-1), self.action_space.high.reshape(-1)
-        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
-            return {"out_low": None, "out_high": None}
-        return {"out_low": torch.as_tensor(low, dtype=torch.float32),
-                "out_high": torch.as_tensor(high, dtype=torch.float32)}
-
     def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
         """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
         return None

@@ -35,6 +35,7 @@ from hdt_agent.data import Batch, TrajectoryDataset
 from hdt_agent.models import TokenSequenceModel
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
+from hdt_agent.spaces import action_bounds
 
 __all__ = ["HDTConfig", "HDTAgent"]
 
@@ -120,7 +121,7 @@ class HDTAgent(SequenceAgent):
             "high_level": TokenSequenceModel(
                 {"state": obs_dim, "subgoal": goal_dim}, "state", goal_dim, trunk),
             "low_level": TokenSequenceModel(low_tokens, "state", act_dim, trunk,
-                                            **self._action_bounds()),
+                                            **action_bounds(self.action_space)),
         }
 
     def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Observation and action spaces: batched flattening and a JSON form that needs no pickle.
+"""Observation and action spaces: batched flattening, a JSON form that needs no pickle, and
+the action bounds a policy squashes into.
 
 The transformers see every observation as one float32 vector. :func:`flatten_batch` flattens a
 batch of Box or (nested) Dict observations exactly as :func:`gymnasium.spaces.flatten` flattens
@@ -11,10 +12,11 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import torch
 from gymnasium import spaces
 
 __all__ = ["flatten_batch", "flat_dim", "flat_column_names", "batch_size_of", "space_to_json",
-           "space_from_json", "batch_of_one", "first_of_batch"]
+           "space_from_json", "batch_of_one", "first_of_batch", "action_bounds"]
 
 
 def _check_supported(space: spaces.Space) -> None:
@@ -200,3 +202,17 @@ def first_of_batch(space: spaces.Space, observations: Any) -> Any:
     if isinstance(space, spaces.Dict):
         return {k: first_of_batch(child, observations[k]) for k, child in space.spaces.items()}
     return observations[0]
+
+
+def action_bounds(space: spaces.Box) -> dict[str, torch.Tensor | None]:
+    """``out_low`` / ``out_high`` for a policy network: the flat bounds of the action ``space``
+    as float32 tensors, or ``None`` for both when any is infinite (nothing to squash into; see
+    :func:`hdt_agent.models.register_bounds`).
+
+    :param space: the agent's action space.
+    """
+    low, high = space.low.reshape(-1), space.high.reshape(-1)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        return {"out_low": None, "out_high": None}
+    return {"out_low": torch.as_tensor(low, dtype=torch.float32),
+            "out_high": torch.as_tensor(high, dtype=torch.float32)}

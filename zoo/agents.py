@@ -20,6 +20,7 @@ from hdt_agent.data import Batch
 from hdt_agent.models import TokenSequenceModel, masked_mse, register_bounds, squash_to_bounds
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
+from hdt_agent.spaces import action_bounds
 
 __all__ = ["DTConfig", "DTAgent", "BCConfig", "BCAgent"]
 
@@ -62,7 +63,7 @@ class DTAgent(SequenceAgent):
         widths = self._context_widths()
         return {"policy": TokenSequenceModel(self._policy_tokens(widths), "state",
                                              widths["action"], self._trunk_config(),
-                                             **self._action_bounds())}
+                                             **action_bounds(self.action_space))}
 
     def _level_batches(self, batch: Batch, training: bool = True) -> dict[str, LevelBatch]:
         inputs = {"rtg": batch.returns_to_go, "state": batch.states,
@@ -126,7 +127,7 @@ class BCAgent(OfflineAgent):
         return {"policy": BCPolicy(int(self.state_mean.shape[0]),
                                    int(np.prod(self.action_space.shape)),
                                    self.config.hidden_size, self.config.dropout,
-                                   **self._action_bounds())}
+                                   **action_bounds(self.action_space))}
 
     def _train_step(self, batch: Batch) -> dict[str, float]:
         predicted = self.networks["policy"](batch.states)
