@@ -107,7 +107,7 @@ class OfflineAgent(abc.ABC):
         spec = AgentSpec(data.observation_space, data.action_space, data.state_mean,
                          data.state_std, data_stats, seed)
         self._setup(config, spec, device, verbose, tensorboard_log, context_keep)
-        self.env = None if env is None else self._wrap_env(env)
+        self.env = None if env is None else self.wrap_env(env)
         self.set_dataset(data)
 
     @classmethod
@@ -215,22 +215,19 @@ class OfflineAgent(abc.ABC):
 
     # ------------------------------------------------------------------ env and data
 
-    def _wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
-        env = as_vec_env(env)
-        check_spaces(self.spec, env.observation_space, env.action_space, "the env")
-        return env
-
     def wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
         """``env`` as the VecEnv this agent evaluates on (spaces checked; a return-conditioned
         agent can read its rewards), e.g. for ``EvalCallback``; ``get_env()`` is one already.
 
         :param env: a ``gym.Env`` or a ``VecEnv`` with the agent's spaces.
         """
-        return self._wrap_env(env)
+        env = as_vec_env(env)
+        check_spaces(self.spec, env.observation_space, env.action_space, "the env")
+        return env
 
     def set_env(self, env: gym.Env | VecEnv) -> None:
         """Use ``env`` (checked against the agent's spaces) for evaluation and callbacks."""
-        self.env = self._wrap_env(env)
+        self.env = self.wrap_env(env)
 
     def get_env(self) -> VecEnv | None:
         """The evaluation env as a VecEnv, or ``None`` when the agent has none."""

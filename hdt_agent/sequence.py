@@ -116,8 +116,10 @@ class SequenceAgent(OfflineAgent):
         return dataclasses.replace(stats, **return_stats(config.target_return, config.rtg_scale,
                                                          stats.max_return))
 
-    def _wrap_env(self, env: Any) -> VecEnv:
-        wrapped = super()._wrap_env(env)
+    def wrap_env(self, env: Any) -> VecEnv:
+        """As :meth:`OfflineAgent.wrap_env`; the VecEnv also keeps its last rewards for
+        :meth:`predict`."""
+        wrapped = super().wrap_env(env)
         if not isinstance(wrapped, RewardMemory):
             wrapped = RewardMemory(wrapped)
         self._reward_memories.add(wrapped)
