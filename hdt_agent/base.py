@@ -107,6 +107,7 @@ class OfflineAgent(abc.ABC):
         spec = AgentSpec(data.observation_space, data.action_space, data.state_mean,
                          data.state_std, data_stats, seed)
         self._setup(config, spec, device, verbose, tensorboard_log, context_keep)
+        self._setup_networks()
         self.env = None if env is None else self.wrap_env(env)
         self.set_dataset(data)
 
@@ -120,11 +121,10 @@ class OfflineAgent(abc.ABC):
         return cls(dataset_id, **kwargs)
 
     def _setup(self, config: Any, spec: AgentSpec, device: torch.device | str, verbose: int,
-               tensorboard_log: str | None, context_keep: int | None,
-               build_networks: bool = True) -> None:
-        """The one construction path of ``__init__`` and :meth:`load`: everything but the env
-        and the dataset; :meth:`load` checks the file's tensors against the networks' layout
-        before it builds them (``build_networks=False``)."""
+               tensorboard_log: str | None, context_keep: int | None) -> None:
+        """The one construction path of ``__init__`` and :meth:`load`: everything but the
+        networks, the env and the dataset; :meth:`load` checks the file's tensors against the
+        networks' layout before it builds them (:meth:`_setup_networks`)."""
         self.config = config
         self.spec = spec
         self.context_keep = context_keep
@@ -153,8 +153,6 @@ class OfflineAgent(abc.ABC):
         self.state_mean = torch.as_tensor(spec.state_mean, dtype=torch.float32,
                                           device=self.device)
         self.state_std = torch.as_tensor(spec.state_std, dtype=torch.float32, device=self.device)
-        if build_networks:
-            self._setup_networks()
 
     def _setup_networks(self) -> None:
         self.networks: dict[str, torch.nn.Module] = self._build_networks()
@@ -467,7 +465,7 @@ class OfflineAgent(abc.ABC):
             context_keep = check_context_keep(kwargs["context_keep"], saved.config.context_length)
         agent = cls.__new__(cls)
         agent._setup(saved.config, saved.spec, device, kwargs.get("verbose", 0),
-                     kwargs.get("tensorboard_log"), context_keep, build_networks=False)
+                     kwargs.get("tensorboard_log"), context_keep)
         layout = network_layout(path, agent._build_networks, bool(saved.config.ema_decay))
         check_weights(path, layout, weights)
         agent._setup_networks()
