@@ -236,7 +236,8 @@ def test_bad_hyperparameters_and_datasets(umaze_dataset):
         HDTAgent(umaze_dataset, lr=1e-3)
     with pytest.raises(TypeError, match="cannot train from int"):
         HDTAgent(3)
-    with pytest.raises(FileNotFoundError, match="python -m hdt_agent.zoo datasets make"):
+    with pytest.raises(FileNotFoundError, match="'D4RL/pointmaze/umaze-v2' is not on disk.*"
+                                                "MINARI_DATASETS_PATH"):
         HDTAgent.from_minari("D4RL/pointmaze/umaze-v2")
 
 

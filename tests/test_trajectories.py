@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gymnasium import spaces
+from minari.storage.datasets_root_dir import get_dataset_path
 
 from hdt_agent.data import TrajectoryDataset, load_minari_dataset
 from hdt_agent.spaces import batch_size_of, flatten_batch, space_from_json, space_to_json
@@ -46,7 +47,9 @@ def test_missing_minari_id_says_what_to_do():
     message = str(error.value)
     assert "D4RL/pointmaze/medium-v2" in message
     assert "never downloads" in message
-    assert "python -m hdt_agent.zoo datasets make" in message
+    # Where it looked and how Minari finds its root; the zoo adds its own command, not the core.
+    assert str(get_dataset_path()) in message and "MINARI_DATASETS_PATH" in message
+    assert "hdt_agent.zoo" not in message
 
 
 def test_nested_dict_flattening_matches_gymnasium():

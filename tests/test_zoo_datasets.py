@@ -24,6 +24,7 @@ from hdt_agent.zoo.datasets import (
     DATASETS,
     DatasetRecipe,
     dataset_exists,
+    load_dataset,
     make_command,
     make_dataset,
     resolve_dataset_id,
@@ -275,6 +276,23 @@ def test_aliases_resolve_and_are_listed(capsys, monkeypatch):
     assert all(alias in out for alias in ALIASES)
     with pytest.raises(SystemExit, match="unknown zoo dataset"):
         zoo_main(["datasets", "make", "pointmaze-nowhere"])
+
+
+def test_a_missing_dataset_names_the_zoo_command_that_makes_it(monkeypatch, tmp_path):
+    # The library's message knows Minari only; the zoo's loader adds its own command.
+    dataset_id = "hdt/test/missing-v0"
+    monkeypatch.setitem(DATASETS, dataset_id, tiny_recipe())
+    with pytest.raises(FileNotFoundError) as error:
+        load_dataset(dataset_id)
+    message = str(error.value)
+    assert f"{dataset_id!r} is not on disk" in message and "MINARI_DATASETS_PATH" in message
+    assert message.endswith(f"Make it with `python -m hdt_agent.zoo datasets make {dataset_id}`.")
+    # A dataset the zoo cannot make, through the command line: the zoo's own datasets instead.
+    with pytest.raises(FileNotFoundError, match="'D4RL/pointmaze/medium-v2' is not on disk.*"
+                                                "`python -m hdt_agent.zoo datasets make "
+                                                "pointmaze-medium`"):
+        zoo_main(["train", "--algo", "bc", "--dataset", "D4RL/pointmaze/medium-v2",
+                  "--root", str(tmp_path)])
 
 
 # ------------------------------------------------------------------ official ids on disk

@@ -25,13 +25,14 @@ from typing import Any
 import numpy as np
 from hdt_agent.zoo.agents import BCAgent, DTAgent
 from hdt_agent.zoo.config import load_budget, load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.datasets import load_dataset
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from hdt_agent import HDTAgent, OfflineAgent, load_minari_dataset
+from hdt_agent import HDTAgent, OfflineAgent
 
 __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "summarize",
            "run_dir"]
@@ -280,7 +281,7 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         {"spec": dataclasses.asdict(spec), "hyperparameters": table, "total_steps": total,
          "eval_freq": eval_freq, "eval_episodes": episodes}, indent=2))
 
-    dataset = load_minari_dataset(spec.dataset)
+    dataset = load_dataset(spec.dataset)
     latest = _latest_checkpoint(folder / "checkpoints")
     if latest is None:
         agent = agent_class(dataset, seed=spec.seed, verbose=verbose, **table)
@@ -327,7 +328,7 @@ def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
     folder = Path(folder)
     spec = json.loads((folder / "config.json").read_text())["spec"]
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip")
-    env = _eval_env(load_minari_dataset(spec["dataset"]), n_envs, agent)
+    env = _eval_env(load_dataset(spec["dataset"]), n_envs, agent)
     env.seed(seed)
     mean, std = evaluate_policy(agent, env, n_eval_episodes=n_episodes)
     return float(mean), float(std)

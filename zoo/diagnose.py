@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hdt_agent.zoo.datasets import load_dataset
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from hdt_agent import load_minari_dataset
 from hdt_agent.diagnostics import OracleSubgoalPolicy, input_reliance, timestep_coverage
 
 __all__ = ["diagnose_run", "maze_oracles", "format_report", "plot_maze_rollout"]
@@ -129,7 +129,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
         raise FileNotFoundError(f"{folder} holds no final_model.zip: train it first "
                                 "(python -m hdt_agent.zoo train ...)")
     spec = json.loads((folder / "config.json").read_text())["spec"]
-    dataset = load_minari_dataset(spec["dataset"])
+    dataset = load_dataset(spec["dataset"])
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip", dataset=dataset)
     env = _eval_env(dataset, n_envs, agent)
     episode_length = env.get_attr("spec")[0].max_episode_steps

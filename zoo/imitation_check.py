@@ -21,12 +21,13 @@ import torch
 from gymnasium.wrappers import FlattenObservation
 from hdt_agent.zoo.agents import BCAgent
 from hdt_agent.zoo.config import load_budget, load_hyperparameters
+from hdt_agent.zoo.datasets import load_dataset
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from hdt_agent import TrajectoryDataset, load_minari_dataset
+from hdt_agent import TrajectoryDataset
 
 __all__ = ["imitation_transitions", "train_imitation_bc", "compare_bc"]
 
@@ -79,7 +80,7 @@ def compare_bc(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
 
     table = {**load_hyperparameters("bc", dataset), **hyperparameters}
     steps = steps or load_budget("bc", dataset).get("total_steps", 10_000)
-    source = load_minari_dataset(dataset)
+    source = load_dataset(dataset)
     ours = BCAgent(source, seed=seed, device="cpu", **table)
     ours.learn(steps)
     torch.manual_seed(seed)

@@ -24,9 +24,8 @@ from hdt_agent.data.cache import ARRAYS, cache_folder, read_cached, write_cached
 from hdt_agent.spaces import flat_column_names, flat_dim, flatten_batch
 from hdt_agent.subgoals import label_subgoals, resolve_selector
 
-__all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset", "ZOO_MAKE_HINT"]
+__all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset"]
 
-ZOO_MAKE_HINT = "python -m hdt_agent.zoo datasets make pointmaze-medium"
 _NORM_EPS = 1e-6
 
 
@@ -44,8 +43,8 @@ def load_minari_dataset(dataset_id: str):
     """Load a Minari dataset that is on disk, with an offline-friendly error when it is not.
 
     :param dataset_id: e.g. ``"hdt/pointmaze/medium-v0"`` or ``"D4RL/pointmaze/medium-v2"``.
-    :raises FileNotFoundError: naming the id, the Minari root searched, and the zoo command that
-        makes a local equivalent.
+    :raises FileNotFoundError: naming the id, the Minari root searched, how Minari finds its
+        root, and the datasets that are there.
     """
     import minari
     from minari.storage.datasets_root_dir import get_dataset_path
@@ -56,9 +55,10 @@ def load_minari_dataset(dataset_id: str):
         local = sorted(minari.list_local_datasets())
         raise FileNotFoundError(
             f"Minari dataset {dataset_id!r} is not on disk (looked in {get_dataset_path()}). "
-            "hdt-agent never downloads datasets, and this machine may have no internet: make a "
-            f"local one with `{ZOO_MAKE_HINT}` (`python -m hdt_agent.zoo datasets list` shows "
-            f"them all), or copy the dataset into that folder. Local datasets: {local or 'none'}."
+            "hdt-agent never downloads datasets, and this machine may have no internet: copy "
+            "the dataset into that folder, or set MINARI_DATASETS_PATH to the folder that holds "
+            "it (Minari reads datasets from MINARI_DATASETS_PATH, else ~/.minari/datasets). "
+            f"Local datasets: {local or 'none'}."
         ) from None
 
 

@@ -22,8 +22,10 @@ from hdt_agent.zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, r
 from hdt_agent.zoo.envs import MAZE2D, d4rl_env_id
 from minari.storage.datasets_root_dir import get_dataset_path
 
-__all__ = ["ALIASES", "DATASETS", "DatasetRecipe", "dataset_exists", "make_command",
-           "make_dataset", "resolve_dataset_id"]
+from hdt_agent.data import load_minari_dataset
+
+__all__ = ["ALIASES", "DATASETS", "DatasetRecipe", "dataset_exists", "load_dataset",
+           "make_command", "make_dataset", "resolve_dataset_id"]
 
 def _pointmaze_goal_recipe(maze: str, steps: int) -> DatasetRecipe:
     def make(dataset_id: str, n_steps: int, seed: int) -> minari.MinariDataset:
@@ -109,6 +111,26 @@ def dataset_exists(dataset_id: str) -> bool:
     :param dataset_id: a dataset id or alias.
     """
     return (get_dataset_path(resolve_dataset_id(dataset_id)) / "data" / "metadata.json").exists()
+
+
+def load_dataset(dataset_id: str) -> minari.MinariDataset:
+    """The local Minari dataset ``dataset_id``, as :func:`hdt_agent.load_minari_dataset` loads
+    it; when it is not on disk, the error also says how the zoo makes it.
+
+    :param dataset_id: a Minari dataset id, e.g. ``"hdt/pointmaze/medium-v0"``.
+    :raises FileNotFoundError: the library's message, then the zoo command that makes this
+        dataset (or, for one the zoo cannot make, a local one of its own).
+    """
+    try:
+        return load_minari_dataset(dataset_id)
+    except FileNotFoundError as error:
+        if dataset_id in DATASETS:
+            hint = f"Make it with `python -m hdt_agent.zoo datasets make {dataset_id}`."
+        else:
+            hint = ("The zoo makes local datasets of its own, e.g. `python -m hdt_agent.zoo "
+                    "datasets make pointmaze-medium` (`python -m hdt_agent.zoo datasets list` "
+                    "shows them all).")
+        raise FileNotFoundError(f"{error} {hint}") from None
 
 
 @contextmanager
