@@ -296,20 +296,12 @@ class OfflineAgent(abc.ABC):
         :param progress_bar: show a tqdm/rich progress bar.
         :return: the agent itself.
 
-        **Resuming and determinism.** A file saved at step N (by :meth:`save` or SB3's
-        ``CheckpointCallback``) holds the weights, the optimizer state, the warm-up position,
-        the window sampler's RNG state and torch's RNG state (dropout). ``load(path,
-        dataset=same_data)`` followed by ``learn(M, reset_num_timesteps=False)`` continues that
-        run: on CPU the weights after N + M steps are bit-identical to those of one
-        uninterrupted run of N + M steps with the same seed (same torch version and thread
-        count). Likewise the same seed and data give bit-identical weights, and so the same
-        evaluation returns on a seeded env. On CUDA the RNG states are saved and restored too,
-        but some GPU kernels are not deterministic by default (the backward passes of the
-        timestep embedding and of attention, cuBLAS), so runs agree closely but not bit for
-        bit; ``torch.use_deterministic_algorithms(True)`` with
-        ``CUBLAS_WORKSPACE_CONFIG=:4096:8`` is PyTorch's way to make them repeatable on one
-        GPU model, at some speed cost. Results never match bit for bit across CPU and GPU, GPU
-        models, or torch versions.
+        **Resuming and determinism.** A saved file holds the weights, the optimizer state, the
+        warm-up position and the RNG states of the sampler and of torch, so ``load(path,
+        dataset=same_data)`` then ``learn(M, reset_num_timesteps=False)`` gives on CPU the
+        weights of one uninterrupted run, bit for bit (same seed, torch version and thread
+        count). On CUDA some kernels are not deterministic by default: runs agree closely, not
+        bit for bit (README, "Safety").
         """
         total_timesteps = check_gradient_steps(total_timesteps)
         if self.sampler is None:
