@@ -49,9 +49,9 @@ class TrunkConfig:
 def gpt_init(module: nn.Module) -> None:
     """GPT-2's initialisation, for ``module.apply``: linear weights and embeddings from
     N(0, 0.02), biases 0 (layer norms keep 1 and 0). d3rlpy's and HuggingFace's decision
-    transformers start their trunks and timestep embeddings so; torch's defaults (a timestep
-    embedding from N(0, 1), larger than the state's token) left our DT at the data's average
-    return on Hopper (``benchmarks/dt_parity.py``)."""
+    transformers start their trunks and timestep embeddings so; with torch's defaults (a
+    timestep embedding from N(0, 1), larger than the state's token) our DT took more than
+    1,200 steps to leave the data's average return on Hopper (``benchmarks/dt_parity.py``)."""
     if isinstance(module, nn.Linear):
         nn.init.normal_(module.weight, std=0.02)
         if module.bias is not None:
