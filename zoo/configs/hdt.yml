@@ -38,7 +38,7 @@ hdt/pointmaze/umaze-goal-v0:
 # thread), not the paper's 100k steps. Every option below is measured on
 # hdt/pointmaze/medium-v0 in zoo/results/hierarchy/ (5k steps, seed 0, 50 episodes: the
 # paper's HDT 2.6, this entry 109.0; 20k steps, 3 seeds: 13.3 for the paper's, seed 0, and
-# 159.4 +- 19.7 for this entry, the best of 20 evaluations).
+# 189.2 +- 19.3 for this entry, the best of 20 evaluations, zoo/results/RESULTS.md).
 hdt/pointmaze/umaze-v0: &hdt_maze
   # Half-width model, 2 layers, and a 10x larger learning rate with a short warm-up: a
   # short budget never leaves a 10k-step warm-up at 1e-4.
@@ -54,8 +54,8 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   # Where no reward lies ahead, the label is the state 25 steps on (not the episode's final
   # state, the planner's target): the low level then leans on its sub-goal (its loss rises
   # 4.9x with the sub-goal shuffled, against 1.7-2.0x), and the return rises a little
-  # (Medium, 20k steps, 3 seeds: best 187.2 against 158.5, mean of the 20 evaluations 112.2
-  # against 100.0; zoo/results/hierarchy/).
+  # (Medium, 20k steps, 3 seeds, torch's initialisation: best 187.2 against 158.5, mean of
+  # the 20 evaluations 112.2 against 100.0; zoo/results/hierarchy/h25/).
   subgoal_options: {fallback: 25}
   # Past actions kept, the low level copies them: driven by the goal as its sub-goal it
   # returns 23.2 with them, 56.0 without (5k steps, 10 episodes).
