@@ -39,11 +39,12 @@ import torch
 import torch.nn.functional as F
 from hdt_agent.zoo.agents import DTAgent
 from hdt_agent.zoo.config import load_hyperparameters
-from hdt_agent.zoo.dt_check import play_episodes
+from hdt_agent.zoo.datasets import load_dataset
+from hdt_agent.zoo.dt_check import agent_policy, play_episodes
 from torch import nn
 
-from hdt_agent import load_minari_dataset, sequence
 from hdt_agent import models as trunk
+from hdt_agent import sequence
 
 
 def _torch_init(agent: DTAgent) -> None:
@@ -53,24 +54,22 @@ def _torch_init(agent: DTAgent) -> None:
 
 
 def _timestep_init(agent: DTAgent) -> None:
-    nn.init.normal_(agent.networks["policy"].embed_timestep.weight, std=0.02)
+    trunk.gpt_init(agent.networks["policy"].embed_timestep)
 
 
+# Module by module in ``modules()`` order (``apply`` visits them in another order, which would
+# draw other weights than the recorded runs).
 def _gpt_init(agent: DTAgent) -> None:
     for module in agent.networks["policy"].modules():
-        if isinstance(module, (nn.Linear, nn.Embedding)):
-            nn.init.normal_(module.weight, std=0.02)
-        if isinstance(module, nn.Linear) and module.bias is not None:
-            nn.init.zeros_(module.bias)
+        trunk.gpt_init(module)
 
 
 def _d3rlpy_init(agent: DTAgent) -> None:
     policy = agent.networks["policy"]
     for module in policy.trunk.modules():
         if isinstance(module, nn.Linear):
-            nn.init.normal_(module.weight, std=0.02)
-            nn.init.zeros_(module.bias)
-    nn.init.normal_(policy.embed_timestep.weight, std=0.02)
+            trunk.gpt_init(module)
+    trunk.gpt_init(policy.embed_timestep)
 
 
 def _sum_loss(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -106,20 +105,14 @@ def run(variant: str, dataset: str, steps: int, seed: int, episodes: int) -> lis
     if "sum-loss" in names:
         sequence.masked_mse = _sum_loss
     try:
-        source = load_minari_dataset(dataset)
+        source = load_dataset(dataset)
         agent = DTAgent(source, seed=seed, device="cpu", **load_hyperparameters("dt", dataset))
         for name in names:
             if VARIANTS[name] is not None:
                 VARIANTS[name](agent)
         agent.learn(steps)
-
-        def policy() -> Callable:
-            agent.reset()
-            return lambda obs, reward, first: agent.predict(
-                obs, episode_start=np.array([first]), reward=reward)[0]
-
-        return play_episodes(policy, source.recover_environment(eval_env=True), episodes,
-                             seed * 1000)
+        return play_episodes(lambda: agent_policy(agent), source.recover_environment(
+            eval_env=True), episodes, seed * 1000)
     finally:
         trunk.MLP.forward, sequence.masked_mse = gelu_forward, mean_loss
 

@@ -23,11 +23,12 @@ from typing import Any
 import numpy as np
 from hdt_agent.zoo.agents import DTAgent
 from hdt_agent.zoo.config import load_budget, load_hyperparameters
+from hdt_agent.zoo.datasets import load_dataset
 
-from hdt_agent import TrajectoryDataset, load_minari_dataset
+from hdt_agent import TrajectoryDataset
 from hdt_agent.rollout import flatten_observation
 
-__all__ = ["d3rlpy_dataset", "train_d3rlpy_dt", "play_episodes", "compare_dt"]
+__all__ = ["d3rlpy_dataset", "train_d3rlpy_dt", "play_episodes", "agent_policy", "compare_dt"]
 
 Policy = Callable[[np.ndarray, float, bool], np.ndarray]
 
@@ -47,7 +48,7 @@ def d3rlpy_dataset(data: TrajectoryDataset) -> Any:
     episode that ends neither terminated nor truncated counts as truncated."""
     d3rlpy = _d3rlpy()
     ends = np.zeros(len(data), dtype=bool)
-    ends[np.cumsum(data.episode_lengths) - 1] = True
+    ends[data.step_starts[1:] - 1] = True
     timeouts = (data.truncations | ends) & ~data.terminations
     return d3rlpy.dataset.MDPDataset(
         observations=data.observations[data.observation_rows()], actions=data.actions,
@@ -100,6 +101,14 @@ def play_episodes(make_policy: Callable[[], Policy], env: Any, episodes: int,
     return returns
 
 
+def agent_policy(agent: DTAgent) -> Policy:
+    """``agent`` as a :func:`play_episodes` policy: its own context cleared, each reward
+    handed to ``predict`` for the returns-to-go."""
+    agent.reset()
+    return lambda obs, reward, first: agent.predict(
+        obs, episode_start=np.array([first]), reward=reward)[0]
+
+
 def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: int = 5,
                **hyperparameters: Any) -> dict[str, Any]:
     """Train our DT and d3rlpy's on ``dataset`` with the zoo's DT config; play both on the
@@ -116,19 +125,15 @@ def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
     _d3rlpy()
     table = {**load_hyperparameters("dt", dataset), **hyperparameters}
     steps = steps or load_budget("dt", dataset).get("total_steps", 10_000)
-    source = load_minari_dataset(dataset)
+    source = load_dataset(dataset)
     ours = DTAgent(source, seed=seed, device="cpu", **table)
     ours.learn(steps)
     env = source.recover_environment(eval_env=True)
-    horizon = env.spec.max_episode_steps or int(ours.dataset.episode_lengths.max())
+    # d3rlpy's timestep embedding covers the eval episode and every training one.
+    max_timestep = max(env.spec.max_episode_steps or 0, int(ours.dataset.episode_lengths.max()))
     theirs = train_d3rlpy_dt(ours.dataset, steps, ours.config, ours.data_stats.rtg_scale,
-                             max(horizon, int(ours.dataset.episode_lengths.max())), seed)
+                             max_timestep, seed)
     target = ours.data_stats.target_return
-
-    def ours_policy() -> Policy:
-        ours.reset()
-        return lambda obs, reward, first: ours.predict(
-            obs, episode_start=np.array([first]), reward=reward)[0]
 
     def theirs_policy() -> Policy:
         wrapper = theirs.as_stateful_wrapper(target_return=target)
@@ -136,6 +141,6 @@ def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
         return lambda obs, reward, first: wrapper.predict(
             flatten_observation(ours.observation_space, obs)[0][0], reward)
 
-    return {"ours": play_episodes(ours_policy, env, episodes, seed * 1000),
+    return {"ours": play_episodes(lambda: agent_policy(ours), env, episodes, seed * 1000),
             "d3rlpy": play_episodes(theirs_policy, env, episodes, seed * 1000),
             "config": dataclasses.asdict(ours.config)}
