@@ -58,12 +58,12 @@ def _datasets_make(args: argparse.Namespace) -> None:
 
 
 def _datasets_info(args: argparse.Namespace) -> None:
-    from hdt_agent.zoo.datasets import resolve_dataset_id
+    from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
 
-    from hdt_agent.data import TrajectoryDataset, load_minari_dataset
+    from hdt_agent.data import TrajectoryDataset
 
     dataset_id = resolve_dataset_id(args.name)
-    dataset = load_minari_dataset(dataset_id)
+    dataset = load_dataset(dataset_id)
     returns = TrajectoryDataset.from_minari(dataset).episode_returns()  # cached after once
     meta = dataset.storage.metadata
     print(f"{dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps, "
