@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from hdt_agent.zoo.benchmark import evaluate_agent, evaluation_env
 from hdt_agent.zoo.datasets.pointmaze import make_env
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -98,6 +99,24 @@ def test_evaluate_policy_matches_hand_loop_and_envs_stay_isolated(trained):
     for i in range(n_envs):
         single = hand_loop(trained, SEED + i, per_env)[1][:150]
         np.testing.assert_allclose(np.array(batched[i])[: len(single)], single, atol=1e-4)
+
+
+def test_one_env_per_episode_with_cached_acting_equals_playing_each_alone(trained,
+                                                                         umaze_dataset):
+    """The benchmark's evaluation: every episode at once, episode i reset with seed + i, acting
+    with context_keep = K/2, gives the episodes each plays alone on one env seeded so."""
+    keep, n = trained.config.context_length // 2, 6
+    returns, lengths = evaluate_agent(trained, evaluation_env(umaze_dataset, n, trained), n,
+                                      SEED, context_keep=keep)
+    alone = [evaluate_agent(trained, evaluation_env(umaze_dataset, 1, trained), 1, SEED + i,
+                            context_keep=keep) for i in range(n)]
+    assert sorted(zip(lengths, returns, strict=True)) == sorted(
+        (length[0], ret[0]) for ret, length in alone)
+    assert len(set(lengths)) > 1  # episodes of different lengths: the envs really differ
+    assert trained.context_keep is None  # the agent's own acting is left as it was
+    with pytest.raises(ValueError, match="context_keep"):
+        evaluate_agent(trained, evaluation_env(umaze_dataset, 1, trained), 1, SEED,
+                       context_keep=trained.config.context_length + 1)
 
 
 def test_save_load_gives_identical_predictions(trained, tmp_path):

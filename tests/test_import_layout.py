@@ -10,6 +10,8 @@ functions too); imports at module level make the graph in which no package may h
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -118,3 +120,16 @@ def test_the_checks_catch_a_cycle_and_an_upward_import(tmp_path):
     base.write_text("import hdt_agent\n\n\ndef f():\n    from hdt_agent.zoo import cli\n")
     assert find_cycle(tmp_path) == ["hdt_agent", "hdt_agent.base", "hdt_agent"]
     assert upward_imports(base, tmp_path) == ["hdt_agent.zoo", "hdt_agent.zoo.cli"]
+
+
+def test_importing_the_library_leaves_the_zoo_and_heavy_packages_unloaded():
+    """``import hdt_agent`` (what every user pays) loads neither the zoo nor the packages only
+    some jobs need: Minari (read lazily by ``from_minari``), gymnasium-robotics, MuJoCo and
+    matplotlib."""
+    unwanted = ("hdt_agent.zoo", "hdt_agent.wrappers", "minari", "gymnasium_robotics", "mujoco",
+                "matplotlib")
+    code = ("import sys, hdt_agent; "
+            f"print(' '.join(m for m in {unwanted!r} if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True).stdout.split()
+    assert loaded == []

@@ -10,7 +10,10 @@ Each (algorithm, dataset, seed) run lives in ``logs/ALGO/DATASET_seedN/``::
     result.json         best and final evaluation; its presence marks the run finished
 
 A rerun skips finished runs and continues interrupted ones from their latest checkpoint.
-Evaluations use SB3's ``evaluate_policy`` on a seeded VecEnv of the dataset's eval env.
+Evaluations use SB3's ``evaluate_policy`` on a seeded VecEnv of the dataset's eval env with one
+env per episode (episode ``i`` resets with ``seed + i``, as if played alone), the agent acting
+with a cached context that restarts from its last half (a config entry's ``eval_context_keep``
+sets it; the context length itself is the original DT's sliding window).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent import HDTAgent, OfflineAgent
+from hdt_agent.config import check_context_keep
 
 __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "summarize",
            "run_dir"]
@@ -69,6 +73,9 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     # "future") or the state 25 steps ahead (now the maze entry's own).
     "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
     "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
+    # The whole state as the sub-goal's offset (position and velocity): a sub-goal "here, at
+    # rest" then asks for braking, which the position alone cannot say.
+    "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None}),
     # Sub-goals at most 50 steps ahead (about a cell and a half), with either fallback.
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
@@ -154,7 +161,8 @@ class RunSpec:
     :param total_steps: gradient steps (``None``: the config's ``total_steps``).
     :param eval_freq: evaluate every this many gradient steps (``None``: the config's).
     :param eval_episodes: episodes per evaluation (``None``: the config's).
-    :param n_envs: parallel evaluation envs.
+    :param n_envs: parallel evaluation envs (``None``: one per episode, so episode ``i`` of
+        every evaluation starts from reset seed ``seed + i``).
     :param hyperparameters: overrides on top of the config entry and the algorithm's own (a
         tuning trial's choices; a dotted key such as ``"subgoal_options.fallback"`` sets one
         field of a dict option, see :func:`~hdt_agent.zoo.config.merge_hyperparameters`).
@@ -166,7 +174,7 @@ class RunSpec:
     total_steps: int | None = None
     eval_freq: int | None = None
     eval_episodes: int | None = None
-    n_envs: int = 10
+    n_envs: int | None = None
     hyperparameters: dict[str, Any] | None = None
 
 
@@ -175,9 +183,41 @@ def run_dir(root: str | Path, algo: str, dataset: str, seed: int) -> Path:
     return Path(root) / algo / f"{dataset.replace('/', '_')}_seed{seed}"
 
 
-def _eval_env(dataset, n_envs: int, agent: OfflineAgent) -> VecEnv:
+def evaluation_env(dataset: Any, n_envs: int, agent: OfflineAgent) -> VecEnv:
+    """``n_envs`` copies of ``dataset``'s (a ``MinariDataset``) eval env, each in a
+    ``Monitor``, as one ``DummyVecEnv`` wrapped as ``agent`` acts on it."""
     env = DummyVecEnv([lambda: Monitor(dataset.recover_environment(eval_env=True))] * n_envs)
     return agent.wrap_env(env)
+
+
+def evaluate_agent(agent: OfflineAgent, env: VecEnv, n_episodes: int, seed: int,
+                   context_keep: int | None = None) -> tuple[list[float], list[int]]:
+    """Play ``n_episodes`` episodes with SB3's ``evaluate_policy``: their returns and lengths.
+
+    ``env`` is seeded first (its env ``i`` with ``seed + i``), so with as many envs as
+    episodes episode ``i`` starts from reset seed ``seed + i`` and the result equals playing
+    the episodes one by one, each on one env seeded so; with fewer envs, an env's later
+    episodes start where its random generator has got to.
+
+    :param agent: the agent, acting deterministically.
+    :param env: from :func:`evaluation_env`.
+    :param n_episodes: episodes in all.
+    :param seed: the env's seed.
+    :param context_keep: acts with this ``context_keep`` (cached acting, see
+        :class:`~hdt_agent.rollout.RolloutContext`) instead of the agent's own.
+    """
+    own = agent.context_keep
+    agent.context_keep = check_context_keep(context_keep, agent.config.context_length) \
+        if context_keep is not None else own
+    env.seed(seed)
+    agent.reset()
+    try:
+        returns, lengths = evaluate_policy(agent, env, n_eval_episodes=n_episodes,
+                                           return_episode_rewards=True)
+    finally:
+        agent.context_keep = own
+        agent.reset()
+    return [float(r) for r in returns], [int(n) for n in lengths]
 
 
 class EvaluationLog(BaseCallback):
@@ -196,14 +236,18 @@ class EvaluationLog(BaseCallback):
     :param seed: evaluation seed.
     :param on_record: called with each record made during training (e.g. to report it to an
         Optuna trial, which may stop the run by raising ``optuna.TrialPruned``).
+    :param context_keep: the agent acts with this ``context_keep`` in evaluations (``None``:
+        its own), see :func:`evaluate_agent`.
     """
 
     def __init__(self, env: VecEnv, path: Path, eval_freq: int, n_episodes: int,
-                 seed: int, on_record: Callable[[dict[str, Any]], None] | None = None) -> None:
+                 seed: int, on_record: Callable[[dict[str, Any]], None] | None = None,
+                 context_keep: int | None = None) -> None:
         super().__init__()
         self.env, self.path = env, path
         self.eval_freq, self.n_episodes, self.seed = eval_freq, n_episodes, seed
         self.on_record = on_record
+        self.context_keep = context_keep
 
     def evaluate(self, agent: OfflineAgent) -> dict[str, Any]:
         """Run one evaluation of ``agent`` and return its record (also appended to the file)."""
@@ -220,11 +264,7 @@ class EvaluationLog(BaseCallback):
         return record
 
     def _play(self, agent: OfflineAgent) -> tuple[list[float], list[int]]:
-        self.env.seed(self.seed)
-        agent.reset()
-        returns, lengths = evaluate_policy(agent, self.env, n_eval_episodes=self.n_episodes,
-                                           return_episode_rewards=True)
-        return [float(r) for r in returns], [int(n) for n in lengths]
+        return evaluate_agent(agent, self.env, self.n_episodes, self.seed, self.context_keep)
 
     def _on_step(self) -> bool:
         if self.num_timesteps % self.eval_freq == 0:
@@ -276,10 +316,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     eval_freq = spec.eval_freq or budget.get("eval_freq", max(1, total // 10))
     episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
     checkpoint_freq = budget.get("checkpoint_freq", eval_freq)
+    n_envs = spec.n_envs or episodes
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "config.json").write_text(json.dumps(
-        {"spec": dataclasses.asdict(spec), "hyperparameters": table, "total_steps": total,
-         "eval_freq": eval_freq, "eval_episodes": episodes}, indent=2))
 
     dataset = load_dataset(spec.dataset)
     latest = _latest_checkpoint(folder / "checkpoints")
@@ -290,10 +328,17 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         agent = agent_class.load(latest[0], dataset=dataset, verbose=verbose)
         kept = read_evaluations(folder / "evaluations.jsonl", up_to=latest[1])
         (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
-    env = _eval_env(dataset, spec.n_envs, agent)
+    # Cached acting (the context restarts from its last half): 3-5x faster evaluations at
+    # the same return (benchmarks/bench_eval.py); the context length itself is the sliding window.
+    context_keep = budget.get("eval_context_keep", max(1, agent.config.context_length // 2))
+    (folder / "config.json").write_text(json.dumps(
+        {"spec": dataclasses.asdict(spec), "hyperparameters": table, "total_steps": total,
+         "eval_freq": eval_freq, "eval_episodes": episodes, "eval_envs": n_envs,
+         "eval_context_keep": context_keep}, indent=2))
+    env = evaluation_env(dataset, n_envs, agent)
     agent.set_logger(configure(str(folder), ["csv", "stdout"] if verbose else ["csv"]))
     evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes, spec.seed,
-                                on_record=on_evaluation)
+                                on_record=on_evaluation, context_keep=context_keep)
     checkpoints = CheckpointCallback(checkpoint_freq, str(folder / "checkpoints"), "model")
     if agent.num_timesteps < total:
         agent.learn(total - agent.num_timesteps, callback=[evaluations, checkpoints],
@@ -328,7 +373,7 @@ def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
     folder = Path(folder)
     spec = json.loads((folder / "config.json").read_text())["spec"]
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip")
-    env = _eval_env(load_dataset(spec["dataset"]), n_envs, agent)
+    env = evaluation_env(load_dataset(spec["dataset"]), n_envs, agent)
     env.seed(seed)
     mean, std = evaluate_policy(agent, env, n_eval_episodes=n_episodes)
     return float(mean), float(std)

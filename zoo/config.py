@@ -19,7 +19,8 @@ import yaml
 __all__ = ["BUDGET_KEYS", "load_hyperparameters", "load_budget", "config_dir",
            "merge_hyperparameters"]
 
-BUDGET_KEYS = ("total_steps", "eval_freq", "eval_episodes", "checkpoint_freq")
+BUDGET_KEYS = ("total_steps", "eval_freq", "eval_episodes", "checkpoint_freq",
+               "eval_context_keep")
 
 
 def config_dir() -> Path:

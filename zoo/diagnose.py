@@ -122,7 +122,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     :param n_envs: parallel evaluation envs.
     :return: the report.
     """
-    from hdt_agent.zoo.benchmark import ALGOS, _eval_env
+    from hdt_agent.zoo.benchmark import ALGOS, evaluation_env
 
     folder = Path(folder)
     if not (folder / "final_model.zip").exists():
@@ -131,7 +131,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     spec = json.loads((folder / "config.json").read_text())["spec"]
     dataset = load_dataset(spec["dataset"])
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip", dataset=dataset)
-    env = _eval_env(dataset, n_envs, agent)
+    env = evaluation_env(dataset, n_envs, agent)
     episode_length = env.get_attr("spec")[0].max_episode_steps
     report: dict[str, Any] = {"run": str(folder), "algo": spec["algo"],
                               "dataset": spec["dataset"], "steps": agent.num_timesteps}
