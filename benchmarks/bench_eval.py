@@ -10,13 +10,15 @@ wall time of each:
 - ``10 envs, sliding``: the benchmark's evaluation until issue 16 (10 envs, each playing
   several episodes in a row; the original DT's sliding window);
 - ``all at once, sliding``: one env per episode, episode ``i`` reset with ``seed + i``;
-- ``all at once, cached``: the same, acting with ``context_keep = context_length // 2``.
+- ``all at once, cached K/2`` and ``cached 3K/4``: the same, acting with ``context_keep``
+  half or three quarters of the context length (the context then holds K/2 to K, or 3K/4 to
+  K, steps), with the paired difference to the sliding window on the same start states.
 
 For the first run it also times ``--train-steps`` gradient steps and the three evaluations at
 ``--protocol-episodes`` episodes, and prints the share of a run spent evaluating under the
 paper's protocol (that many episodes every 1,000 steps). Returns of the three modes differ:
-the first two by their start states, the last by what the agent sees (a context of K/2 to K
-steps rather than always K).
+the first two by their start states, the cached ones by what the agent sees (a shorter
+context on some steps), which the paired differences measure.
 """
 
 from __future__ import annotations
@@ -31,21 +33,32 @@ import numpy as np
 from hdt_agent.zoo.benchmark import ALGOS, evaluate_agent, evaluation_env
 from hdt_agent.zoo.datasets import load_dataset
 
-MODES = {"10 envs, sliding": (10, False), "all at once, sliding": (None, False),
-         "all at once, cached": (None, True)}
+# mode -> (envs, None for one per episode; context_keep as a fraction of the context length)
+MODES = {"10 envs, sliding": (10, None), "all at once, sliding": (None, None),
+         "all at once, cached K/2": (None, 0.5), "all at once, cached 3K/4": (None, 0.75)}
 
 
 def play_modes(agent: Any, dataset: Any, episodes: int, seed: int = 0) -> dict[str, Any]:
-    """The three evaluations of ``agent``: mean and std of the returns, and seconds."""
-    rows = {}
-    for mode, (n_envs, cached) in MODES.items():
+    """The evaluations of ``agent`` in every mode: returns (mean, std, and the paired
+    difference to the sliding window on the same start states) and seconds."""
+    rows: dict[str, Any] = {}
+    for mode, (n_envs, fraction) in MODES.items():
         env = evaluation_env(dataset, n_envs or episodes, agent)
-        keep = agent.config.context_length // 2 if cached else None
+        keep = None if fraction is None else max(1, int(agent.config.context_length * fraction))
         start = time.perf_counter()
-        returns, _ = evaluate_agent(agent, env, episodes, seed, context_keep=keep)
-        rows[mode] = {"mean": float(np.mean(returns)), "std": float(np.std(returns)),
-                      "seconds": time.perf_counter() - start}
+        returns, lengths = evaluate_agent(agent, env, episodes, seed, context_keep=keep)
+        rows[mode] = {"context_keep": keep, "mean": float(np.mean(returns)),
+                      "std": float(np.std(returns)), "seconds": time.perf_counter() - start,
+                      "returns": returns, "lengths": lengths}
         env.close()
+    sliding = np.array(rows["all at once, sliding"]["returns"])
+    for row in rows.values():
+        # Episodes come back as they end: in env order (paired) only if all end together.
+        together = len(set(row["lengths"] + rows["all at once, sliding"]["lengths"])) == 1
+        if row["context_keep"] is not None and together:
+            difference = np.array(row["returns"]) - sliding
+            row["paired_difference"] = float(difference.mean())
+            row["paired_difference_se"] = float(difference.std(ddof=1) / np.sqrt(len(sliding)))
     return rows
 
 
@@ -69,7 +82,10 @@ def main() -> None:
         report["runs"][run] = rows
         print(f"{run} ({args.episodes} episodes)")
         for mode, row in rows.items():
-            print(f"  {mode:22s} {row['mean']:7.1f} ± {row['std']:5.1f}   {row['seconds']:6.1f} s")
+            paired = (f"   paired {row['paired_difference']:+6.1f} ± "
+                      f"{row['paired_difference_se']:.1f}" if "paired_difference" in row else "")
+            print(f"  {mode:25s} {row['mean']:7.1f} ± {row['std']:5.1f}   "
+                  f"{row['seconds']:6.1f} s{paired}")
         if index == 0 and args.protocol_episodes:
             start = time.perf_counter()
             agent.learn(args.train_steps, reset_num_timesteps=False)
@@ -85,7 +101,7 @@ def main() -> None:
             print(f"  paper's protocol ({args.protocol_episodes} episodes every 1,000 steps): "
                   f"training {per_1k:.1f} s per 1,000 steps")
             for mode, share in shares.items():
-                print(f"  {mode:22s} evaluation {evaluations[mode]['seconds']:6.1f} s, "
+                print(f"  {mode:25s} evaluation {evaluations[mode]['seconds']:6.1f} s, "
                       f"{100 * share:4.1f}% of the run")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)

@@ -2,6 +2,7 @@
 
     .venv/bin/python -m pip install "transformers>=4.40"     # benchmark-only (extra: bench)
     .venv/bin/python -m benchmarks.bench_peer [--threads 2] [--repeats 5] [--rounds 3]
+        [--device cpu|cuda] [--precision fp32|bf16]
 
 Every case runs in its own fresh process (so peak RSS is that case's own), on the same
 synthetic batches: batch 64, K=20, embed 128, 3 layers, 1 head, dropout 0.1, AdamW, grad clip.
@@ -14,7 +15,10 @@ recomputed over the last K steps every step) and with the key/value cache
 The training cases run in ``--rounds`` rounds, ours right beside the peer's in each, and each
 ratio ours/peer is the median of the rounds' ratios: this machine's speed drifts too much between
 minutes for cases timed minutes apart to compare. Prints medians with min/max over repeats, the
-ratios, the issue's targets met or missed, and the torch thread count.
+ratios, the issue's targets met or missed, and the torch thread count. ``--precision bf16``
+runs every forward pass, ours and the peer's, under the same ``torch.autocast`` to bfloat16
+(our agent's ``precision="bf16"``); ``--device cuda`` runs everything on the GPU, timed with
+``torch.cuda.synchronize``.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -65,12 +70,22 @@ def peer_actions(model, b: dict[str, torch.Tensor]) -> torch.Tensor:
     return out.action_preds
 
 
-def train_case(case: str, steps: int, repeats: int) -> list[float]:
+def autocast(device: str, precision: str) -> torch.autocast:
+    return torch.autocast(device, dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
+def synchronize(device: str) -> None:
+    if device == "cuda":
+        torch.cuda.synchronize()
+
+
+def train_case(case: str, steps: int, repeats: int, device: str = "cpu",
+               precision: str = "fp32") -> list[float]:
     from hdt_agent.models import TokenSequenceModel, TrunkConfig, masked_mse
 
-    batch = synthetic_batch()
+    batch = {k: v.to(device) for k, v in synthetic_batch().items()}
     trunk = TrunkConfig(embed_dim=EMBED, n_layers=LAYERS, n_heads=1, dropout=0.1)
-    bounds = dict(out_low=-torch.ones(ACT), out_high=torch.ones(ACT))
+    bounds = dict(out_low=-torch.ones(ACT, device=device), out_high=torch.ones(ACT, device=device))
     if case == "hdt":
         nets = [TokenSequenceModel({"state": OBS, "subgoal": OBS}, "state", OBS, trunk),
                 TokenSequenceModel({"subgoal": OBS, "state": OBS, "action": ACT}, "state", ACT,
@@ -97,13 +112,16 @@ def train_case(case: str, steps: int, repeats: int) -> list[float]:
         def losses():
             return [masked_mse(peer_actions(net, batch), batch["actions"], batch["mask"])
                     for net in nets]
+    nets = [net.to(device) for net in nets]
     optimizers = [torch.optim.AdamW(n.parameters(), lr=1e-4, weight_decay=1e-4) for n in nets]
     for net in nets:
         net.train()
 
     def step():
         # Each network: its own backward, clip and AdamW step, as in HDT's training loop.
-        for net, optimizer, loss in zip(nets, optimizers, losses(), strict=True):
+        with autocast(device, precision):
+            step_losses = losses()
+        for net, optimizer, loss in zip(nets, optimizers, step_losses, strict=True):
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 0.25)
@@ -113,21 +131,24 @@ def train_case(case: str, steps: int, repeats: int) -> list[float]:
         step()
     rates = []
     for _ in range(repeats):
+        synchronize(device)
         start = time.perf_counter()
         for _ in range(steps):
             step()
+        synchronize(device)
         rates.append(steps / (time.perf_counter() - start))
     return rates
 
 
-def act_case(case: str, batch: int, repeats: int) -> list[float]:
+def act_case(case: str, batch: int, repeats: int, device: str = "cpu",
+             precision: str = "fp32") -> list[float]:
     rng = np.random.default_rng(0)
     observations = rng.normal(size=(EPISODE_STEPS, batch, OBS)).astype(np.float32)
     if case in ("hdt", "hdt_cached"):
         from benchmarks.bench_agent import synthetic_dataset
         from hdt_agent import HDTAgent
 
-        agent = HDTAgent(synthetic_dataset(20_000), seed=0, device="cpu",
+        agent = HDTAgent(synthetic_dataset(20_000), seed=0, device=device, precision=precision,
                          context_keep=K // 2 if case == "hdt_cached" else None)
 
         def rollout():
@@ -136,33 +157,41 @@ def act_case(case: str, batch: int, repeats: int) -> list[float]:
                 _, state = agent.predict(observations[t], state=state,
                                          episode_start=np.full(batch, t == 0))
     else:
-        nets = [peer_model().eval() for _ in range(2)]
+        nets = [peer_model().to(device).eval() for _ in range(2)]
 
         @torch.inference_mode()
         def rollout():
-            # The peer's usual loop: keep the history, left-pad the last K steps, re-run.
-            states = torch.zeros(batch, 0, OBS)
-            actions = torch.zeros(batch, 0, ACT)
+            # The peer's usual loop: keep the history, left-pad the last K steps, re-run; its
+            # actions go back to the host each step, as an env's would.
+            states = torch.zeros(batch, 0, OBS, device=device)
+            actions = torch.zeros(batch, 0, ACT, device=device)
             for t in range(EPISODE_STEPS):
-                states = torch.cat([states, torch.as_tensor(observations[t])[:, None]], 1)
-                actions = torch.cat([actions, torch.zeros(batch, 1, ACT)], 1)
+                observation = torch.as_tensor(observations[t], device=device)[:, None]
+                states = torch.cat([states, observation], 1)
+                actions = torch.cat([actions, torch.zeros(batch, 1, ACT, device=device)], 1)
                 n = min(states.shape[1], K)
                 pad = K - n
                 b = {
                     "states": F.pad(states[:, -n:], (0, 0, pad, 0)),
                     "actions": F.pad(actions[:, -n:], (0, 0, pad, 0)),
-                    "rtg": torch.zeros(batch, K, 1),
-                    "timesteps": F.pad(torch.arange(t - n + 1, t + 1).expand(batch, n), (pad, 0)),
-                    "mask": F.pad(torch.ones(batch, n, dtype=torch.bool), (pad, 0)),
+                    "rtg": torch.zeros(batch, K, 1, device=device),
+                    "timesteps": F.pad(torch.arange(t - n + 1, t + 1, device=device)
+                                       .expand(batch, n), (pad, 0)),
+                    "mask": F.pad(torch.ones(batch, n, dtype=torch.bool, device=device),
+                                  (pad, 0)),
                 }
-                peer_actions(nets[0], b)  # stands in for the high level
-                actions[:, -1] = peer_actions(nets[1], b)[:, -1]
+                with autocast(device, precision):
+                    peer_actions(nets[0], b)  # stands in for the high level
+                    actions[:, -1] = peer_actions(nets[1], b)[:, -1]
+                actions[:, -1].cpu()
 
     rollout()
     per_step = []
     for _ in range(repeats):
+        synchronize(device)
         start = time.perf_counter()
         rollout()
+        synchronize(device)
         per_step.append((time.perf_counter() - start) / EPISODE_STEPS * 1e3)
     return per_step
 
@@ -172,12 +201,13 @@ def run_case(args: argparse.Namespace) -> None:
     torch.manual_seed(0)
     kind, name = args.case.split(":")
     if kind == "train":
-        values = train_case(name, args.train_steps, args.repeats)
+        values = train_case(name, args.train_steps, args.repeats, args.device, args.precision)
     else:
         model, batch = name.split("@")
-        values = act_case(model, int(batch), args.repeats)
+        values = act_case(model, int(batch), args.repeats, args.device, args.precision)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"values": values, "peak_rss_mb": peak_mb}))
+    gpu_mb = torch.cuda.max_memory_allocated() / 2**20 if args.device == "cuda" else None
+    print(json.dumps({"values": values, "peak_rss_mb": peak_mb, "peak_gpu_mb": gpu_mb}))
 
 
 def main() -> None:
@@ -186,6 +216,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--rounds", type=int, default=3, help="training rounds, ours and peer's")
     parser.add_argument("--train-steps", type=int, default=10)
+    parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+    parser.add_argument("--precision", choices=("fp32", "bf16"), default="fp32")
+    parser.add_argument("--json", type=Path, help="also write every case's figures here")
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:
@@ -194,17 +227,21 @@ def main() -> None:
     def measure(case: str) -> dict:
         command = [sys.executable, "-m", "benchmarks.bench_peer", "--case", case,
                    "--threads", str(args.threads), "--repeats", str(args.repeats),
-                   "--train-steps", str(args.train_steps)]
+                   "--train-steps", str(args.train_steps), "--device", args.device,
+                   "--precision", args.precision]
         out = subprocess.run(command, check=True, capture_output=True, text=True).stdout
         return json.loads(out.strip().splitlines()[-1])
 
     def show(label: str, result: dict, unit: str) -> None:
         v = result["values"]
+        gpu = result.get("peak_gpu_mb")
         print(f"  {label:44s} {statistics.median(v):8.2f} {unit} (min {min(v):.2f}, "
-              f"max {max(v):.2f})  peak RSS {result['peak_rss_mb']:.0f} MB")
+              f"max {max(v):.2f})  peak RSS {result['peak_rss_mb']:.0f} MB"
+              + (f", GPU {gpu:.0f} MB" if gpu is not None else ""))
 
-    print(f"torch {torch.__version__}, {args.threads} threads, CPU, batch {B}, K={K}, "
-          f"embed {EMBED}, {LAYERS} layers, {args.repeats} repeats")
+    print(f"torch {torch.__version__}, {args.threads} threads, {args.device}, "
+          f"{args.precision}, batch {B}, K={K}, embed {EMBED}, {LAYERS} layers, "
+          f"{args.repeats} repeats")
     print(f"training (steps/s, higher is better; {args.rounds} rounds of the four cases, "
           "each ratio within a round)")
     rounds = [{name: measure(f"train:{name}") for name in ("hdt", "peer_2dt", "dt", "peer_dt")}
@@ -233,11 +270,12 @@ def main() -> None:
         print(f"  ratio {label + ':':24s} {value:.2f}x, rounds "
               f"{', '.join(f'{x:.2f}' for x in per_round)} (target {target})")
     print(f"acting, whole {EPISODE_STEPS}-step rollouts (ms per env step, lower is better)")
-    cached_ms = {}
+    cached_ms, acting = {}, {}
     for batch in (1, 10, 100):
         runs = {label: measure(f"act:{case}@{batch}") for label, case in (
             ("HDT predict, sliding window", "hdt"),
             ("HDT predict, KV cache keep K/2", "hdt_cached"), ("peer two DTs", "peer"))}
+        acting[batch] = runs
         for label, result in runs.items():
             show(f"{label}, batch {batch}", result, "ms")
         o, c, p = (statistics.median(r["values"]) for r in runs.values())
@@ -251,6 +289,13 @@ def main() -> None:
     print("targets (issue: performance against the DT peer)")
     for name, met in targets.items():
         print(f"  {'met   ' if met else 'MISSED'} {name}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({
+            "torch": torch.__version__, "device": args.device, "precision": args.precision,
+            "threads": args.threads, "training_steps_per_s": train,
+            "training_ratios": {"hdt_over_peer_2dt": hdt_ratios, "dt_over_peer_dt": dt_ratios},
+            "acting_ms_per_env_step": acting}, indent=2))
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from hdt_agent.config import (
     DataStats,
     OfflineConfig,
     check_context_keep,
+    check_precision,
     check_seed,
     check_timestep_embedding,
     data_stats_of,
@@ -74,6 +75,11 @@ class OfflineAgent(abc.ABC):
     :param context_keep: how the agent acts, not how it trains: the steps a full rollout
         context restarts from (1 to ``context_length``; ``None``: ``context_length``, the
         sliding window). Smaller is faster (see :class:`~hdt_agent.rollout.RolloutContext`).
+    :param precision: ``"fp32"`` (the default, and the reference of every committed result)
+        or ``"bf16"``: the networks' forward passes, in training and acting, run under
+        ``torch.autocast`` to bfloat16 (weights, optimizer states and losses stay float32).
+        Faster on CUDA and on CPUs with bfloat16 units (AVX-512 BF16, AMX); elsewhere CPU
+        autocast emulates it and is slower. Like ``device``, not saved in the file.
     :param hyperparameters: fields of the agent's config dataclass; unknown names are an error.
 
     With ``ema_decay`` > 0 the agent acts (``predict``, evaluations, saved files) with an
@@ -94,6 +100,7 @@ class OfflineAgent(abc.ABC):
         verbose: int = 0,
         tensorboard_log: str | None = None,
         context_keep: int | None = None,
+        precision: str = "fp32",
         **hyperparameters: Any,
     ) -> None:
         config = make_config(self.config_class, hyperparameters)
@@ -106,7 +113,7 @@ class OfflineAgent(abc.ABC):
         check_timestep_embedding(data.episode_lengths, data_stats.max_timestep)
         spec = AgentSpec(data.observation_space, data.action_space, data.state_mean,
                          data.state_std, data_stats, seed)
-        self._setup(config, spec, device, verbose, tensorboard_log, context_keep)
+        self._setup(config, spec, device, verbose, tensorboard_log, context_keep, precision)
         self._setup_networks()
         self.env = None if env is None else self.wrap_env(env)
         self.set_dataset(data)
@@ -121,13 +128,15 @@ class OfflineAgent(abc.ABC):
         return cls(dataset_id, **kwargs)
 
     def _setup(self, config: Any, spec: AgentSpec, device: torch.device | str, verbose: int,
-               tensorboard_log: str | None, context_keep: int | None) -> None:
+               tensorboard_log: str | None, context_keep: int | None,
+               precision: str = "fp32") -> None:
         """The one construction path of ``__init__`` and :meth:`load`: everything but the
         networks, the env and the dataset; :meth:`load` checks the file's tensors against the
         networks' layout before it builds them (:meth:`_setup_networks`)."""
         self.config = config
         self.spec = spec
         self.context_keep = context_keep
+        self.precision = check_precision(precision)
         # With ema_decay, act with the averaged weights; False acts with the trained ones.
         self.act_with_average = True
         self.observation_space = spec.observation_space
@@ -271,6 +280,12 @@ class OfflineAgent(abc.ABC):
     def _learning_rate(self) -> float:
         return learning_rate_at(self.config, self._n_updates + 1)
 
+    def autocast(self) -> torch.autocast:
+        """The forward passes' precision: bfloat16 autocast on the agent's device with
+        ``precision="bf16"``, a context that changes nothing with ``"fp32"``."""
+        return torch.autocast(self.device.type, dtype=torch.bfloat16,
+                              enabled=self.precision == "bf16")
+
     def _update(self, name: str, loss: torch.Tensor) -> float:
         """Backward, clip and step network ``name``'s optimizer at the warm-up learning rate;
         returns the gradient norm before clipping."""
@@ -394,8 +409,8 @@ class OfflineAgent(abc.ABC):
         for net in self.networks.values():
             if net.training:  # eval() walks every module: only switch when needed
                 net.eval()
-        with torch.inference_mode():
-            output = step(context, states)
+        with torch.inference_mode(), self.autocast():
+            output = step(context, states).float()
         if state is None:
             self._context = context
         return output, context, batched
@@ -439,14 +454,15 @@ class OfflineAgent(abc.ABC):
         :param env: evaluation env; checked against the saved spaces.
         :param device: where to put the networks.
         :param dataset: demonstrations to continue training on (optional).
-        :param kwargs: ``verbose``, ``tensorboard_log``, and ``context_keep``, which sets how
-            the agent acts (see the constructor) in place of the saved value.
+        :param kwargs: ``verbose``, ``tensorboard_log``, ``precision`` (see the constructor),
+            and ``context_keep``, which sets how the agent acts in place of the saved value.
         :raises FileNotFoundError: if there is no such file.
         :raises AgentFileError: on a file that is not a readable agent of this class, naming
             what is wrong.
         :raises ValueError: if ``env`` or ``dataset`` does not match the agent's spaces.
         """
-        unknown = sorted(set(kwargs) - {"verbose", "tensorboard_log", "context_keep"})
+        unknown = sorted(set(kwargs) - {"verbose", "tensorboard_log", "context_keep",
+                                        "precision"})
         if unknown:
             raise TypeError(f"unexpected arguments {unknown} for {cls.__name__}.load; the "
                             "hyper-parameters come from the file")
@@ -457,7 +473,8 @@ class OfflineAgent(abc.ABC):
             context_keep = check_context_keep(kwargs["context_keep"], saved.config.context_length)
         agent = cls.__new__(cls)
         agent._setup(saved.config, saved.spec, device, kwargs.get("verbose", 0),
-                     kwargs.get("tensorboard_log"), context_keep)
+                     kwargs.get("tensorboard_log"), context_keep,
+                     kwargs.get("precision", "fp32"))
         layout = network_layout(path, agent._build_networks, bool(saved.config.ema_decay))
         check_weights(path, layout, weights)
         agent._setup_networks()

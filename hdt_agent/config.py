@@ -202,3 +202,13 @@ def check_context_keep(context_keep: Any, context_length: int) -> int | None:
         return int(context_keep)
     raise ValueError(f"context_keep must be None or an integer between 1 and context_length "
                      f"{context_length}, got {context_keep!r}")
+
+
+PRECISIONS = ("fp32", "bf16")
+
+
+def check_precision(precision: Any) -> str:
+    """``precision``, checked: ``"fp32"`` or ``"bf16"`` (autocast to bfloat16)."""
+    if precision in PRECISIONS:
+        return str(precision)
+    raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")

@@ -126,12 +126,15 @@ class KVCache:
     """
 
     def __init__(self, n_envs: int, context_length: int, tokens_per_step: int,
-                 config: TrunkConfig, device: torch.device) -> None:
+                 config: TrunkConfig, device: torch.device,
+                 dtype: torch.dtype = torch.float32) -> None:
         slots = context_length * tokens_per_step
         hs = config.embed_dim // config.n_heads
         shape = (n_envs, config.n_heads, slots, hs)
-        self.keys = [torch.zeros(shape, device=device) for _ in range(config.n_layers)]
-        self.values = [torch.zeros(shape, device=device) for _ in range(config.n_layers)]
+        self.keys = [torch.zeros(shape, device=device, dtype=dtype)
+                     for _ in range(config.n_layers)]
+        self.values = [torch.zeros(shape, device=device, dtype=dtype)
+                       for _ in range(config.n_layers)]
         self.valid = torch.zeros(n_envs, slots, dtype=torch.bool, device=device)
         self.context_length = context_length
         self.group = -1  # ring group of the current step
@@ -161,7 +164,9 @@ class CausalSelfAttention(nn.Module):
         q = q.view(B, -1, self.n_heads, hs).transpose(1, 2)  # (B, nh, Lq, hs)
         k, v = (t.view(B, L, self.n_heads, hs).transpose(1, 2) for t in (k, v))  # (B, nh, L, hs)
         if kv is not None:
-            kv.keys[:, :, kv.slots], kv.values[:, :, kv.slots] = k, v
+            # (cast: a cache made outside autocast can meet bfloat16 keys)
+            kv.keys[:, :, kv.slots] = k.to(kv.keys.dtype)
+            kv.values[:, :, kv.slots] = v.to(kv.values.dtype)
             k, v = kv.keys, kv.values
         if self.attn_dropout.draws_own_mask(x):
             # What sdpa computes on CPU when it drops attention weights, with Dropout's mask.
@@ -328,9 +333,13 @@ class TokenSequenceModel(nn.Module):
         return squash_to_bounds(self, self.head(h))
 
     def new_cache(self, n_envs: int, context_length: int) -> KVCache:
-        """An empty cache for :meth:`act` on ``n_envs`` envs and a K-step context."""
+        """An empty cache for :meth:`act` on ``n_envs`` envs and a K-step context, in the
+        autocast dtype when made under ``torch.autocast`` (the keys' own dtype there)."""
+        device = self.head.weight.device
+        dtype = (torch.get_autocast_dtype(device.type)
+                 if torch.is_autocast_enabled(device.type) else torch.float32)
         return KVCache(n_envs, context_length, len(self.token_names), self.trunk.config,
-                       self.head.weight.device)
+                       device, dtype)
 
     def act(
         self,

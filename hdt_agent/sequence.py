@@ -203,7 +203,8 @@ class SequenceAgent(OfflineAgent):
     def _train_step(self, batch: Batch) -> dict[str, float]:
         logs = {}
         for name, level in self._level_batches(batch).items():
-            loss = self._level_loss(name, level)
+            with self.autocast():
+                loss = self._level_loss(name, level)
             logs[f"{name}_loss"] = loss.item()
             logs[f"{name}_grad_norm"] = self._update(name, loss)
         return logs

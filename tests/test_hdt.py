@@ -119,6 +119,58 @@ def test_one_env_per_episode_with_cached_acting_equals_playing_each_alone(traine
                        context_keep=trained.config.context_length + 1)
 
 
+def test_bf16_autocast_acts_near_fp32_and_trains(trained, umaze_dataset, tmp_path):
+    env = umaze_env()
+    obs = [env.reset(seed=SEED + i)[0] for i in range(4)]
+    batch = {k: np.stack([o[k] for o in obs]) for k in obs[0]}
+    reference, _ = trained.predict(batch, episode_start=np.ones(4, bool))
+    path = trained.save(tmp_path / "agent")
+    half = HDTAgent.load(path, precision="bf16")
+    actions, _ = half.predict(batch, episode_start=np.ones(4, bool))
+    assert actions.dtype == np.float32 and half.precision == "bf16"
+    assert 0 < np.abs(actions - reference).max() < 0.1  # rounded, not another policy
+    for keep in (None, 5):  # past K steps: the cache's ring wraps, sliding and cached
+        agent, state = HDTAgent.load(path, precision="bf16", context_keep=keep), None
+        for t in range(25):
+            actions, state = agent.predict(batch, state=state, episode_start=np.full(4, t == 0))
+        assert np.isfinite(actions).all()
+
+    curves = {}
+    for precision in ("fp32", "bf16"):  # the same seed: the same batches and initial weights
+        agent = HDTAgent(umaze_dataset, seed=0, precision=precision, **FAST)
+        curves[precision] = [agent._train_step(agent.sampler.sample(32))["low_level_loss"]
+                             for _ in range(80)]
+    early, late = (np.mean(curves["fp32"][s]) for s in (slice(0, 20), slice(60, 80)))
+    assert late < 0.85 * early
+    assert np.mean(curves["bf16"][60:]) == pytest.approx(late, rel=0.1)
+    assert curves["bf16"] != curves["fp32"]  # autocast was on
+    assert all(p.dtype == torch.float32 for net in agent.networks.values()
+               for p in net.parameters())
+    with pytest.raises(ValueError, match="precision"):
+        HDTAgent(umaze_dataset, precision="fp16", **FAST)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_cuda_trains_and_acts_as_on_cpu(umaze_dataset, tmp_path, precision):
+    """The same seed on CPU and CUDA: the same batches and initial weights (no dropout in
+    FAST), so after training the two act alike; a CUDA file loads on CPU."""
+    env = umaze_env()
+    obs = [env.reset(seed=SEED + i)[0] for i in range(4)]
+    batch = {k: np.stack([o[k] for o in obs]) for k in obs[0]}
+    starts = np.ones(4, bool)
+    agents = {device: HDTAgent(umaze_dataset, seed=0, device=device, precision=precision,
+                               **FAST).learn(30) for device in ("cpu", "cuda")}
+    actions = {device: agent.predict(batch, episode_start=starts)[0]
+               for device, agent in agents.items()}
+    np.testing.assert_allclose(actions["cuda"], actions["cpu"],
+                               atol=1e-2 if precision == "fp32" else 0.1)
+    on_cpu = HDTAgent.load(agents["cuda"].save(tmp_path / "cuda"), device="cpu",
+                           precision=precision)
+    np.testing.assert_allclose(on_cpu.predict(batch, episode_start=starts)[0], actions["cuda"],
+                               atol=1e-4 if precision == "fp32" else 0.1)
+
+
 def test_save_load_gives_identical_predictions(trained, tmp_path):
     path = trained.save(tmp_path / "hdt")
     assert path.suffix == ".zip"

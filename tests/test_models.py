@@ -185,7 +185,7 @@ def test_trunk_and_timestep_embedding_start_as_gpt2s():
     torch.manual_seed(0)
     model = TokenSequenceModel({"state": 4, "action": 2}, "state", 2,
                                TrunkConfig(embed_dim=64, n_layers=2, max_timestep=500))
-    assert abs(float(model.embed_timestep.weight.std()) - 0.02) < 0.002
+    assert abs(float(model.embed_timestep.weight.detach().std()) - 0.02) < 0.002
     for module in model.trunk.modules():
         if isinstance(module, torch.nn.Linear):
             assert abs(float(module.weight.std()) - 0.02) < 0.003

@@ -130,8 +130,8 @@ class BCAgent(OfflineAgent):
                                    **action_bounds(self.action_space))}
 
     def _train_step(self, batch: Batch) -> dict[str, float]:
-        predicted = self.networks["policy"](batch.states)
-        loss = masked_mse(predicted, batch.actions, batch.mask)
+        with self.autocast():
+            loss = masked_mse(self.networks["policy"](batch.states), batch.actions, batch.mask)
         return {"policy_loss": loss.item(), "policy_grad_norm": self._update("policy", loss)}
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
