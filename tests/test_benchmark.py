@@ -25,7 +25,10 @@ def test_run_writes_everything_and_is_skipped_when_finished(umaze_dataset, tmp_p
     folder = run_dir(tmp_path, "hdt", DATASET, 1)
     assert {p.name for p in folder.iterdir()} >= {
         "config.json", "progress.csv", "evaluations.jsonl", "checkpoints", "final_model.zip",
-        "result.json"}
+        "result.json", "timings.json"}
+    seconds = json.loads((folder / "timings.json").read_text())
+    assert set(seconds) == {"load", "setup", "train", "evaluate", "write"}
+    assert min(seconds.values()) >= 0 and seconds["evaluate"] > 0
     assert [step for step, _ in result["curve"]] == [3, 6]
     assert result["steps"] == 6
     stamp = (folder / "final_model.zip").stat().st_mtime_ns

@@ -8,6 +8,7 @@ Each (algorithm, dataset, seed) run lives in ``logs/ALGO/DATASET_seedN/``::
     checkpoints/        agent files every ``checkpoint_freq`` steps (resume from the latest)
     final_model.zip     the trained agent
     result.json         best and final evaluation; its presence marks the run finished
+    timings.json        wall seconds loading, setting up, training, evaluating and writing
 
 A rerun skips finished runs and continues interrupted ones from their latest checkpoint.
 Evaluations use SB3's ``evaluate_policy`` on a seeded VecEnv of the dataset's eval env with one
@@ -21,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -39,7 +41,7 @@ from hdt_agent import HDTAgent, OfflineAgent
 from hdt_agent.config import check_context_keep
 
 __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "summarize",
-           "run_dir"]
+           "run_dir", "run_timings", "evaluate_agent", "evaluation_env"]
 
 # The paper's HDT as its authors describe it (issue 13 keeps it beside the new defaults).
 HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
@@ -248,9 +250,11 @@ class EvaluationLog(BaseCallback):
         self.eval_freq, self.n_episodes, self.seed = eval_freq, n_episodes, seed
         self.on_record = on_record
         self.context_keep = context_keep
+        self.seconds = 0.0  # spent evaluating, in all
 
     def evaluate(self, agent: OfflineAgent) -> dict[str, Any]:
         """Run one evaluation of ``agent`` and return its record (also appended to the file)."""
+        start = time.perf_counter()
         returns, lengths = self._play(agent)
         record = {"step": agent.num_timesteps, "returns": returns, "lengths": lengths}
         if getattr(agent, "average", None) is not None:
@@ -261,6 +265,7 @@ class EvaluationLog(BaseCallback):
                 agent.act_with_average = True
         with self.path.open("a") as file:
             file.write(json.dumps(record) + "\n")
+        self.seconds += time.perf_counter() - start
         return record
 
     def _play(self, agent: OfflineAgent) -> tuple[list[float], list[int]]:
@@ -319,7 +324,10 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     n_envs = spec.n_envs or episodes
     folder.mkdir(parents=True, exist_ok=True)
 
+    clock = time.perf_counter()
     dataset = load_dataset(spec.dataset)
+    seconds = {"load": time.perf_counter() - clock}
+    clock = time.perf_counter()
     latest = _latest_checkpoint(folder / "checkpoints")
     if latest is None:
         agent = agent_class(dataset, seed=spec.seed, verbose=verbose, **table)
@@ -340,14 +348,19 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes, spec.seed,
                                 on_record=on_evaluation, context_keep=context_keep)
     checkpoints = CheckpointCallback(checkpoint_freq, str(folder / "checkpoints"), "model")
+    seconds["setup"] = time.perf_counter() - clock  # the agent (sub-goal labels) and the envs
+    clock = time.perf_counter()
     if agent.num_timesteps < total:
         agent.learn(total - agent.num_timesteps, callback=[evaluations, checkpoints],
                     reset_num_timesteps=False, progress_bar=progress_bar,
                     log_interval=max(1, eval_freq // 5))
-    agent.save(folder / "final_model.zip")
     records = read_evaluations(folder / "evaluations.jsonl")
     if not records or records[-1]["step"] != agent.num_timesteps:
         records.append(evaluations.evaluate(agent))
+    seconds["train"] = time.perf_counter() - clock - evaluations.seconds
+    seconds["evaluate"] = evaluations.seconds
+    clock = time.perf_counter()
+    agent.save(folder / "final_model.zip")
     means = [float(np.mean(r["returns"])) for r in records]
     best = int(np.argmax(means))
     result = {"algo": spec.algo, "dataset": spec.dataset, "seed": spec.seed,
@@ -358,7 +371,23 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         trained = [float(np.mean(r["returns_trained"])) for r in records]
         result.update(best_return_trained=max(trained), final_return_trained=trained[-1])
     (folder / "result.json").write_text(json.dumps(result, indent=2))
+    # Wall times apart from result.json, which stays a function of the seed alone; a resumed
+    # run's cover its last part.
+    seconds["write"] = time.perf_counter() - clock
+    (folder / "timings.json").write_text(json.dumps(
+        {k: round(v, 2) for k, v in seconds.items()}, indent=2))
     return result
+
+
+def run_timings(specs: Sequence[RunSpec], root: str | Path) -> dict[str, float]:
+    """The wall seconds of each phase (``timings.json``), summed over the runs that have them."""
+    total: dict[str, float] = {}
+    for spec in specs:
+        path = run_dir(root, spec.algo, spec.dataset, spec.seed) / "timings.json"
+        if path.exists():
+            for phase, seconds in json.loads(path.read_text()).items():
+                total[phase] = total.get(phase, 0.0) + seconds
+    return total
 
 
 def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,

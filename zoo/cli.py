@@ -151,7 +151,7 @@ def _diagnose(args: argparse.Namespace) -> None:
 
 
 def _benchmark(args: argparse.Namespace) -> None:
-    from hdt_agent.zoo.benchmark import RunSpec, summarize, train_run
+    from hdt_agent.zoo.benchmark import RunSpec, run_timings, summarize, train_run
     from hdt_agent.zoo.progress import progress
 
     if args.worker and not args.storage:
@@ -181,6 +181,10 @@ def _benchmark(args: argparse.Namespace) -> None:
     table = [line for line in path.read_text().splitlines() if line.startswith("|")]
     print("\n".join(table))
     print(f"results and learning curves: {path.parent}")
+    spent = run_timings(runs, args.root)
+    if spent:
+        print("wall seconds, all runs: " + ", ".join(f"{phase} {seconds:.0f}"
+                                                    for phase, seconds in spent.items()))
 
 
 def _tune(args: argparse.Namespace) -> None:
