@@ -13,8 +13,8 @@ Each (algorithm, dataset, seed) run lives in ``logs/ALGO/DATASET_seedN/``::
 A rerun skips finished runs and continues interrupted ones from their latest checkpoint.
 Evaluations use SB3's ``evaluate_policy`` on a seeded VecEnv of the dataset's eval env with one
 env per episode (episode ``i`` resets with ``seed + i``, as if played alone), the agent acting
-with a cached context that restarts from its last half (a config entry's ``eval_context_keep``
-sets it; the context length itself is the original DT's sliding window).
+with a cached context that restarts from its last three quarters (a config entry's
+``eval_context_keep`` sets it; the context length itself is the original DT's sliding window).
 """
 
 from __future__ import annotations
@@ -336,9 +336,11 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         agent = agent_class.load(latest[0], dataset=dataset, verbose=verbose)
         kept = read_evaluations(folder / "evaluations.jsonl", up_to=latest[1])
         (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
-    # Cached acting (the context restarts from its last half): 3-5x faster evaluations at
-    # the same return (benchmarks/bench_eval.py); the context length itself is the sliding window.
-    context_keep = budget.get("eval_context_keep", max(1, agent.config.context_length // 2))
+    # Cached acting, the context restarting from its last 3K/4 steps: 2-4x faster evaluations
+    # at the sliding window's return (paired differences within noise on 6 maze runs; from
+    # the last K/2 two of the six fell 13-28, zoo/results/evaluation/); K is the sliding window.
+    context_keep = budget.get("eval_context_keep",
+                              max(1, 3 * agent.config.context_length // 4))
     (folder / "config.json").write_text(json.dumps(
         {"spec": dataclasses.asdict(spec), "hyperparameters": table, "total_steps": total,
          "eval_freq": eval_freq, "eval_episodes": episodes, "eval_envs": n_envs,

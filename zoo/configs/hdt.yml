@@ -68,8 +68,9 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   # one of them (longest 389): steps since the context's start, not since the cut.
   timestep_mode: window
   # The paper evaluates every 1k steps and reports the best evaluation; an evaluation of 50
-  # episodes, all at once with cached acting, costs about 9 s here (27-32 s with the sliding
-  # window, benchmarks/bench_eval.py), so every 1k of the 20k steps (20 of them) is affordable.
+  # episodes, all at once with cached acting, costs 10-20 s here (30-65 s before, 10 envs
+  # with the sliding window, zoo/results/evaluation/), so every 1k of the 20k steps (20 of
+  # them) is affordable.
   total_steps: 20000
   eval_freq: 1000
   eval_episodes: 50
