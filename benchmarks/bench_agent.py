@@ -1,11 +1,15 @@
 """HDTAgent speed: training steps/s and predict ms per env step, at the reference sizes.
 
     .venv/bin/python benchmarks/bench_agent.py [--threads 2] [--train-steps 100] [--context-keep 10]
+        [--precisions fp32 bf16] [--rounds 3]
 
 Synthetic data (obs 17, action 6, 1000-step episodes), the reference hyper-parameters
 (batch 64, K=20, embed 128, 3 layers, 1 head), both levels updated every step. ``predict`` is
 timed over whole rollouts of 100 steps (context growing from 1 to past K) at batch 1 and 100,
 with the sliding window (default) or a context that restarts from ``--context-keep`` steps.
+With several ``--precisions`` the same agent (same weights, same batches) is timed in each
+precision in turn, ``--rounds`` times, and each ratio to the first precision is the median of
+the rounds' own ratios (this machine's speed drifts between minutes).
 """
 
 import argparse
@@ -63,17 +67,39 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--rollout", type=int, default=100)
     parser.add_argument("--context-keep", type=int, default=None)
+    parser.add_argument("--precisions", nargs="+", choices=("fp32", "bf16"), default=["fp32"])
+    parser.add_argument("--rounds", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     agent = HDTAgent(synthetic_dataset(), seed=0, device="cpu", context_keep=args.context_keep)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device cpu")
-    print(f"HDT train (both levels), batch 64, K=20: "
-          f"{summary(time_training(agent, args.train_steps, args.repeats))} steps/s")
+    cases = {"train": lambda: time_training(agent, args.train_steps, args.repeats)}
     for batch in (1, 100):
-        ms = time_predict(agent, batch, args.rollout, args.repeats)
-        print(f"HDT predict, batch {batch:3d}, context_keep {args.context_keep}: "
-              f"{summary(ms)} ms per call, "
-              f"{batch / statistics.median(ms) * 1e3:,.0f} env steps/s")
+        cases[f"predict {batch}"] = lambda b=batch: time_predict(agent, b, args.rollout,
+                                                                 args.repeats)
+    for case, measure in cases.items():
+        rounds = []
+        for _ in range(args.rounds):
+            timed = {}
+            for precision in args.precisions:
+                agent.precision = precision
+                timed[precision] = measure()
+            rounds.append(timed)
+        for precision in args.precisions:
+            values = [v for r in rounds for v in r[precision]]
+            unit = "steps/s" if case == "train" else "ms per call"
+            line = f"HDT {case}, {precision}: {summary(values)} {unit}"
+            if case != "train":
+                line += (f", {int(case.split()[1]) / statistics.median(values) * 1e3:,.0f} "
+                         f"env steps/s, context_keep {args.context_keep}")
+            if precision != args.precisions[0]:
+                ratios = [statistics.median(r[args.precisions[0]]) / statistics.median(
+                    r[precision]) for r in rounds]
+                if case == "train":
+                    ratios = [1 / x for x in ratios]
+                line += (f"; speed-up over {args.precisions[0]} {statistics.median(ratios):.2f}x"
+                         f" (rounds {', '.join(f'{x:.2f}' for x in ratios)})")
+            print(line)
 
 
 if __name__ == "__main__":
