@@ -4,6 +4,7 @@ SQLite files, real processes, a worker killed with SIGKILL."""
 import json
 import multiprocessing
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -14,8 +15,8 @@ from pathlib import Path
 import optuna
 import pytest
 import yaml
-from hdt_agent.zoo.benchmark import run_dir
-from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.benchmark import ALGOS, run_dir
+from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
 from hdt_agent.zoo.tune import load_search_space, objective_value, open_storage, tune, write_tuned
 
 from hdt_agent import HDTAgent, HDTConfig
@@ -215,3 +216,21 @@ def test_dotted_keys_update_one_field_of_a_dict_option():
     assert merge_hyperparameters({}, {"a.b": 2}) == {"a": {"b": 2}}
     with pytest.raises(ValueError, match="not a dict of options"):
         merge_hyperparameters({"learning_rate": 1e-3}, {"learning_rate.x": 1})
+
+
+def test_the_zoos_tuned_medium_entry_and_the_hand_picked_variant(tmp_path, monkeypatch):
+    """On Medium, ``hdt`` reads the tuned values over the hand-written entry, and
+    ``hdt-hand-picked`` puts back exactly the entry that was tuned (the zoo's own configs with
+    and without ``tuned/``)."""
+    monkeypatch.delenv("HDT_ZOO_CONFIGS")
+    medium = "hdt/pointmaze/medium-v0"
+
+    def config(algo):
+        _, name, overrides = ALGOS[algo]
+        return HDTConfig(**merge_hyperparameters(load_hyperparameters(name, medium), overrides))
+
+    tuned, hand_picked = config("hdt"), config("hdt-hand-picked")
+    untuned = tmp_path / "untuned"
+    shutil.copytree(config_dir(), untuned, ignore=shutil.ignore_patterns("tuned"))
+    monkeypatch.setenv("HDT_ZOO_CONFIGS", str(untuned))
+    assert config("hdt") == hand_picked != tuned

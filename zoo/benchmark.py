@@ -50,6 +50,11 @@ HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level
 # The maze entry's labels before they went 25 steps ahead: the episode's final state where no
 # reward lies ahead.
 FINAL = {"subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": "final"}}
+# The maze entry of zoo/configs/hdt.yml as it was hand-picked, before the tuned values of
+# zoo/configs/tuned/hdt.yml went over it on Medium (the study's trial 0, zoo/results/tuning/).
+HAND_PICKED = {"learning_rate": 1.0e-3, "warmup_steps": 200, "embed_dim": 64, "n_layers": 2,
+               "context_length": 20, "dropout": 0.1, "batch_size": 32, "ema_decay": 0.0,
+               "subgoal_options.fallback": 25}
 # name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
@@ -75,6 +80,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     # "future") or the state 25 steps ahead (now the maze entry's own).
     "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
     "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
+    # Tuned against hand-picked on Medium, and the tuned entry with one value put back.
+    "hdt-hand-picked": (HDTAgent, "hdt", HAND_PICKED),
+    "hdt-context20": (HDTAgent, "hdt", {"context_length": 20}),
+    "hdt-no-ema": (HDTAgent, "hdt", {"ema_decay": 0.0}),
     # The whole state as the sub-goal's offset (position and velocity): a sub-goal "here, at
     # rest" then asks for braking, which the position alone cannot say.
     "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None}),

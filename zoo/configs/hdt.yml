@@ -39,6 +39,9 @@ hdt/pointmaze/umaze-goal-v0:
 # hdt/pointmaze/medium-v0 in zoo/results/hierarchy/ (5k steps, seed 0, 50 episodes: the
 # paper's HDT 2.6, this entry 109.0; 20k steps, 3 seeds: 13.3 for the paper's, seed 0, and
 # 189.2 +- 19.3 for this entry, the best of 20 evaluations, zoo/results/RESULTS.md).
+# On Medium an Optuna study's best trial (tuned/hdt.yml, read over this entry: a 5-step
+# context, a weight average over ~100 steps, batch 64) replaces the hand-picked values below;
+# `hdt-hand-picked` in zoo/benchmark.py keeps them runnable (zoo/results/tuning/).
 hdt/pointmaze/umaze-v0: &hdt_maze
   # Half-width model, 2 layers, and a 10x larger learning rate with a short warm-up: a
   # short budget never leaves a 10k-step warm-up at 1e-4.
