@@ -77,7 +77,12 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   total_steps: 20000
   eval_freq: 1000
   eval_episodes: 50
-hdt/pointmaze/medium-v0: *hdt_maze
+hdt/pointmaze/medium-v0:
+  <<: *hdt_maze
+  # The tuned values (tuned/hdt.yml) were tuned at 5k steps and peak there: best 281.5 +-
+  # 61.5 over 3 seeds at 5k; run on to 20k, seed 0's evaluations fall from 310 at 5k to
+  # 107-184 after (zoo/results/tuning/). Its budget is theirs.
+  total_steps: 5000
 hdt/pointmaze/large-v0: *hdt_maze
 
 hdt/hopper/medium-v0:
