@@ -84,6 +84,8 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-hand-picked": (HDTAgent, "hdt", HAND_PICKED),
     "hdt-context20": (HDTAgent, "hdt", {"context_length": 20}),
     "hdt-no-ema": (HDTAgent, "hdt", {"ema_decay": 0.0}),
+    # Training and acting under bfloat16 autocast (an agent option, not a hyper-parameter).
+    "hdt-bf16": (HDTAgent, "hdt", {"precision": "bf16"}),
     # The whole state as the sub-goal's offset (position and velocity): a sub-goal "here, at
     # rest" then asks for braking, which the position alone cannot say.
     "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None}),
@@ -342,7 +344,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         agent = agent_class(dataset, seed=spec.seed, verbose=verbose, **table)
         (folder / "evaluations.jsonl").unlink(missing_ok=True)
     else:
-        agent = agent_class.load(latest[0], dataset=dataset, verbose=verbose)
+        agent = agent_class.load(latest[0], dataset=dataset, verbose=verbose,
+                                 precision=table.get("precision", "fp32"))
         kept = read_evaluations(folder / "evaluations.jsonl", up_to=latest[1])
         (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
     # Cached acting, the context restarting from its last 3K/4 steps: 2-4x faster evaluations
