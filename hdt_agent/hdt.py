@@ -20,7 +20,10 @@ The options that make the hierarchy work there, each measured in ``zoo/results/h
   copy;
 - ``relative_subgoal=True`` and ``subgoal_dims``: the low level sees the sub-goal as an offset
   from the state, in the dimensions that say where to go (a maze's position);
-- ``timestep_mode="window"`` for data cut from one continuing run.
+- ``timestep_mode="window"`` for data cut from one continuing run;
+- ``subgoal_dims=None`` with ``rest_dims`` (a maze's velocity): the low level learns to reach
+  whole labelled states, velocity included, and when acting is asked to arrive at the high
+  level's proposals at rest.
 """
 
 from __future__ import annotations
@@ -58,13 +61,23 @@ class HDTConfig(SequenceConfig):
     # The state dimensions a sub-goal holds (None: all), e.g. [0, 1] for PointMaze's position:
     # the velocity a planner happened to pass a state with is no part of where to go.
     subgoal_dims: list[int] | None = None
+    # State dimensions of the sub-goal the low level is asked, when acting, to reach at zero
+    # rather than at the high level's guess, e.g. [2, 3], PointMaze's velocity, with
+    # subgoal_dims=None: trained on the labels' real velocities, the low level then arrives at
+    # the proposed positions at rest (the data never shows the high level how to hold still).
+    rest_dims: list[int] | None = None
 
     def __post_init__(self) -> None:
-        if self.subgoal_dims is not None and (
-                not self.subgoal_dims or len(set(self.subgoal_dims)) != len(self.subgoal_dims)
-                or not all(isinstance(d, int) and d >= 0 for d in self.subgoal_dims)):
-            raise ValueError(f"bad hyper-parameters for HDTConfig: subgoal_dims must be distinct "
-                             f"state indices >= 0, got {self.subgoal_dims!r}")
+        for name in ("subgoal_dims", "rest_dims"):
+            dims = getattr(self, name)
+            if dims is not None and (not dims or len(set(dims)) != len(dims) or not all(
+                    isinstance(d, int) and d >= 0 for d in dims)):
+                raise ValueError(f"bad hyper-parameters for HDTConfig: {name} must be "
+                                 f"distinct state indices >= 0, got {dims!r}")
+        if self.rest_dims is not None and self.subgoal_dims is not None and not set(
+                self.rest_dims) <= set(self.subgoal_dims):
+            raise ValueError(f"bad hyper-parameters for HDTConfig: rest_dims {self.rest_dims} "
+                             f"must be sub-goal dimensions (subgoal_dims {self.subgoal_dims})")
         if self.high_level_steps not in HIGH_LEVEL_STEPS:
             raise ValueError(f"bad hyper-parameters for HDTConfig: high_level_steps must be one "
                              f"of {HIGH_LEVEL_STEPS}, got {self.high_level_steps!r}")
@@ -107,10 +120,11 @@ class HDTAgent(SequenceAgent):
 
     def _build_networks(self) -> dict[str, torch.nn.Module]:
         obs_dim = int(self.state_mean.shape[0])
-        dims = self.config.subgoal_dims
-        if dims is not None and max(dims) >= obs_dim:
-            raise ValueError(f"subgoal_dims {dims} name a dimension beyond the {obs_dim}-wide "
-                             "flat observation")
+        for name in ("subgoal_dims", "rest_dims"):
+            named = getattr(self.config, name)
+            if named is not None and max(named) >= obs_dim:
+                raise ValueError(f"{name} {named} name a dimension beyond the {obs_dim}-wide "
+                                 "flat observation")
         goal_dim = self.subgoal_dim
         act_dim = int(np.prod(self.action_space.shape))
         trunk = self._trunk_config()
@@ -155,6 +169,18 @@ class HDTAgent(SequenceAgent):
             inputs["subgoal"] = fields["subgoal"] - self._subgoal_part(fields["state"])
         return {k: inputs[k] for k in self.networks["low_level"].token_names}
 
+    def _at_rest(self, fields: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """``fields`` with the sub-goals' ``rest_dims`` set to zero (in the dataset's units,
+        so ``-mean / std`` normalised); the context itself keeps the high level's proposals."""
+        rest = self.config.rest_dims
+        if rest is None:
+            return fields
+        dims = self.config.subgoal_dims or list(range(int(self.state_mean.shape[0])))
+        where = [dims.index(d) for d in rest]
+        subgoal = fields["subgoal"].clone()
+        subgoal[..., where] = -self.state_mean[rest] / self.state_std[rest]
+        return {**fields, "subgoal": subgoal}
+
     def _context_widths(self) -> dict[str, int]:
         obs_dim = int(self.state_mean.shape[0])
         return {"rtg": 1, "subgoal": self.subgoal_dim, "state": obs_dim,
@@ -181,7 +207,7 @@ class HDTAgent(SequenceAgent):
         """The low level's actions for the current step, whose state and sub-goal are in
         ``context``; they are written into it."""
         actions = self._predict_current("low_level", context,
-                                        self._low_level_inputs(context.fields))
+                                        self._low_level_inputs(self._at_rest(context.fields)))
         context.set_last("action", actions)
         return actions
 

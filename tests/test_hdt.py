@@ -1,5 +1,6 @@
 """HDTAgent end to end with real SB3, Minari and PointMaze objects."""
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -15,6 +16,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hdt_agent import AgentFileError, HDTAgent, TrajectoryDataset
+from hdt_agent.diagnostics import OracleSubgoalPolicy
 
 # Small and fast: the learning test must finish in well under a minute on 2 cores.
 FAST = dict(batch_size=32, context_length=10, embed_dim=64, n_layers=2, dropout=0.0,
@@ -482,3 +484,29 @@ def test_save_load_keeps_the_maze_options_and_predictions(tmp_path):
         start = np.array([t == 0])
         np.testing.assert_array_equal(agent.predict(obs, episode_start=start)[0],
                                       loaded.predict(obs, episode_start=start)[0])
+
+
+def test_rest_dims_ask_the_low_level_to_arrive_at_the_proposal_at_rest(umaze_dataset, tmp_path):
+    """With rest_dims the low level acts on the high level's proposal with those dimensions at
+    zero: exactly what it does on that sub-goal given as an oracle; without, it differs."""
+    flat = spaces.flatten_space(umaze_dataset.observation_space).shape[0]
+    rest = [flat - 2, flat - 1]  # the flat observation ends with the point's velocity
+    options = dict(FAST, relative_subgoal=True, subgoal_dims=None, rest_dims=rest)
+    agent = HDTAgent(umaze_dataset, seed=0, **options).learn(40)
+    obs = umaze_env().reset(seed=SEED)[0]
+    action, _ = agent.predict(obs)
+    agent.reset()
+    proposal, _ = agent.predict_subgoal(obs)
+    at_rest = proposal.copy()
+    at_rest[rest] = 0.0
+    agent.reset()
+    oracle, _ = OracleSubgoalPolicy(agent, lambda _: at_rest).predict(obs)
+    np.testing.assert_allclose(action, oracle, atol=1e-5)
+    loaded = HDTAgent.load(agent.save(tmp_path / "rest"))
+    assert loaded.config.rest_dims == rest
+    np.testing.assert_allclose(loaded.predict(obs)[0], action, atol=1e-6)
+    agent.config = dataclasses.replace(agent.config, rest_dims=None)
+    agent.reset()
+    assert np.abs(agent.predict(obs)[0] - action).max() > 1e-4
+    with pytest.raises(ValueError, match="rest_dims"):
+        HDTAgent(umaze_dataset, **dict(options, subgoal_dims=[0, 1]))

@@ -220,17 +220,19 @@ def test_dotted_keys_update_one_field_of_a_dict_option():
 
 def test_the_zoos_tuned_medium_entry_and_the_hand_picked_variant(tmp_path, monkeypatch):
     """On Medium, ``hdt`` reads the tuned values over the hand-written entry, and
-    ``hdt-hand-picked`` puts back exactly the entry that was tuned (the zoo's own configs with
-    and without ``tuned/``)."""
+    ``hdt-hand-picked`` puts back exactly the entry that was tuned, position sub-goals and all
+    (the zoo's own configs with and without ``tuned/``)."""
     monkeypatch.delenv("HDT_ZOO_CONFIGS")
     medium = "hdt/pointmaze/medium-v0"
 
-    def config(algo):
+    def config(algo, *more):
         _, name, overrides = ALGOS[algo]
-        return HDTConfig(**merge_hyperparameters(load_hyperparameters(name, medium), overrides))
+        return HDTConfig(**merge_hyperparameters(load_hyperparameters(name, medium), overrides,
+                                                 *more))
 
     tuned, hand_picked = config("hdt"), config("hdt-hand-picked")
     untuned = tmp_path / "untuned"
     shutil.copytree(config_dir(), untuned, ignore=shutil.ignore_patterns("tuned"))
     monkeypatch.setenv("HDT_ZOO_CONFIGS", str(untuned))
-    assert config("hdt") == hand_picked != tuned
+    assert config("hdt", {"subgoal_dims": [0, 1], "rest_dims": None}) == hand_picked != tuned
+    assert tuned.rest_dims == [2, 3] and config("hdt-positions").subgoal_dims == [0, 1]

@@ -52,9 +52,12 @@ HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level
 FINAL = {"subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": "final"}}
 # The maze entry of zoo/configs/hdt.yml as it was hand-picked, before the tuned values of
 # zoo/configs/tuned/hdt.yml went over it on Medium (the study's trial 0, zoo/results/tuning/).
+# The sub-goal as the position alone (the maze entry's before velocity and rest_dims came in
+# on Medium).
+POSITIONS = {"subgoal_dims": [0, 1], "rest_dims": None}
 HAND_PICKED = {"learning_rate": 1.0e-3, "warmup_steps": 200, "embed_dim": 64, "n_layers": 2,
                "context_length": 20, "dropout": 0.1, "batch_size": 32, "ema_decay": 0.0,
-               "subgoal_options.fallback": 25}
+               "subgoal_options.fallback": 25, **POSITIONS}
 # name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
@@ -82,13 +85,17 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
     # Tuned against hand-picked on Medium, and the tuned entry with one value put back.
     "hdt-hand-picked": (HDTAgent, "hdt", HAND_PICKED),
-    "hdt-context20": (HDTAgent, "hdt", {"context_length": 20}),
-    "hdt-no-ema": (HDTAgent, "hdt", {"ema_decay": 0.0}),
+    "hdt-context20": (HDTAgent, "hdt", {"context_length": 20, **POSITIONS}),
+    "hdt-no-ema": (HDTAgent, "hdt", {"ema_decay": 0.0, **POSITIONS}),
     # Training and acting under bfloat16 autocast (an agent option, not a hyper-parameter).
-    "hdt-bf16": (HDTAgent, "hdt", {"precision": "bf16"}),
+    "hdt-bf16": (HDTAgent, "hdt", {"precision": "bf16", **POSITIONS}),
     # The whole state as the sub-goal's offset (position and velocity): a sub-goal "here, at
     # rest" then asks for braking, which the position alone cannot say.
-    "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None}),
+    "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": None}),
+    # ... and, acting, asked to arrive at the high level's positions at rest (rest_dims: now
+    # the Medium entry's own; "hdt-positions" is that entry with position sub-goals).
+    "hdt-velocity-rest": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": [2, 3]}),
+    "hdt-positions": (HDTAgent, "hdt", POSITIONS),
     # Sub-goals at most 50 steps ahead (about a cell and a half), with either fallback.
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",

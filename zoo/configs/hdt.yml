@@ -83,6 +83,13 @@ hdt/pointmaze/medium-v0:
   # 61.5 over 3 seeds at 5k; run on to 20k, seed 0's evaluations fall from 310 at 5k to
   # 107-184 after (zoo/results/tuning/). Its budget is theirs.
   total_steps: 5000
+  # The sub-goal is the whole state, velocity too, as an offset; acting, the low level is
+  # asked to arrive at the high level's positions at rest (rest_dims: the velocity). With
+  # positions alone it cannot be told to brake, since the data never holds still: 3 seeds at
+  # 5k, best about 390 against 281.5 (hdt-positions), the goal at rest as oracle 359.0
+  # against 267.3 (zoo/results/hierarchy/, fourth pass).
+  subgoal_dims: null
+  rest_dims: [2, 3]
 hdt/pointmaze/large-v0: *hdt_maze
 
 hdt/hopper/medium-v0:
