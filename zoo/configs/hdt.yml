@@ -86,8 +86,8 @@ hdt/pointmaze/medium-v0:
   # The sub-goal is the whole state, velocity too, as an offset; acting, the low level is
   # asked to arrive at the high level's positions at rest (rest_dims: the velocity). With
   # positions alone it cannot be told to brake, since the data never holds still: 3 seeds at
-  # 5k, best about 390 against 281.5 (hdt-positions), the goal at rest as oracle 359.0
-  # against 267.3 (zoo/results/hierarchy/, fourth pass).
+  # 5k, best 392.0 +- 5.9 against 281.5 +- 61.5 (hdt-positions), the goal at rest as oracle
+  # 359.0 against 267.3 (zoo/results/hierarchy/, fourth pass).
   subgoal_dims: null
   rest_dims: [2, 3]
 hdt/pointmaze/large-v0: *hdt_maze
