@@ -50,11 +50,11 @@ HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level
 # The maze entry's labels before they went 25 steps ahead: the episode's final state where no
 # reward lies ahead.
 FINAL = {"subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": "final"}}
-# The maze entry of zoo/configs/hdt.yml as it was hand-picked, before the tuned values of
-# zoo/configs/tuned/hdt.yml went over it on Medium (the study's trial 0, zoo/results/tuning/).
 # The sub-goal as the position alone (the maze entry's before velocity and rest_dims came in
 # on Medium).
 POSITIONS = {"subgoal_dims": [0, 1], "rest_dims": None}
+# The maze entry of zoo/configs/hdt.yml as it was hand-picked, before the tuned values of
+# zoo/configs/tuned/hdt.yml went over it on Medium (the study's trial 0, zoo/results/tuning/).
 HAND_PICKED = {"learning_rate": 1.0e-3, "warmup_steps": 200, "embed_dim": 64, "n_layers": 2,
                "context_length": 20, "dropout": 0.1, "batch_size": 32, "ema_decay": 0.0,
                "subgoal_options.fallback": 25, **POSITIONS}
@@ -227,8 +227,8 @@ def evaluate_agent(agent: OfflineAgent, env: VecEnv, n_episodes: int, seed: int,
         :class:`~hdt_agent.rollout.RolloutContext`) instead of the agent's own.
     """
     own = agent.context_keep
-    agent.context_keep = check_context_keep(context_keep, agent.config.context_length) \
-        if context_keep is not None else own
+    if context_keep is not None:
+        agent.context_keep = check_context_keep(context_keep, agent.config.context_length)
     env.seed(seed)
     agent.reset()
     try:
@@ -413,7 +413,9 @@ def run_timings(specs: Sequence[RunSpec], root: str | Path) -> dict[str, float]:
 
 def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
                  n_envs: int = 10) -> tuple[float, float]:
-    """Evaluate a run's ``final_model.zip`` on its dataset's eval env: (mean, std) return.
+    """Evaluate a run's ``final_model.zip`` on its dataset's eval env: (mean, std) return,
+    acting as the run's own evaluations did (its ``eval_context_keep``; runs older than it
+    used the sliding window).
 
     :param folder: a run folder written by :func:`train_run`.
     :param n_episodes: evaluation episodes.
@@ -421,12 +423,12 @@ def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
     :param n_envs: parallel envs.
     """
     folder = Path(folder)
-    spec = json.loads((folder / "config.json").read_text())["spec"]
+    config = json.loads((folder / "config.json").read_text())
+    spec = config["spec"]
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip")
     env = evaluation_env(load_dataset(spec["dataset"]), n_envs, agent)
-    env.seed(seed)
-    mean, std = evaluate_policy(agent, env, n_eval_episodes=n_episodes)
-    return float(mean), float(std)
+    returns, _ = evaluate_agent(agent, env, n_episodes, seed, config.get("eval_context_keep"))
+    return float(np.mean(returns)), float(np.std(returns))
 
 
 def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
