@@ -4,7 +4,6 @@ SQLite files, real processes, a worker killed with SIGKILL."""
 import json
 import multiprocessing
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -16,7 +15,7 @@ import optuna
 import pytest
 import yaml
 from hdt_agent.zoo.benchmark import ALGOS, run_dir
-from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
 from hdt_agent.zoo.tune import load_search_space, objective_value, open_storage, tune, write_tuned
 
 from hdt_agent import HDTAgent, HDTConfig
@@ -99,6 +98,28 @@ def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp
     assert path.read_text().count(f"best_trial: {best.number}") == 1
     agent = HDTAgent(umaze_dataset, **loaded)
     assert agent.config.learning_rate == best.params["learning_rate"]
+
+    other = next(t for t in done if t.number != best.number)  # a cheaper one, say
+    write_tuned(study, "hdt", DATASET, "python -m hdt_agent.zoo tune ...", trial=other.number)
+    assert load_hyperparameters("hdt", DATASET)["learning_rate"] == other.params["learning_rate"]
+    provenance = yaml.safe_load(path.read_text())[DATASET]["provenance"]
+    assert (provenance["best_trial"], provenance["written_trial"]) == (best.number, other.number)
+    with pytest.raises(ValueError, match="not complete"):
+        write_tuned(study, "hdt", DATASET, "...", trial=99)
+
+
+def test_a_command_joining_a_study_does_not_replay_its_draws(umaze_dataset, tmp_path,
+                                                            tiny_configs):
+    """A second ``tune`` on the same storage (another machine, say) seeds its sampler by the
+    trials already there; with the first command's seed it would draw the same values."""
+    (tiny_configs / "search" / "hdt.yml").write_text(yaml.safe_dump(
+        {"learning_rate": {"type": "float", "low": 1e-4, "high": 1e-2, "log": True}}))
+    kwargs = dict(budget=2, storage=str(tmp_path / "study.db"), root=tmp_path, eval_freq=2,
+                  eval_episodes=1, sampler="random", pruner="none")
+    first = tune("hdt", DATASET, 2, **kwargs).trials  # the config's values, then one draw
+    joined = tune("hdt", DATASET, 3, **kwargs).trials
+    assert [t.params for t in joined[:2]] == [t.params for t in first]
+    assert joined[2].params["learning_rate"] != first[1].params["learning_rate"]
 
 
 def test_a_pruned_trial_is_recorded_as_pruned_and_stops_its_run(umaze_dataset, tmp_path):
@@ -218,21 +239,27 @@ def test_dotted_keys_update_one_field_of_a_dict_option():
         merge_hyperparameters({"learning_rate": 1e-3}, {"learning_rate.x": 1})
 
 
-def test_the_zoos_tuned_medium_entry_and_the_hand_picked_variant(tmp_path, monkeypatch):
-    """On Medium, ``hdt`` reads the tuned values over the hand-written entry, and
-    ``hdt-hand-picked`` puts back exactly the entry that was tuned, position sub-goals and all
-    (the zoo's own configs with and without ``tuned/``)."""
+def test_the_zoos_maze_entry_is_the_studys_best_trial_and_hand_picked_its_first(monkeypatch):
+    """The maze entry of zoo/configs/hdt.yml holds the values of the Medium study's best trial,
+    and ``hdt-hand-picked`` puts back exactly the entry that study started from (its trial 0,
+    position sub-goals and all), as committed in zoo/results/tuning/study.json."""
     monkeypatch.delenv("HDT_ZOO_CONFIGS")
-    medium = "hdt/pointmaze/medium-v0"
+    trials = json.loads((Path(__file__).parents[1] / "zoo" / "results" / "tuning"
+                         / "study.json").read_text())["trials"]
+    best = max((t for t in trials if t["state"] == "COMPLETE"), key=lambda t: t["objective"])
+    assert trials[0]["source"] == "config" and best["number"] == 3
 
-    def config(algo, *more):
+    def config(algo, dataset="hdt/pointmaze/medium-v0"):
         _, name, overrides = ALGOS[algo]
-        return HDTConfig(**merge_hyperparameters(load_hyperparameters(name, medium), overrides,
-                                                 *more))
+        return HDTConfig(**merge_hyperparameters(load_hyperparameters(name, dataset),
+                                                 overrides))
 
-    tuned, hand_picked = config("hdt"), config("hdt-hand-picked")
-    untuned = tmp_path / "untuned"
-    shutil.copytree(config_dir(), untuned, ignore=shutil.ignore_patterns("tuned"))
-    monkeypatch.setenv("HDT_ZOO_CONFIGS", str(untuned))
-    assert config("hdt", {"subgoal_dims": [0, 1], "rest_dims": None}) == hand_picked != tuned
-    assert tuned.rest_dims == [2, 3] and config("hdt-positions").subgoal_dims == [0, 1]
+    def as_trial(trial):
+        return HDTConfig(**merge_hyperparameters(load_hyperparameters(
+            "hdt", "hdt/pointmaze/medium-v0"), {"subgoal_dims": [0, 1], "rest_dims": None},
+            trial["params"]))
+
+    assert config("hdt-hand-picked") == as_trial(trials[0])
+    assert config("hdt-positions") == as_trial(best) != config("hdt")
+    assert config("hdt").rest_dims == [2, 3] and config("hdt").subgoal_dims is None
+    assert config("hdt", "hdt/pointmaze/large-v0") == config("hdt")

@@ -50,14 +50,15 @@ HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level
 # The maze entry's labels before they went 25 steps ahead: the episode's final state where no
 # reward lies ahead.
 FINAL = {"subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": "final"}}
-# The sub-goal as the position alone (the maze entry's before velocity and rest_dims came in
-# on Medium).
-POSITIONS = {"subgoal_dims": [0, 1], "rest_dims": None}
-# The maze entry of zoo/configs/hdt.yml as it was hand-picked, before the tuned values of
-# zoo/configs/tuned/hdt.yml went over it on Medium (the study's trial 0, zoo/results/tuning/).
+# The sub-goal as the position alone, labels 25 steps ahead where no reward lies ahead (the
+# maze entry before whole-state sub-goals reached at rest and the episode's final state as
+# label came in).
+POSITIONS = {"subgoal_dims": [0, 1], "rest_dims": None, "subgoal_options.fallback": 25}
+# The maze entry of zoo/configs/hdt.yml as it was hand-picked, before the values of the Medium
+# study's best trial replaced it (the study's trial 0, zoo/results/tuning/).
 HAND_PICKED = {"learning_rate": 1.0e-3, "warmup_steps": 200, "embed_dim": 64, "n_layers": 2,
                "context_length": 20, "dropout": 0.1, "batch_size": 32, "ema_decay": 0.0,
-               "subgoal_options.fallback": 25, **POSITIONS}
+               **POSITIONS}
 # name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
@@ -72,7 +73,8 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
                                              "subgoal_dims": None, "past_actions": "keep"}),
     # ... and seen as offsets from the state; "hdt-final-label" then keeps only the position.
     "hdt-relative": (HDTAgent, "hdt", {**FINAL, "subgoal_dims": None}),
-    # The maze entry before its labels went 25 steps ahead.
+    # The episode's final state as the label where no reward lies ahead: the maze entry's own
+    # again since whole-state sub-goals at rest (fifth pass; with positions, 25 steps on won).
     "hdt-final-label": (HDTAgent, "hdt", FINAL),
     # The entry with the learning rate decayed to a tenth over 20k steps, or acting with a
     # moving average of the weights over about 1,000 steps (both measured on the maze entry
@@ -80,7 +82,7 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-decay": (HDTAgent, "hdt", {"decay_steps": 20_000}),
     "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
     # The low level's labels where no reward lies ahead: a random later state (hindsight
-    # "future") or the state 25 steps ahead (now the maze entry's own).
+    # "future") or the state 25 steps ahead (the maze entry's until the fifth pass).
     "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
     "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
     # Tuned against hand-picked on Medium, and the tuned entry with one value put back.
@@ -91,10 +93,13 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-bf16": (HDTAgent, "hdt", {"precision": "bf16", **POSITIONS}),
     # The whole state as the sub-goal's offset (position and velocity): a sub-goal "here, at
     # rest" then asks for braking, which the position alone cannot say.
-    "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": None}),
-    # ... and, acting, asked to arrive at the high level's positions at rest (rest_dims: now
-    # the Medium entry's own; "hdt-positions" is that entry with position sub-goals).
-    "hdt-velocity-rest": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": [2, 3]}),
+    # Both with labels 25 steps ahead, as measured (fourth pass).
+    "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": None,
+                                       "subgoal_options.fallback": 25}),
+    # ... and, acting, asked to arrive at the high level's positions at rest (rest_dims: the
+    # maze entry's own since; "hdt-positions" is the tuned entry with position sub-goals).
+    "hdt-velocity-rest": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": [2, 3],
+                                            "subgoal_options.fallback": 25}),
     "hdt-positions": (HDTAgent, "hdt", POSITIONS),
     # Sub-goals at most 50 steps ahead (about a cell and a half), with either fallback.
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),

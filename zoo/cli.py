@@ -208,8 +208,12 @@ def _tune(args: argparse.Namespace) -> None:
         best = study.best_trial
         print(f"best trial {best.number}: objective {best.value:.2f} with {best.params}")
     if args.write_config:
-        path = write_tuned(study, ALGOS[args.algo][1], dataset_id,
-                           " ".join(["python -m hdt_agent.zoo", *args.argv]))
+        try:
+            path = write_tuned(study, ALGOS[args.algo][1], dataset_id,
+                               " ".join(["python -m hdt_agent.zoo", *args.argv]),
+                               trial=args.trial)
+        except ValueError as error:
+            raise SystemExit(str(error)) from None
         print(f"written to {path}")
 
 
@@ -356,6 +360,8 @@ def main(argv: list[str] | None = None) -> None:
     tune.add_argument("--eval-episodes", type=int, default=None)
     tune.add_argument("--write-config", action="store_true",
                       help="write the best trial to zoo/configs/tuned/ALGO.yml")
+    tune.add_argument("--trial", type=int, default=None,
+                      help="with --write-config: write this complete trial instead of the best")
     tune.set_defaults(func=_tune)
 
     check = commands.add_parser("bc-check", help="our BC against imitation's BC, same data")

@@ -39,7 +39,12 @@ from typing import Any
 import numpy as np
 import yaml
 from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_dir, train_run
-from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.config import (
+    config_dir,
+    load_budget,
+    load_hyperparameters,
+    merge_hyperparameters,
+)
 
 __all__ = ["load_search_space", "suggest", "config_values", "open_storage", "tune",
            "write_tuned", "objective_value", "work_grid", "finished_results"]
@@ -188,15 +193,23 @@ def _tune_worker(settings: dict[str, Any], worker: int) -> None:
     optuna = _optuna()
     storage = open_storage(settings["storage"], settings["heartbeat"])
     algo, dataset, space = settings["algo"], settings["dataset"], settings["space"]
-    sampler = (optuna.samplers.TPESampler(seed=settings["seed"] + worker, n_startup_trials=5)
-               if settings["sampler"] == "tpe"
-               else optuna.samplers.RandomSampler(seed=settings["seed"] + worker))
     pruner = settings["pruner"]
     if isinstance(pruner, str):
-        pruner = (optuna.pruners.MedianPruner(n_startup_trials=3) if pruner == "median"
-                  else optuna.pruners.NopPruner())
+        # Only in the second half of a run, where the objective is measured: earlier
+        # evaluations swing too much (a DT trial pruned at 6.1 after 1k steps had a twin, the
+        # same parameters and seed, that went on to 57.3 after 3k steps).
+        steps = settings["budget"] or load_budget(ALGOS[algo][1], dataset)["total_steps"]
+        pruner = (optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=steps // 2)
+                  if pruner == "median" else optuna.pruners.NopPruner())
     study = optuna.load_study(study_name=settings["study_name"], storage=storage,
-                              sampler=sampler, pruner=pruner)
+                              pruner=pruner)
+    # Seeded by the trials already in the storage too, so that a worker joining a running
+    # study (another machine, another `tune` command) does not replay the same suggestions.
+    sampler_seed = int(np.random.SeedSequence(
+        [settings["seed"], worker, len(study.trials)]).generate_state(1)[0])
+    study.sampler = (optuna.samplers.TPESampler(seed=sampler_seed, n_startup_trials=5)
+                     if settings["sampler"] == "tpe"
+                     else optuna.samplers.RandomSampler(seed=sampler_seed))
     counted = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 
     def objective(trial: Any) -> float:
@@ -246,7 +259,8 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     :param sampler: ``"tpe"`` or ``"random"``.
     :param pruner: ``"median"`` (on the intermediate evaluations), ``"none"``, or an Optuna
         pruner.
-    :param seed: the runs' seed, and the samplers' (worker ``i`` uses ``seed + i``).
+    :param seed: the runs' seed, and the samplers' (each worker's sampler is seeded by
+        ``seed``, its index and the number of trials in the study when it starts).
     :param root: trials' run folders go to ``ROOT/STUDY/trial_N``.
     :param heartbeat: seconds between heartbeats (see :func:`open_storage`).
     :param eval_freq: evaluate every this many steps (``None``: the config's).
@@ -297,31 +311,39 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
 
 
 def write_tuned(study: Any, config_name: str, dataset: str, command: str,
-                path: Path | None = None) -> Path:
-    """Write the best complete trial of ``study`` as the tuned entry of ``dataset`` in
+                path: Path | None = None, trial: int | None = None) -> Path:
+    """Write the best complete trial of ``study`` (or trial number ``trial``, e.g. one within
+    noise of the best at a fraction of its cost) as the tuned entry of ``dataset`` in
     ``configs/tuned/<config_name>.yml``, with its provenance; other entries are kept.
 
     :return: the file written.
+    :raises ValueError: when the study has no complete trial, or ``trial`` is not one.
     """
     optuna = _optuna()
     done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     if not done:
         raise ValueError(f"study {study.study_name!r} has no complete trial to write")
     best = max(done, key=lambda t: t.value)
+    chosen = best if trial is None else next((t for t in done if t.number == trial), None)
+    if chosen is None:
+        raise ValueError(f"trial {trial} of study {study.study_name!r} is not complete; "
+                         f"complete trials: {sorted(t.number for t in done)}")
     pruned = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.PRUNED,))
     path = path or config_dir() / "tuned" / f"{config_name}.yml"
     entries = yaml.safe_load(path.read_text()) if path.exists() else {}
-    entries[dataset] = {
-        "provenance": {"study": study.study_name, "command": command,
-                       "trials": {"complete": len(done), "pruned": len(pruned)},
-                       "budget": study.user_attrs.get("budget"), "best_trial": best.number,
-                       "objective": round(best.value, 3),
-                       "objective_is": "mean return of the evaluations in the second half"},
-        "hyperparameters": best.params,
-    }
+    provenance = {"study": study.study_name, "command": command,
+                  "trials": {"complete": len(done), "pruned": len(pruned)},
+                  "budget": study.user_attrs.get("budget"), "best_trial": best.number,
+                  "objective": round(best.value, 3),
+                  "objective_is": "mean return of the evaluations in the second half"}
+    if chosen is not best:
+        provenance.update(written_trial=chosen.number,
+                          written_objective=round(chosen.value, 3))
+    entries[dataset] = {"provenance": provenance, "hyperparameters": chosen.params}
     path.parent.mkdir(parents=True, exist_ok=True)
     header = ("# Written by `python -m hdt_agent.zoo tune --write-config`: the best trial of a "
-              f"study per dataset,\n# read over the hand-written entry of ../{config_name}.yml.\n")
+              "study per dataset\n# (or its provenance's `written_trial`), read over the "
+              f"hand-written entry of ../{config_name}.yml.\n")
     path.write_text(header + yaml.safe_dump(entries, sort_keys=True))
     return path
 

@@ -20,12 +20,14 @@ hdt/pointmaze/umaze-goal-v0:
   eval_episodes: 20
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
-# The budget of HDT's maze entry (20k steps, 50 evaluation episodes every 1k).
+# The budget of HDT's maze entry (5k steps, 50 evaluation episodes every 1k). On Medium an
+# Optuna study's values (tuned/bc.yml, the same budget as HDT's study) are read over this
+# entry: best 34.4 against 1.7 for this entry (zoo/results/tuning/).
 hdt/pointmaze/umaze-v0: &bc_maze
-  # Same step budget and learning rate as the transformers' maze entries.
+  # The learning rate of the transformers' hand-picked maze entries.
   learning_rate: 1.0e-3
   batch_size: 32
-  total_steps: 20000
+  total_steps: 5000
   eval_freq: 1000
   eval_episodes: 50
 hdt/pointmaze/medium-v0: *bc_maze

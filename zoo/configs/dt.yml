@@ -29,10 +29,12 @@ hdt/pointmaze/umaze-goal-v0:
   eval_episodes: 20
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
-# The budget of HDT's maze entry (20k steps, 50 evaluation episodes every 1k).
+# The budget of HDT's maze entry (5k steps, 50 evaluation episodes every 1k). On Medium an
+# Optuna study's values (tuned/dt.yml, the same search and budget as HDT's study) are read over
+# this entry: best 52.2 against 28.9 for this entry (zoo/results/tuning/).
 hdt/pointmaze/umaze-v0: &dt_maze
-  # The same model, schedule and budget as HDT's maze entry, and its options that apply to
-  # DT (no past-action tokens, window timesteps), so the comparison is like for like.
+  # HDT's hand-picked maze model and schedule, and its options that apply to DT (no
+  # past-action tokens, window timesteps), so the comparison is like for like.
   embed_dim: 64
   n_layers: 2
   batch_size: 32
@@ -40,7 +42,7 @@ hdt/pointmaze/umaze-v0: &dt_maze
   warmup_steps: 200
   past_actions: remove
   timestep_mode: window
-  total_steps: 20000
+  total_steps: 5000
   eval_freq: 1000
   eval_episodes: 50
 hdt/pointmaze/medium-v0: *dt_maze

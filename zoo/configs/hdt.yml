@@ -34,62 +34,63 @@ hdt/pointmaze/umaze-goal-v0:
   eval_episodes: 20
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
-# Budgets fit the committed benchmark on 2 CPU cores (about 20 steps/s for this model on one
-# thread), not the paper's 100k steps. Every option below is measured on
-# hdt/pointmaze/medium-v0 in zoo/results/hierarchy/ (5k steps, seed 0, 50 episodes: the
-# paper's HDT 2.6, this entry 109.0; 20k steps, 3 seeds: 13.3 for the paper's, seed 0, and
-# 189.2 +- 19.3 for this entry, the best of 20 evaluations, zoo/results/RESULTS.md).
-# On Medium an Optuna study's best trial (tuned/hdt.yml, read over this entry: a 5-step
-# context, a weight average over ~100 steps, batch 64) replaces the hand-picked values below;
-# `hdt-hand-picked` in zoo/benchmark.py keeps them runnable (zoo/results/tuning/).
+# Budgets fit the committed benchmark on 2 CPU cores, not the paper's 100k steps. Every
+# option below is measured on hdt/pointmaze/medium-v0 (zoo/results/hierarchy/: the paper's
+# HDT, `hdt-paper`, stays below random there); the model's values are the best trial of an
+# Optuna study on Medium (zoo/results/tuning/, trial 3), which also wins on UMaze and Large
+# (seed 0, 5k steps: UMaze best 214.7 against 129.3 for the hand-picked values, Large 325.3
+# against 107.0; zoo/results/hierarchy/mazes/). `hdt-hand-picked` in zoo/benchmark.py keeps
+# the hand-picked values runnable (the study's trial 0).
 hdt/pointmaze/umaze-v0: &hdt_maze
   # Half-width model, 2 layers, and a 10x larger learning rate with a short warm-up: a
-  # short budget never leaves a 10k-step warm-up at 1e-4.
+  # short budget never leaves a 10k-step warm-up at 1e-4. A 5-step context (20: best 159.0
+  # against 310.3, seed 0, positions as sub-goals) and acting with a weight average over
+  # ~100 steps (without: 205.0).
   embed_dim: 64
   n_layers: 2
-  batch_size: 32
-  learning_rate: 1.0e-3
+  batch_size: 64
+  learning_rate: 1.0535240415908067e-3
   warmup_steps: 200
+  dropout: 0.0631031262012126
+  context_length: 5
+  ema_decay: 0.99
   # 86% of the episodes earn no reward: hindsight labels there, and the high level learns
   # only where reward lies ahead.
   subgoal_method: reward_rate_hindsight
   high_level_steps: rewarded
-  # Where no reward lies ahead, the label is the state 25 steps on (not the episode's final
-  # state, the planner's target): the low level then leans on its sub-goal (its loss rises
-  # 4.9x with the sub-goal shuffled, against 1.7-2.0x), and the return rises a little
-  # (Medium, 20k steps, 3 seeds, torch's initialisation: best 187.2 against 158.5, mean of
-  # the 20 evaluations 112.2 against 100.0; zoo/results/hierarchy/h25/).
-  subgoal_options: {fallback: 25}
+  # Where no reward lies ahead, the label is the episode's final state (in this data the
+  # planner's own target, often cells away), not the state 25 steps on: the low level then
+  # learns to reach far targets round the walls. With whole-state sub-goals at rest (below),
+  # Medium, 3 seeds, 5k: final return 382.4 +- 8.3 against 315.7 +- 54.4, best 384.1 +- 5.9
+  # against 392.0 +- 5.9, and driven by the maze's goal alone 386.1 against 359.0
+  # (hdt-h25; zoo/results/hierarchy/, fifth pass). With position sub-goals 25 steps on was
+  # better (best 187.2 against 158.5, 20k steps; hierarchy/h25/), and the study searched
+  # only those.
+  subgoal_options: {fallback: final}
   # Past actions kept, the low level copies them: driven by the goal as its sub-goal it
   # returns 23.2 with them, 56.0 without (5k steps, 10 episodes).
   past_actions: remove
-  # Sub-goals are positions, seen as offsets from the state: HDT 24.9 with whole, absolute
-  # sub-goals, 109.0 with these (5k steps).
+  # The sub-goal is the whole state, velocity too, seen as an offset from the state; acting,
+  # the low level is asked to arrive at the high level's positions at rest (rest_dims: the
+  # velocity). With positions alone it cannot be told to brake, since the data never holds
+  # still: 3 seeds at 5k, best 392.0 +- 5.9 against 281.5 +- 61.5 (hdt-positions), the goal
+  # at rest as oracle 359.0 against 267.3 (zoo/results/hierarchy/, fourth pass). Whole,
+  # absolute sub-goals without rest: 24.9 (hand-picked values, 5k steps).
   relative_subgoal: true
-  subgoal_dims: [0, 1]
+  subgoal_dims: null
+  rest_dims: [2, 3]
   # Episodes are cuts of one continuing run, and an eval episode (600 steps) outlasts every
   # one of them (longest 389): steps since the context's start, not since the cut.
   timestep_mode: window
   # The paper evaluates every 1k steps and reports the best evaluation; an evaluation of 50
-  # episodes, all at once with cached acting, costs 10-20 s here (30-65 s before, 10 envs
-  # with the sliding window, zoo/results/evaluation/), so every 1k of the 20k steps (20 of
-  # them) is affordable.
-  total_steps: 20000
+  # episodes, all at once with cached acting, costs 10-20 s here (zoo/results/evaluation/).
+  # 5k steps: the study's budget, where its values peak (3 seeds with positions: best 281.5
+  # +- 61.5 at 5k; run on to 20k, the best stays and the final falls from 235.7 to 151.1,
+  # zoo/results/tuning/).
+  total_steps: 5000
   eval_freq: 1000
   eval_episodes: 50
-hdt/pointmaze/medium-v0:
-  <<: *hdt_maze
-  # The tuned values (tuned/hdt.yml) were tuned at 5k steps and peak there: best 281.5 +-
-  # 61.5 over 3 seeds at 5k; run on to 20k, seed 0's evaluations fall from 310 at 5k to
-  # 107-184 after (zoo/results/tuning/). Its budget is theirs.
-  total_steps: 5000
-  # The sub-goal is the whole state, velocity too, as an offset; acting, the low level is
-  # asked to arrive at the high level's positions at rest (rest_dims: the velocity). With
-  # positions alone it cannot be told to brake, since the data never holds still: 3 seeds at
-  # 5k, best 392.0 +- 5.9 against 281.5 +- 61.5 (hdt-positions), the goal at rest as oracle
-  # 359.0 against 267.3 (zoo/results/hierarchy/, fourth pass).
-  subgoal_dims: null
-  rest_dims: [2, 3]
+hdt/pointmaze/medium-v0: *hdt_maze
 hdt/pointmaze/large-v0: *hdt_maze
 
 hdt/hopper/medium-v0:
