@@ -262,4 +262,6 @@ def test_the_zoos_maze_entry_is_the_studys_best_trial_and_hand_picked_its_first(
     assert config("hdt-hand-picked") == as_trial(trials[0])
     assert config("hdt-positions") == as_trial(best) != config("hdt")
     assert config("hdt").rest_dims == [2, 3] and config("hdt").subgoal_dims is None
-    assert config("hdt", "hdt/pointmaze/large-v0") == config("hdt")
+    # Large and UMaze label 25 steps ahead where no reward lies ahead, Medium the final state.
+    assert config("hdt").subgoal_options == {"fallback": "final"}
+    assert config("hdt", "hdt/pointmaze/large-v0") == config("hdt-h25") != config("hdt")

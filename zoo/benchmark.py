@@ -73,8 +73,8 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
                                              "subgoal_dims": None, "past_actions": "keep"}),
     # ... and seen as offsets from the state; "hdt-final-label" then keeps only the position.
     "hdt-relative": (HDTAgent, "hdt", {**FINAL, "subgoal_dims": None}),
-    # The episode's final state as the label where no reward lies ahead: the maze entry's own
-    # again since whole-state sub-goals at rest (fifth pass; with positions, 25 steps on won).
+    # The episode's final state as the label where no reward lies ahead: Medium's own again
+    # since whole-state sub-goals at rest (fifth pass; with positions, 25 steps on won).
     "hdt-final-label": (HDTAgent, "hdt", FINAL),
     # The entry with the learning rate decayed to a tenth over 20k steps, or acting with a
     # moving average of the weights over about 1,000 steps (both measured on the maze entry
@@ -82,7 +82,8 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-decay": (HDTAgent, "hdt", {"decay_steps": 20_000}),
     "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
     # The low level's labels where no reward lies ahead: a random later state (hindsight
-    # "future") or the state 25 steps ahead (the maze entry's until the fifth pass).
+    # "future") or the state 25 steps ahead (UMaze's and Large's; Medium's until the fifth
+    # pass).
     "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
     "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
     # Tuned against hand-picked on Medium, and the tuned entry with one value put back.

@@ -38,8 +38,8 @@ hdt/pointmaze/umaze-goal-v0:
 # option below is measured on hdt/pointmaze/medium-v0 (zoo/results/hierarchy/: the paper's
 # HDT, `hdt-paper`, stays below random there); the model's values are the best trial of an
 # Optuna study on Medium (zoo/results/tuning/, trial 3), which also wins on UMaze and Large
-# (seed 0, 5k steps: UMaze best 214.7 against 129.3 for the hand-picked values, Large 325.3
-# against 107.0; zoo/results/hierarchy/mazes/). `hdt-hand-picked` in zoo/benchmark.py keeps
+# (3 seeds, 5k steps: UMaze best 215.3 against 130.5 for the hand-picked values, Large 312.7
+# against 114.3; zoo/results/hierarchy/mazes/). `hdt-hand-picked` in zoo/benchmark.py keeps
 # the hand-picked values runnable (the study's trial 0).
 hdt/pointmaze/umaze-v0: &hdt_maze
   # Half-width model, 2 layers, and a 10x larger learning rate with a short warm-up: a
@@ -58,15 +58,12 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   # only where reward lies ahead.
   subgoal_method: reward_rate_hindsight
   high_level_steps: rewarded
-  # Where no reward lies ahead, the label is the episode's final state (in this data the
-  # planner's own target, often cells away), not the state 25 steps on: the low level then
-  # learns to reach far targets round the walls. With whole-state sub-goals at rest (below),
-  # Medium, 3 seeds, 5k: final return 382.4 +- 8.3 against 315.7 +- 54.4, best 384.1 +- 5.9
-  # against 392.0 +- 5.9, and driven by the maze's goal alone 386.1 against 359.0
-  # (hdt-h25; zoo/results/hierarchy/, fifth pass). With position sub-goals 25 steps on was
-  # better (best 187.2 against 158.5, 20k steps; hierarchy/h25/), and the study searched
-  # only those.
-  subgoal_options: {fallback: final}
+  # Where no reward lies ahead, the label is the state 25 steps on (not the episode's final
+  # state, the planner's target): the low level then leans on its sub-goal (its loss rises
+  # 4.1-4.9x with the sub-goal shuffled), and on Large the return is higher (3 seeds, 5k:
+  # best 312.7 against 267.4, final 241.5 against 131.8; UMaze the same within a point;
+  # zoo/results/hierarchy/mazes/). Medium, below, takes the final state.
+  subgoal_options: {fallback: 25}
   # Past actions kept, the low level copies them: driven by the goal as its sub-goal it
   # returns 23.2 with them, 56.0 without (5k steps, 10 episodes).
   past_actions: remove
@@ -90,7 +87,15 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   total_steps: 5000
   eval_freq: 1000
   eval_episodes: 50
-hdt/pointmaze/medium-v0: *hdt_maze
+hdt/pointmaze/medium-v0:
+  <<: *hdt_maze
+  # The episode's final state as the label where no reward lies ahead (in this data the
+  # planner's own target, often cells away): the low level learns to reach far targets round
+  # the walls. 3 seeds, 5k: final return 382.4 +- 8.3 against 315.7 +- 54.4 with labels 25
+  # steps on, best 384.1 +- 5.9 against 392.0 +- 5.9 (within noise), and driven by the maze's
+  # goal alone 386.1 against 359.0 (zoo/results/hierarchy/, fifth pass). With position
+  # sub-goals 25 steps on was better (hierarchy/h25/); the study searched only those.
+  subgoal_options: {fallback: final}
 hdt/pointmaze/large-v0: *hdt_maze
 
 hdt/hopper/medium-v0:
