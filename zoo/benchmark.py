@@ -47,8 +47,8 @@ __all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "su
 HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
              "past_actions": "keep", "action_dropout": 0.0, "relative_subgoal": False,
              "subgoal_dims": None, "timestep_mode": "episode"}
-# The maze entry's labels before they went 25 steps ahead: the episode's final state where no
-# reward lies ahead.
+# The episode's final state as the label where no reward lies ahead (Medium's entry; UMaze and
+# Large label the state 25 steps ahead).
 FINAL = {"subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": "final"}}
 # The sub-goal as the position alone, labels 25 steps ahead where no reward lies ahead (the
 # maze entry before whole-state sub-goals reached at rest and the episode's final state as
