@@ -451,7 +451,9 @@ class OfflineAgent(abc.ABC):
         when :meth:`learn` starts (see :meth:`learn` for what is deterministic).
 
         :param path: the zip.
-        :param env: evaluation env; checked against the saved spaces.
+        :param env: evaluation env; checked against the saved spaces. As in SB3, the file holds
+            no env and none is rebuilt: without ``env`` (or a later :meth:`set_env`),
+            :meth:`get_env` returns ``None``, while :meth:`predict` works on any matching env.
         :param device: where to put the networks.
         :param dataset: demonstrations to continue training on (optional).
         :param kwargs: ``verbose``, ``tensorboard_log``, ``precision`` (see the constructor),

@@ -312,6 +312,10 @@ def test_bad_hyperparameters_and_datasets(umaze_dataset):
     with pytest.raises(FileNotFoundError, match="'D4RL/pointmaze/umaze-v2' is not on disk.*"
                                                 "MINARI_DATASETS_PATH"):
         HDTAgent.from_minari("D4RL/pointmaze/umaze-v2")
+    # The core imports nothing from the zoo, but names its command for the zoo's hdt/ ids.
+    with pytest.raises(FileNotFoundError, match="`python -m hdt_agent.zoo datasets make "
+                                                "hdt/pointmaze/nowhere-v0`"):
+        HDTAgent.from_minari("hdt/pointmaze/nowhere-v0")
 
 
 def test_predict_subgoal_with_returns_equals_the_subgoals_predict_follows():

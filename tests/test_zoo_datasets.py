@@ -268,6 +268,11 @@ def test_make_without_force_leaves_an_existing_dataset_untouched(monkeypatch, ca
 
 def test_aliases_resolve_and_are_listed(capsys, monkeypatch):
     assert resolve_dataset_id("pointmaze-medium") == "hdt/pointmaze/medium-v0"
+    assert resolve_dataset_id("pointmaze-umaze-goal") == "hdt/pointmaze/umaze-goal-v0"
+    assert resolve_dataset_id("pointmaze-large-dense") == "hdt/pointmaze/large-dense-v0"
+    assert resolve_dataset_id("hopper-medium") == "hdt/hopper/medium-v0"
+    assert resolve_dataset_id("ant-medium") == "hdt/ant/medium-v0"
+    assert len(ALIASES) == len(DATASETS)  # one short name per dataset, none shared
     assert resolve_dataset_id("hdt/pointmaze/medium-v0") == "hdt/pointmaze/medium-v0"
     assert all(dataset_id in DATASETS for dataset_id in ALIASES.values())
     monkeypatch.setenv("COLUMNS", "250")  # rich would wrap or cut columns at 80
@@ -279,14 +284,14 @@ def test_aliases_resolve_and_are_listed(capsys, monkeypatch):
 
 
 def test_a_missing_dataset_names_the_zoo_command_that_makes_it(monkeypatch, tmp_path):
-    # The library's message knows Minari only; the zoo's loader adds its own command.
+    # The library's own message names the zoo's command for an hdt/ id, once.
     dataset_id = "hdt/test/missing-v0"
     monkeypatch.setitem(DATASETS, dataset_id, tiny_recipe())
     with pytest.raises(FileNotFoundError) as error:
         load_dataset(dataset_id)
     message = str(error.value)
     assert f"{dataset_id!r} is not on disk" in message and "MINARI_DATASETS_PATH" in message
-    assert message.endswith(f"Make it with `python -m hdt_agent.zoo datasets make {dataset_id}`.")
+    assert message.count(f"`python -m hdt_agent.zoo datasets make {dataset_id}`") == 1
     # A dataset the zoo cannot make, through the command line: the zoo's own datasets instead.
     with pytest.raises(FileNotFoundError, match="'D4RL/pointmaze/medium-v2' is not on disk.*"
                                                 "`python -m hdt_agent.zoo datasets make "

@@ -44,7 +44,8 @@ def load_minari_dataset(dataset_id: str):
 
     :param dataset_id: e.g. ``"hdt/pointmaze/medium-v0"`` or ``"D4RL/pointmaze/medium-v2"``.
     :raises FileNotFoundError: naming the id, the Minari root searched, how Minari finds its
-        root, and the datasets that are there.
+        root, and the datasets that are there; for an ``hdt/...`` id (made by hdt-agent's zoo),
+        also the command that makes it.
     """
     import minari
     from minari.storage.datasets_root_dir import get_dataset_path
@@ -53,12 +54,15 @@ def load_minari_dataset(dataset_id: str):
         return minari.load_dataset(dataset_id, download=False)
     except FileNotFoundError:
         local = sorted(minari.list_local_datasets())
+        # hdt/ ids are the zoo's local datasets; the core names its command, never imports it.
+        make = (f"Make it with `python -m hdt_agent.zoo datasets make {dataset_id}`. "
+                if dataset_id.startswith("hdt/") else "")
         raise FileNotFoundError(
             f"Minari dataset {dataset_id!r} is not on disk (looked in {get_dataset_path()}). "
-            "hdt-agent never downloads datasets, and this machine may have no internet: copy "
-            "the dataset into that folder, or set MINARI_DATASETS_PATH to the folder that holds "
-            "it (Minari reads datasets from MINARI_DATASETS_PATH, else ~/.minari/datasets). "
-            f"Local datasets: {local or 'none'}."
+            f"{make}hdt-agent never downloads datasets, and this machine may have no internet: "
+            "copy the dataset into that folder, or set MINARI_DATASETS_PATH to the folder that "
+            "holds it (Minari reads datasets from MINARI_DATASETS_PATH, else "
+            f"~/.minari/datasets). Local datasets: {local or 'none'}."
         ) from None
 
 

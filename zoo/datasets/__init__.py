@@ -1,10 +1,10 @@
 """Local Minari datasets made by the zoo: nothing is downloaded.
 
 Each entry of :data:`DATASETS` names a dataset id, how to make it and its default size;
-:data:`ALIASES` gives short names (``pointmaze-medium``). :func:`make_dataset` writes a dataset
-under the user's Minari root (``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``) through a
-scratch folder that is renamed into place only when complete, so an interrupted run never leaves
-a dataset that looks finished.
+:data:`ALIASES` gives short names (``pointmaze-medium``, ``hopper-medium``).
+:func:`make_dataset` writes a dataset under the user's Minari root (``MINARI_DATASETS_PATH``,
+else ``~/.minari/datasets``) through a scratch folder that is renamed into place only when
+complete, so an interrupted run never leaves a dataset that looks finished.
 """
 
 from __future__ import annotations
@@ -96,8 +96,12 @@ DATASETS: dict[str, DatasetRecipe] = {
     **LOCOMOTION_DATASETS,
 }
 
-# Short names for `python -m hdt_agent.zoo datasets make NAME`.
-ALIASES: dict[str, str] = {f"pointmaze-{maze}": f"hdt/pointmaze/{maze}-v0" for maze in MAZE2D}
+# Short names for every zoo dataset, `hdt/FAMILY/NAME-v0` as `FAMILY-NAME` (`pointmaze-medium`,
+# `pointmaze-umaze-goal`, `hopper-medium`), for `datasets make`, `train` and `benchmark`.
+ALIASES: dict[str, str] = {
+    dataset_id.removeprefix("hdt/").removesuffix("-v0").replace("/", "-"): dataset_id
+    for dataset_id in DATASETS
+}
 
 
 def resolve_dataset_id(name: str) -> str:
@@ -118,18 +122,17 @@ def load_dataset(dataset_id: str) -> minari.MinariDataset:
     it; when it is not on disk, the error also says how the zoo makes it.
 
     :param dataset_id: a Minari dataset id, e.g. ``"hdt/pointmaze/medium-v0"``.
-    :raises FileNotFoundError: the library's message, then the zoo command that makes this
-        dataset (or, for one the zoo cannot make, a local one of its own).
+    :raises FileNotFoundError: the library's message, which names the zoo command that makes
+        an ``hdt/...`` id; for any other id, followed by how the zoo makes local datasets.
     """
     try:
         return load_minari_dataset(dataset_id)
     except FileNotFoundError as error:
-        if dataset_id in DATASETS:
-            hint = f"Make it with `python -m hdt_agent.zoo datasets make {dataset_id}`."
-        else:
-            hint = ("The zoo makes local datasets of its own, e.g. `python -m hdt_agent.zoo "
-                    "datasets make pointmaze-medium` (`python -m hdt_agent.zoo datasets list` "
-                    "shows them all).")
+        if dataset_id.startswith("hdt/"):
+            raise  # the library's message already names the zoo command for hdt/ ids
+        hint = ("The zoo makes local datasets of its own, e.g. `python -m hdt_agent.zoo "
+                "datasets make pointmaze-medium` (`python -m hdt_agent.zoo datasets list` "
+                "shows them all).")
         raise FileNotFoundError(f"{error} {hint}") from None
 
 
