@@ -3,7 +3,18 @@
 import json
 
 import pytest
-from hdt_agent.zoo.benchmark import ALGOS, RunSpec, evaluate_run, run_dir, summarize, train_run
+from hdt_agent.zoo.__main__ import main as zoo_main
+from hdt_agent.zoo.benchmark import (
+    ALGOS,
+    RunIdentityError,
+    RunSpec,
+    evaluate_run,
+    read_evaluations,
+    relabel_run,
+    run_dir,
+    summarize,
+    train_run,
+)
 
 DATASET = "test/pointmaze/umaze-v0"
 TINY = dict(eval_episodes=2, n_envs=2)
@@ -55,19 +66,25 @@ def test_an_averaged_run_also_plays_its_trained_weights(umaze_dataset, tmp_path)
     assert f"{runs['hdt']['best_return']:.2f} ± 0.00" in row
 
 
+class Interrupt(Exception):
+    pass
+
+
 def test_interrupted_run_resumes_from_its_latest_checkpoint(umaze_dataset, tmp_path):
-    first = RunSpec("dt", DATASET, seed=0, total_steps=4, eval_freq=2, **TINY)
-    train_run(first, root=tmp_path, progress_bar=False)
+    spec = RunSpec("dt", DATASET, seed=0, total_steps=8, eval_freq=2, **TINY)
+
+    def stop_at_4(record):
+        if record["step"] == 4:  # evaluated and logged, its checkpoint not yet written
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        train_run(spec, root=tmp_path, progress_bar=False, on_evaluation=stop_at_4)
     folder = run_dir(tmp_path, "dt", DATASET, 0)
-    # An interruption after step 4 of a longer run: no result, no final model, and an
-    # evaluation past the last checkpoint that must be dropped.
-    (folder / "result.json").unlink()
-    (folder / "final_model.zip").unlink()
-    with (folder / "evaluations.jsonl").open("a") as file:
-        file.write(json.dumps({"step": 5, "returns": [9.0], "lengths": [1]}) + "\n")
-    longer = RunSpec("dt", DATASET, seed=0, total_steps=8, eval_freq=2, **TINY)
-    result = train_run(longer, root=tmp_path, progress_bar=False)
+    assert not (folder / "result.json").exists()
+    assert [r["step"] for r in read_evaluations(folder / "evaluations.jsonl")] == [2, 4]
+    result = train_run(spec, root=tmp_path, progress_bar=False)
     assert result["steps"] == 8
+    # Resumed from the step-2 checkpoint: the evaluation past it was dropped and made again.
     assert [step for step, _ in result["curve"]] == [2, 4, 6, 8]
 
 
@@ -157,3 +174,122 @@ def test_diagnose_needs_a_trained_run(tmp_path):
 
     with pytest.raises(FileNotFoundError, match="no final_model.zip: train it first"):
         diagnose_run(tmp_path)
+
+
+# ------------------------------------------------------------------ run identity (issue 30)
+
+
+def test_a_changed_budget_never_returns_the_finished_run(umaze_dataset, tmp_path, capsys):
+    train = ["train", "--algo", "bc", "--dataset", DATASET, "--seed", "0", "--root",
+             str(tmp_path)]
+    zoo_main([*train, "--steps", "4"])
+    assert "(step 4)" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match=r"holds a run of another identity \(total_steps: 4 "
+                                         r"there, 2 asked\).*--overwrite"):
+        zoo_main([*train, "--steps", "2"])
+    zoo_main([*train, "--steps", "2", "--overwrite"])
+    assert "(step 2)" in capsys.readouterr().out
+    config = json.loads((run_dir(tmp_path, "bc", DATASET, 0) / "config.json").read_text())
+    assert config["total_steps"] == 2 and config["dataset_files"]
+
+
+def test_a_config_edited_before_resuming_does_not_resume_the_old_checkpoint(
+        umaze_dataset, tmp_path, monkeypatch):
+    spec = RunSpec("dt", DATASET, seed=0, total_steps=6, eval_freq=2, **TINY)
+
+    def stop_at_4(record):
+        if record["step"] == 4:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        train_run(spec, root=tmp_path, progress_bar=False, on_evaluation=stop_at_4)
+    cls, config, overrides = ALGOS["dt"]
+    monkeypatch.setitem(ALGOS, "dt", (cls, config, {**overrides, "learning_rate": 0.5}))
+    with pytest.raises(RunIdentityError, match=r"learning_rate: 0\.0001 there, 0\.5 asked"):
+        train_run(spec, root=tmp_path, progress_bar=False)
+    result = train_run(spec, root=tmp_path, progress_bar=False, overwrite=True)
+    folder = run_dir(tmp_path, "dt", DATASET, 0)
+    # Trained afresh under the new config: no checkpoint of the old run survived.
+    assert result["steps"] == 6
+    assert json.loads((folder / "config.json").read_text())["hyperparameters"][
+        "learning_rate"] == 0.5
+    assert sorted(p.name for p in (folder / "checkpoints").iterdir()) == [
+        "model_2_steps.zip", "model_4_steps.zip", "model_6_steps.zip"]
+
+
+def test_a_folder_from_before_identities_is_judged_by_its_config(umaze_dataset, tmp_path):
+    spec = RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY)
+    result = train_run(spec, root=tmp_path, progress_bar=False)
+    path = run_dir(tmp_path, "bc", DATASET, 0) / "config.json"
+    old = json.loads(path.read_text())
+    del old["dataset_files"]  # as written before this change
+    path.write_text(json.dumps(old))
+    assert train_run(spec, root=tmp_path, progress_bar=False) == result
+    with pytest.raises(RunIdentityError, match="eval_episodes: 2 there, 3 asked"):
+        train_run(RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, eval_episodes=3,
+                          n_envs=2), root=tmp_path, progress_bar=False)
+
+
+def test_a_grid_worker_does_not_count_a_run_of_another_identity_as_done(umaze_dataset,
+                                                                        tmp_path):
+    from hdt_agent.zoo.tune import finished_results, work_grid
+
+    train_run(RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY),
+              root=tmp_path, progress_bar=False)
+    grid = [RunSpec("bc", DATASET, seed=0, total_steps=4, eval_freq=2, **TINY)]
+    assert finished_results(grid, tmp_path) == []
+    with pytest.raises(RunIdentityError, match="total_steps: 2 there, 4 asked"):
+        work_grid(grid, str(tmp_path / "grid.db"), root=tmp_path, heartbeat=1, wait=0.1)
+    assert finished_results(grid, tmp_path) == []
+
+
+def test_a_summary_row_never_mixes_identities(umaze_dataset, tmp_path):
+    runs = [train_run(RunSpec("bc", DATASET, seed=seed, total_steps=steps, eval_freq=2, **TINY),
+                      root=tmp_path, progress_bar=False) for seed, steps in ((0, 2), (1, 4))]
+    with pytest.raises(RunIdentityError, match="bc on test/pointmaze/umaze-v0 had different"):
+        summarize(runs, tmp_path / "results", "pytest")
+    same = train_run(RunSpec("bc", DATASET, seed=1, total_steps=2, eval_freq=2, **TINY),
+                     root=tmp_path / "other", progress_bar=False)
+    text = summarize([runs[0], same], tmp_path / "results", "pytest").read_text()
+    assert f"| {runs[0]['identity']} |" in text and runs[0]["identity"] == same["identity"]
+
+
+def test_relabelling_a_run_is_checked_against_the_variants_config(umaze_dataset, tmp_path,
+                                                                  monkeypatch):
+    spec = RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY)
+    result = train_run(spec, root=tmp_path, progress_bar=False)
+    folder = run_dir(tmp_path, "bc", DATASET, 0)
+    with pytest.raises(RunIdentityError, match="not a run of 'bc-ema': .*ema_decay"):
+        relabel_run(folder, "bc-ema", tmp_path)
+    monkeypatch.setitem(ALGOS, "bc-copy", ALGOS["bc"])  # a variant defined after the run
+    target = relabel_run(folder, "bc-copy", tmp_path)
+    assert target == run_dir(tmp_path, "bc-copy", DATASET, 0)
+    again = train_run(RunSpec("bc-copy", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY),
+                      root=tmp_path, progress_bar=False)
+    assert again["algo"] == "bc-copy" and again["curve"] == result["curve"]
+    assert (target / "final_model.zip").read_bytes() == (folder / "final_model.zip").read_bytes()
+    with pytest.raises(RunIdentityError, match="already holds a run"):
+        relabel_run(folder, "bc-copy", tmp_path)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["train", "--algo", "bc", "--dataset", DATASET, "--steps", "-5"], "must be at least 1"),
+    (["benchmark", "--eval-freq", "0"], "must be at least 1"),
+    (["benchmark", "--eval-episodes", "x"], "'x' is not an integer"),
+    (["tune", "--algo", "bc", "--dataset", DATASET, "--trials", "0"], "must be at least 1"),
+])
+def test_bad_numbers_are_one_line_usage_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as stop:
+        zoo_main(argv)
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_missing_run_folder_is_a_one_line_error(tmp_path):
+    for command in ("eval", "diagnose"):
+        with pytest.raises(SystemExit, match="holds no"):
+            zoo_main([command, str(tmp_path / "nonexistent")])
+    with pytest.raises(SystemExit, match="holds no finished run"):
+        zoo_main(["relabel", str(tmp_path), "--as", "bc"])
+    with pytest.raises(ValueError, match="total_steps must be at least 1"):
+        train_run(RunSpec("bc", DATASET, total_steps=-5), root=tmp_path)

@@ -10,7 +10,12 @@ Each (algorithm, dataset, seed) run lives in ``logs/ALGO/DATASET_seedN/``::
     result.json         best and final evaluation; its presence marks the run finished
     timings.json        wall seconds loading, setting up, training, evaluating and writing
 
-A rerun skips finished runs and continues interrupted ones from their latest checkpoint.
+A run is identified by what determines its result (:func:`run_identity`: the algorithm, the
+dataset and its files, the seed, the merged hyper-parameters, the budget and the evaluation
+settings), recorded in ``config.json``. A rerun with the same identity skips a finished run and
+continues an interrupted one from its latest checkpoint; a folder that holds a run of another
+identity is refused (:class:`RunIdentityError`, naming what differs) unless ``overwrite``
+discards it, so a changed budget or config never returns, or resumes into, a stale run.
 Evaluations use SB3's ``evaluate_policy`` on a seeded VecEnv of the dataset's eval env with one
 env per episode (episode ``i`` resets with ``seed + i``, as if played alone), the agent acting
 with a cached context that restarts from its last three quarters (a config entry's
@@ -20,8 +25,10 @@ with a cached context that restarts from its last three quarters (a config entry
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import re
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -39,9 +46,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent import HDTAgent, OfflineAgent
 from hdt_agent.config import check_context_keep
+from hdt_agent.data.cache import dataset_fingerprint
 
-__all__ = ["ALGOS", "RunSpec", "EvaluationLog", "train_run", "evaluate_run", "summarize",
-           "run_dir", "run_timings", "evaluate_agent", "evaluation_env"]
+__all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run", "evaluate_run",
+           "summarize", "run_dir", "run_identity", "recorded_identity", "identity_differences",
+           "identity_key", "relabel_run", "run_timings", "evaluate_agent", "evaluation_env"]
 
 # The paper's HDT as its authors describe it (issue 13 keeps it beside the new defaults).
 HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
@@ -209,6 +218,100 @@ def run_dir(root: str | Path, algo: str, dataset: str, seed: int) -> Path:
     return Path(root) / algo / f"{dataset.replace('/', '_')}_seed{seed}"
 
 
+class RunIdentityError(ValueError):
+    """A run folder holds a run of another identity than the one asked for, or none at all."""
+
+
+def _json(value: Any) -> Any:
+    """``value`` as it reads back from JSON (tuples as lists), so identities compare equal."""
+    return json.loads(json.dumps(value))
+
+
+def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
+    """What determines ``spec``'s result: algorithm, dataset id and files, seed, the merged
+    hyper-parameters, budget and evaluation settings, as ``config.json`` records them.
+
+    :param spec: the run asked for.
+    :param dataset: its ``MinariDataset``, when already loaded (else loaded here).
+    :raises KeyError: for an algorithm not in :data:`ALGOS`.
+    :raises ValueError: for a budget, evaluation frequency or number of episodes or envs
+        below 1.
+    """
+    if spec.algo not in ALGOS:
+        raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
+    for name in ("total_steps", "eval_freq", "eval_episodes", "n_envs"):
+        value = getattr(spec, name)
+        if value is not None and value < 1:
+            raise ValueError(f"RunSpec.{name} must be at least 1, not {value}")
+    agent_class, config_name, overrides = ALGOS[spec.algo]
+    table = merge_hyperparameters(load_hyperparameters(config_name, spec.dataset), overrides,
+                                  spec.hyperparameters or {})
+    budget = load_budget(config_name, spec.dataset)
+    total = spec.total_steps or budget.get("total_steps", 10_000)
+    episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
+    defaults = {f.name: f.default for f in dataclasses.fields(agent_class.config_class)}
+    context_length = table.get("context_length", defaults["context_length"])
+    # Cached acting, the context restarting from its last 3K/4 steps: 2-4x faster evaluations
+    # at the sliding window's return (paired differences within noise on 6 maze runs; from
+    # the last K/2 two of the six fell 13-28, zoo/results/evaluation/); K is the sliding window.
+    context_keep = budget.get("eval_context_keep", max(1, 3 * context_length // 4))
+    return _json({
+        "algo": spec.algo, "dataset": spec.dataset,
+        "dataset_files": dataset_fingerprint(dataset or load_dataset(spec.dataset)),
+        "seed": spec.seed, "hyperparameters": table, "total_steps": total,
+        "eval_freq": spec.eval_freq or budget.get("eval_freq", max(1, total // 10)),
+        "eval_episodes": episodes, "eval_envs": spec.n_envs or episodes,
+        "eval_context_keep": context_keep})
+
+
+def recorded_identity(folder: str | Path) -> dict[str, Any] | None:
+    """The identity a run folder's ``config.json`` records (``None`` without one). A folder
+    written before identities were recorded gives what its ``config.json`` says, without the
+    dataset's files, which it never recorded, and its ``eval_context_keep`` as ``None`` (the
+    sliding window) if it is older than that."""
+    path = Path(folder) / "config.json"
+    if not path.exists():
+        return None
+    config = json.loads(path.read_text())
+    spec = config["spec"]
+    return {"algo": spec["algo"], "dataset": spec["dataset"],
+            "dataset_files": config.get("dataset_files"), "seed": spec["seed"],
+            **{key: config.get(key) for key in ("hyperparameters", "total_steps", "eval_freq",
+                                                "eval_episodes", "eval_envs",
+                                                "eval_context_keep")}}
+
+
+def identity_differences(recorded: dict[str, Any], asked: dict[str, Any],
+                         ignore: Sequence[str] = ()) -> list[str]:
+    """What differs between a recorded and an asked identity, one ``key: there != asked`` per
+    field (hyper-parameters one by one). A ``dataset_files`` a folder never recorded is not
+    compared; every other field is.
+
+    :param recorded: from :func:`recorded_identity`.
+    :param asked: from :func:`run_identity`.
+    :param ignore: fields left out of the comparison.
+    """
+    differences = []
+    for key in asked:
+        if key in ignore or (key == "dataset_files" and recorded.get(key) is None):
+            continue
+        there, here = recorded.get(key), asked[key]
+        if key == "hyperparameters" and isinstance(there, dict):
+            differences += [f"{name}: {there.get(name, '(unset)')!r} there, "
+                            f"{here.get(name, '(unset)')!r} asked"
+                            for name in sorted(set(there) | set(here))
+                            if there.get(name, "(unset)") != here.get(name, "(unset)")]
+        elif there != here:
+            differences.append(f"{key}: {there!r} there, {here!r} asked")
+    return differences
+
+
+def identity_key(identity: dict[str, Any]) -> str:
+    """A short hash of an identity without its seed: the runs of one table row share it."""
+    rest = {k: v for k, v in identity.items() if k != "seed"}
+    return hashlib.sha256(json.dumps(rest, sort_keys=True).encode()).hexdigest()[:10]
+
+
 def evaluation_env(dataset: Any, n_envs: int, agent: OfflineAgent) -> VecEnv:
     """``n_envs`` copies of ``dataset``'s (a ``MinariDataset``) eval env, each in a
     ``Monitor``, as one ``DummyVecEnv`` wrapped as ``agent`` acts on it."""
@@ -319,9 +422,34 @@ def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
     return max(found, key=lambda item: item[1]) if found else None
 
 
+def _holds_run(folder: Path) -> bool:
+    """Whether a run folder holds a finished run or a checkpoint to resume."""
+    return (folder / "result.json").exists() or \
+        _latest_checkpoint(folder / "checkpoints") is not None
+
+
+def _check_folder(folder: Path, identity: dict[str, Any], overwrite: bool) -> bool:
+    """Whether ``folder`` holds a run of ``identity`` (to return or resume); a run of another
+    identity raises :class:`RunIdentityError`, or with ``overwrite`` is deleted."""
+    if not _holds_run(folder):
+        return False
+    recorded = recorded_identity(folder)
+    differences = (["no config.json"] if recorded is None
+                   else identity_differences(recorded, identity))
+    if not differences:
+        return True
+    if not overwrite:
+        raise RunIdentityError(
+            f"{folder} holds a run of another identity ({'; '.join(differences)}): give "
+            "another --root, or --overwrite to discard that run and start afresh")
+    shutil.rmtree(folder)
+    return False
+
+
 def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = True,
               verbose: int = 0,
-              on_evaluation: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+              on_evaluation: Callable[[dict[str, Any]], None] | None = None,
+              overwrite: bool = False) -> dict[str, Any]:
     """Train and evaluate one run, resuming or skipping it as its folder says.
 
     :param spec: what to run.
@@ -330,27 +458,29 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     :param verbose: 1 also logs to stdout.
     :param on_evaluation: called with each evaluation record during training (see
         :class:`EvaluationLog`).
-    :return: the run's result (also in ``result.json``).
+    :param overwrite: discard a run of another identity found in the run's folder, instead of
+        raising.
+    :return: the run's result (also in ``result.json``), with its ``identity`` key (see
+        :func:`identity_key`).
+    :raises RunIdentityError: when the folder holds a run of another identity (naming what
+        differs) and ``overwrite`` is off.
     """
-    if spec.algo not in ALGOS:
-        raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
     folder = run_dir(root, spec.algo, spec.dataset, spec.seed)
-    if (folder / "result.json").exists():
-        return json.loads((folder / "result.json").read_text())
-    agent_class, config_name, overrides = ALGOS[spec.algo]
-    table = merge_hyperparameters(load_hyperparameters(config_name, spec.dataset), overrides,
-                                  spec.hyperparameters or {})
-    budget = load_budget(config_name, spec.dataset)
-    total = spec.total_steps or budget.get("total_steps", 10_000)
-    eval_freq = spec.eval_freq or budget.get("eval_freq", max(1, total // 10))
-    episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
-    checkpoint_freq = budget.get("checkpoint_freq", eval_freq)
-    n_envs = spec.n_envs or episodes
-    folder.mkdir(parents=True, exist_ok=True)
-
     clock = time.perf_counter()
     dataset = load_dataset(spec.dataset)
     seconds = {"load": time.perf_counter() - clock}
+    identity = run_identity(spec, dataset)
+    if _check_folder(folder, identity, overwrite) and (folder / "result.json").exists():
+        return {**json.loads((folder / "result.json").read_text()),
+                "identity": identity_key(identity)}
+    agent_class, config_name, _ = ALGOS[spec.algo]
+    table = identity["hyperparameters"]
+    total, eval_freq = identity["total_steps"], identity["eval_freq"]
+    episodes, n_envs = identity["eval_episodes"], identity["eval_envs"]
+    context_keep = identity["eval_context_keep"]
+    checkpoint_freq = load_budget(config_name, spec.dataset).get("checkpoint_freq", eval_freq)
+    folder.mkdir(parents=True, exist_ok=True)
+
     clock = time.perf_counter()
     latest = _latest_checkpoint(folder / "checkpoints")
     if latest is None:
@@ -361,15 +491,11 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
                                  precision=table.get("precision", "fp32"))
         kept = read_evaluations(folder / "evaluations.jsonl", up_to=latest[1])
         (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
-    # Cached acting, the context restarting from its last 3K/4 steps: 2-4x faster evaluations
-    # at the sliding window's return (paired differences within noise on 6 maze runs; from
-    # the last K/2 two of the six fell 13-28, zoo/results/evaluation/); K is the sliding window.
-    context_keep = budget.get("eval_context_keep",
-                              max(1, 3 * agent.config.context_length // 4))
     (folder / "config.json").write_text(json.dumps(
-        {"spec": dataclasses.asdict(spec), "hyperparameters": table, "total_steps": total,
-         "eval_freq": eval_freq, "eval_episodes": episodes, "eval_envs": n_envs,
-         "eval_context_keep": context_keep}, indent=2))
+        {"spec": dataclasses.asdict(spec), "dataset_files": identity["dataset_files"],
+         **{key: identity[key] for key in ("hyperparameters", "total_steps", "eval_freq",
+                                           "eval_episodes", "eval_envs", "eval_context_keep")}},
+        indent=2))
     env = evaluation_env(dataset, n_envs, agent)
     agent.set_logger(configure(str(folder), ["csv", "stdout"] if verbose else ["csv"]))
     evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes, spec.seed,
@@ -391,7 +517,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     means = [float(np.mean(r["returns"])) for r in records]
     best = int(np.argmax(means))
     result = {"algo": spec.algo, "dataset": spec.dataset, "seed": spec.seed,
-              "steps": agent.num_timesteps, "best_return": means[best],
+              "identity": identity_key(identity), "steps": agent.num_timesteps,
+              "best_return": means[best],
               "best_step": records[best]["step"], "final_return": means[-1],
               "curve": [[r["step"], m] for r, m in zip(records, means, strict=True)]}
     if all("returns_trained" in r for r in records):
@@ -427,14 +554,54 @@ def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
     :param n_episodes: evaluation episodes.
     :param seed: evaluation seed.
     :param n_envs: parallel envs.
+    :raises RunIdentityError: when ``folder`` holds no finished run.
     """
     folder = Path(folder)
+    if not (folder / "config.json").exists() or not (folder / "final_model.zip").exists():
+        raise RunIdentityError(f"{folder} holds no finished run (no config.json and "
+                               "final_model.zip): give a folder that `zoo train` wrote")
     config = json.loads((folder / "config.json").read_text())
     spec = config["spec"]
     agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip")
     env = evaluation_env(load_dataset(spec["dataset"]), n_envs, agent)
     returns, _ = evaluate_agent(agent, env, n_episodes, seed, config.get("eval_context_keep"))
     return float(np.mean(returns)), float(np.std(returns))
+
+
+def relabel_run(folder: str | Path, algo: str, root: str | Path = "logs") -> Path:
+    """Copy a finished run to the folder of variant ``algo``, which must give it the same
+    identity (same merged hyper-parameters, budget and evaluation), as when a variant is
+    defined after the run that measured it: the one checked way to relabel runs.
+
+    :param folder: a finished run folder.
+    :param algo: the variant it is also a run of (a key of :data:`ALGOS`).
+    :param root: the logs folder the copy goes under (``root/ALGO/DATASET_seedN``).
+    :return: the new folder.
+    :raises RunIdentityError: when ``folder`` holds no finished run, when ``algo`` would give
+        it another identity (naming what differs), or when the target folder holds a run.
+    """
+    folder = Path(folder)
+    recorded = recorded_identity(folder)
+    if recorded is None or not (folder / "result.json").exists():
+        raise RunIdentityError(f"{folder} holds no finished run (no config.json and "
+                               "result.json)")
+    config = json.loads((folder / "config.json").read_text())
+    spec = RunSpec(**{**config["spec"], "algo": algo})
+    asked = run_identity(spec)
+    differences = identity_differences(recorded, asked, ignore=("algo",))
+    if differences:
+        raise RunIdentityError(f"{folder} is not a run of {algo!r}: " + "; ".join(differences))
+    target = run_dir(root, algo, spec.dataset, spec.seed)
+    if _holds_run(target):
+        raise RunIdentityError(f"{target} already holds a run")
+    shutil.copytree(folder, target, dirs_exist_ok=True)
+    (target / "config.json").write_text(json.dumps(
+        {**config, "spec": dataclasses.asdict(spec), "dataset_files": asked["dataset_files"],
+         "relabelled_from": str(folder)}, indent=2))
+    result = json.loads((folder / "result.json").read_text())
+    (target / "result.json").write_text(json.dumps(
+        {**result, "algo": algo, "identity": identity_key(asked)}, indent=2))
+    return target
 
 
 def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
@@ -445,6 +612,8 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
     :param out_dir: where ``RESULTS.md`` and the figures go.
     :param command: the command that produced the results, written beside the table.
     :return: the path of ``RESULTS.md``.
+    :raises RunIdentityError: when the seeds of one row had different identities (another
+        budget, config or dataset): a row never mixes them.
     """
     import matplotlib
 
@@ -457,6 +626,11 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for result in results:
         groups.setdefault((result["dataset"], result["algo"]), []).append(result)
+    for (dataset_id, algo), runs in groups.items():
+        keys = sorted({str(r.get("identity")) for r in runs})
+        if len(keys) > 1:
+            raise RunIdentityError(f"the runs of {algo} on {dataset_id} had different "
+                                   f"identities {keys}: a table row never mixes them")
     rows = dict(groups)
     for (dataset_id, algo), runs in groups.items():
         if all("best_return_trained" in r for r in runs):  # what the weight average changes
@@ -465,9 +639,11 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
                  "final_return": r["final_return_trained"]} for r in runs]
     lines = ["# Results", "", f"Produced by `{command}`.", "",
              "Best: the best evaluation during training (the paper's protocol); final: the last.",
-             "Mean ± std over seeds; normalised with `minari.get_normalized_score`.", "",
+             "Mean ± std over seeds; normalised with `minari.get_normalized_score`. Identity: "
+             "the seeds of a row share it (the same dataset files, hyper-parameters, budget and "
+             "evaluation; `zoo/benchmark.py`'s `identity_key`).", "",
              "| dataset | algo | seeds | steps | best return | final return | best normalised "
-             "| final normalised |", "|---|---|---|---|---|---|---|---|"]
+             "| final normalised | identity |", "|---|---|---|---|---|---|---|---|---|"]
     for (dataset_id, algo), runs in sorted(rows.items()):
         best = np.array([r["best_return"] for r in runs])
         final = np.array([r["final_return"] for r in runs])
@@ -481,7 +657,7 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
             normalised = "- | -"
         lines.append(f"| {dataset_id} | {algo} | {len(runs)} | {runs[0]['steps']} | "
                      f"{best.mean():.2f} ± {best.std():.2f} | {final.mean():.2f} ± "
-                     f"{final.std():.2f} | {normalised} |")
+                     f"{final.std():.2f} | {normalised} | {runs[0].get('identity', '-')} |")
     paper_tables = _paper_tables(groups)
     if paper_tables:
         lines += ["", "## In the paper's shape", "",

@@ -5,6 +5,7 @@
                               (``--storage URL --worker``: a grid shared by workers)
 ``tune``                      Optuna search of an algorithm's hyper-parameters
 ``train|eval``                one run of the benchmark, or its evaluation
+``relabel RUN --as ALGO``     copy a run to a variant that gives it the same identity
 ``diagnose RUN``              which inputs a run's policy uses; oracle sub-goals
 ``quickstart``                HDT on goal-observed PointMaze UMaze in a minute
 ``wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
@@ -123,11 +124,14 @@ def _ensure_dataset(name: str, steps: int | None, seed: int) -> str:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from hdt_agent.zoo.benchmark import RunSpec, run_dir, train_run
+    from hdt_agent.zoo.benchmark import RunIdentityError, RunSpec, run_dir, train_run
 
     dataset_id = _ensure_dataset(args.dataset, args.dataset_steps, 0)
-    result = train_run(RunSpec(args.algo, dataset_id, args.seed, total_steps=args.steps),
-                       root=args.root, verbose=args.verbose)
+    try:
+        result = train_run(RunSpec(args.algo, dataset_id, args.seed, total_steps=args.steps),
+                           root=args.root, verbose=args.verbose, overwrite=args.overwrite)
+    except RunIdentityError as error:
+        raise SystemExit(str(error)) from None
     folder = run_dir(args.root, args.algo, dataset_id, args.seed)
     print(f"{args.algo} on {dataset_id}, seed {args.seed}: best return "
           f"{result['best_return']:.2f} (step {result['best_step']}), final "
@@ -135,23 +139,45 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _eval(args: argparse.Namespace) -> None:
-    from hdt_agent.zoo.benchmark import evaluate_run
+    from hdt_agent.zoo.benchmark import RunIdentityError, evaluate_run
 
-    mean, std = evaluate_run(args.run, n_episodes=args.episodes, seed=args.seed)
+    try:
+        mean, std = evaluate_run(args.run, n_episodes=args.episodes, seed=args.seed)
+    except RunIdentityError as error:
+        raise SystemExit(str(error)) from None
     print(f"{args.run}: return {mean:.2f} ± {std:.2f} over {args.episodes} episodes")
 
 
 def _diagnose(args: argparse.Namespace) -> None:
     from hdt_agent.zoo.diagnose import diagnose_run, format_report
 
-    report = diagnose_run(args.run, episodes=args.episodes, seed=args.seed,
-                          n_windows=args.windows)
+    try:
+        report = diagnose_run(args.run, episodes=args.episodes, seed=args.seed,
+                              n_windows=args.windows)
+    except FileNotFoundError as error:
+        raise SystemExit(str(error)) from None
     print(format_report(report))
     print(f"written to {Path(args.run) / 'diagnose.json'}")
 
 
+def _relabel(args: argparse.Namespace) -> None:
+    from hdt_agent.zoo.benchmark import RunIdentityError, relabel_run
+
+    try:
+        target = relabel_run(args.run, args.algo, args.root)
+    except RunIdentityError as error:
+        raise SystemExit(str(error)) from None
+    print(f"{args.run} is a run of {args.algo} too: copied to {target}")
+
+
 def _benchmark(args: argparse.Namespace) -> None:
-    from hdt_agent.zoo.benchmark import RunSpec, run_timings, summarize, train_run
+    from hdt_agent.zoo.benchmark import (
+        RunIdentityError,
+        RunSpec,
+        run_timings,
+        summarize,
+        train_run,
+    )
     from hdt_agent.zoo.progress import progress
 
     if args.worker and not args.storage:
@@ -164,7 +190,8 @@ def _benchmark(args: argparse.Namespace) -> None:
         from hdt_agent.zoo.tune import finished_results, work_grid
 
         try:
-            results = (work_grid(runs, args.storage, args.study_name, args.root, args.heartbeat)
+            results = (work_grid(runs, args.storage, args.study_name, args.root, args.heartbeat,
+                                 overwrite=args.overwrite)
                        if args.worker else finished_results(runs, args.root))
         except (ValueError, ImportError) as error:
             raise SystemExit(str(error)) from None
@@ -175,9 +202,15 @@ def _benchmark(args: argparse.Namespace) -> None:
         results = []
         for spec in (bar := progress(runs, desc="runs", unit="run")):
             bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
-            results.append(train_run(spec, root=args.root))
+            try:
+                results.append(train_run(spec, root=args.root, overwrite=args.overwrite))
+            except RunIdentityError as error:
+                raise SystemExit(str(error)) from None
     command = " ".join(["python -m hdt_agent.zoo", *args.argv])
-    path = summarize(results, args.results, command)
+    try:
+        path = summarize(results, args.results, command)
+    except RunIdentityError as error:
+        raise SystemExit(str(error)) from None
     table = [line for line in path.read_text().splitlines() if line.startswith("|")]
     print("\n".join(table))
     print(f"results and learning curves: {path.parent}")
@@ -258,6 +291,17 @@ def _wrapper_study(args: argparse.Namespace) -> None:
     study(args.rest)
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: an integer of at least 1, else argparse's one-line usage error."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
+
+
 class _Policy:
     """Adapts a function to the ``predict`` interface ``evaluate_policy`` calls."""
 
@@ -277,7 +321,8 @@ def main(argv: list[str] | None = None) -> None:
         func=_datasets_list)
     make = actions.add_parser("make", help="make a dataset locally (offline)")
     make.add_argument("name", help="a dataset id or alias (see `datasets list`)")
-    make.add_argument("--steps", type=int, default=None, help="transitions (default: recipe's)")
+    make.add_argument("--steps", type=positive_int, default=None,
+                      help="transitions (default: recipe's)")
     make.add_argument("--seed", type=int, default=0)
     make.add_argument("--force", action="store_true", help="replace an existing dataset")
     make.set_defaults(func=_datasets_make)
@@ -287,37 +332,50 @@ def main(argv: list[str] | None = None) -> None:
 
     quick = commands.add_parser(
         "quickstart", help="make a PointMaze dataset, train HDT, evaluate it against random")
-    quick.add_argument("--steps", type=int, default=2000, help="gradient steps")
-    quick.add_argument("--dataset-steps", type=int, default=20_000)
-    quick.add_argument("--episodes", type=int, default=20, help="evaluation episodes")
+    quick.add_argument("--steps", type=positive_int, default=2000, help="gradient steps")
+    quick.add_argument("--dataset-steps", type=positive_int, default=20_000)
+    quick.add_argument("--episodes", type=positive_int, default=20, help="evaluation episodes")
     quick.add_argument("--seed", type=int, default=0)
     quick.add_argument("--out", default="logs/quickstart")
     quick.set_defaults(func=_quickstart)
 
     from hdt_agent.zoo.benchmark import ALGOS
 
+    overwrite_help = ("discard a run of another identity (budget, config, evaluation, dataset "
+                      "files) found in a run's folder; without it such a folder is refused")
     train = commands.add_parser("train", help="train and evaluate one run (resumable)")
     train.add_argument("--algo", required=True, choices=sorted(ALGOS))
     train.add_argument("--dataset", required=True, help="Minari dataset id or zoo alias")
     train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--steps", type=int, default=None, help="gradient steps (default: config)")
-    train.add_argument("--dataset-steps", type=int, default=None,
+    train.add_argument("--steps", type=positive_int, default=None,
+                       help="gradient steps (default: config)")
+    train.add_argument("--dataset-steps", type=positive_int, default=None,
                        help="size of a zoo dataset made on the way (default: the recipe's)")
     train.add_argument("--root", default="logs")
     train.add_argument("--verbose", type=int, default=0)
+    train.add_argument("--overwrite", action="store_true", help=overwrite_help)
     train.set_defaults(func=_train)
+
+    relabel = commands.add_parser(
+        "relabel", help="copy a finished run to a variant that gives it the same identity")
+    relabel.add_argument("run", help="a finished run folder")
+    relabel.add_argument("--as", dest="algo", required=True, choices=sorted(ALGOS),
+                         help="the variant; its config must give the run's hyper-parameters")
+    relabel.add_argument("--root", default="logs", help="the copy goes to ROOT/ALGO/...")
+    relabel.set_defaults(func=_relabel)
 
     evaluate = commands.add_parser("eval", help="evaluate a run's final model")
     evaluate.add_argument("run", help="a run folder, e.g. logs/hdt/hdt_pointmaze_medium-v0_seed0")
-    evaluate.add_argument("--episodes", type=int, default=10)
+    evaluate.add_argument("--episodes", type=positive_int, default=10)
     evaluate.add_argument("--seed", type=int, default=0)
     evaluate.set_defaults(func=_eval)
 
     diagnose = commands.add_parser(
         "diagnose", help="which inputs a run's networks use, copycat baseline, oracle sub-goals")
     diagnose.add_argument("run", help="a run folder, e.g. logs/hdt/hdt_pointmaze_medium-v0_seed0")
-    diagnose.add_argument("--episodes", type=int, default=10, help="per policy evaluated")
-    diagnose.add_argument("--windows", type=int, default=1024, help="windows for the losses")
+    diagnose.add_argument("--episodes", type=positive_int, default=10, help="per policy evaluated")
+    diagnose.add_argument("--windows", type=positive_int, default=1024,
+                          help="windows for the losses")
     diagnose.add_argument("--seed", type=int, default=0)
     diagnose.set_defaults(func=_diagnose)
 
@@ -326,10 +384,11 @@ def main(argv: list[str] | None = None) -> None:
     bench.add_argument("--algos", nargs="+", default=["hdt", "dt", "bc"], choices=sorted(ALGOS))
     bench.add_argument("--datasets", nargs="+", default=["pointmaze-medium"])
     bench.add_argument("--seeds", nargs="+", type=int, default=[0])
-    bench.add_argument("--steps", type=int, default=None, help="gradient steps (default: config)")
-    bench.add_argument("--dataset-steps", type=int, default=None)
-    bench.add_argument("--eval-freq", type=int, default=None, help="default: config")
-    bench.add_argument("--eval-episodes", type=int, default=None, help="default: config")
+    bench.add_argument("--steps", type=positive_int, default=None,
+                       help="gradient steps (default: config)")
+    bench.add_argument("--dataset-steps", type=positive_int, default=None)
+    bench.add_argument("--eval-freq", type=positive_int, default=None, help="default: config")
+    bench.add_argument("--eval-episodes", type=positive_int, default=None, help="default: config")
     bench.add_argument("--root", default="logs")
     bench.add_argument("--results", default="logs/results")
     bench.add_argument("--storage", default=None,
@@ -337,7 +396,8 @@ def main(argv: list[str] | None = None) -> None:
     bench.add_argument("--worker", action="store_true",
                        help="with --storage: claim and run the grid's runs, then tabulate")
     bench.add_argument("--study-name", default="benchmark")
-    bench.add_argument("--heartbeat", type=int, default=60,
+    bench.add_argument("--overwrite", action="store_true", help=overwrite_help)
+    bench.add_argument("--heartbeat", type=positive_int, default=60,
                        help="seconds between a run's heartbeats; a dead worker's run is claimable "
                             "again after twice this")
     bench.set_defaults(func=_benchmark)
@@ -345,19 +405,19 @@ def main(argv: list[str] | None = None) -> None:
     tune = commands.add_parser("tune", help="Optuna search over an algorithm's hyper-parameters")
     tune.add_argument("--algo", required=True, choices=sorted(ALGOS))
     tune.add_argument("--dataset", required=True, help="Minari dataset id or zoo alias")
-    tune.add_argument("--trials", type=int, required=True,
+    tune.add_argument("--trials", type=positive_int, required=True,
                       help="finished trials the study should hold")
-    tune.add_argument("--budget", type=int, default=None, help="gradient steps per trial")
+    tune.add_argument("--budget", type=positive_int, default=None, help="gradient steps per trial")
     tune.add_argument("--storage", default=None, help="default: ROOT/STUDY.db (SQLite)")
     tune.add_argument("--study-name", default=None, help="default: ALGO_DATASET")
-    tune.add_argument("--n-jobs", type=int, default=1, help="worker processes")
+    tune.add_argument("--n-jobs", type=positive_int, default=1, help="worker processes")
     tune.add_argument("--sampler", choices=["tpe", "random"], default="tpe")
     tune.add_argument("--pruner", choices=["median", "none"], default="median")
     tune.add_argument("--seed", type=int, default=0)
     tune.add_argument("--root", default="logs/tune")
-    tune.add_argument("--heartbeat", type=int, default=60)
-    tune.add_argument("--eval-freq", type=int, default=None)
-    tune.add_argument("--eval-episodes", type=int, default=None)
+    tune.add_argument("--heartbeat", type=positive_int, default=60)
+    tune.add_argument("--eval-freq", type=positive_int, default=None)
+    tune.add_argument("--eval-episodes", type=positive_int, default=None)
     tune.add_argument("--write-config", action="store_true",
                       help="write the best trial to zoo/configs/tuned/ALGO.yml")
     tune.add_argument("--trial", type=int, default=None,
@@ -366,18 +426,19 @@ def main(argv: list[str] | None = None) -> None:
 
     check = commands.add_parser("bc-check", help="our BC against imitation's BC, same data")
     check.add_argument("--dataset", default="pointmaze-umaze", help="Minari id or zoo alias")
-    check.add_argument("--steps", type=int, default=None, help="gradient steps (default: config)")
+    check.add_argument("--steps", type=positive_int, default=None,
+                       help="gradient steps (default: config)")
     check.add_argument("--seed", type=int, default=0)
-    check.add_argument("--episodes", type=int, default=20)
+    check.add_argument("--episodes", type=positive_int, default=20)
     check.set_defaults(func=_bc_check)
 
     dt_check = commands.add_parser("dt-check", help="our DT against d3rlpy's DT, same data")
     dt_check.add_argument("--dataset", default="hdt/hopper/medium-v0",
                           help="Minari id or zoo alias")
-    dt_check.add_argument("--steps", type=int, default=None,
+    dt_check.add_argument("--steps", type=positive_int, default=None,
                           help="gradient steps (default: config)")
     dt_check.add_argument("--seeds", type=int, nargs="+", default=[0])
-    dt_check.add_argument("--episodes", type=int, default=5)
+    dt_check.add_argument("--episodes", type=positive_int, default=5)
     dt_check.add_argument("--output", default=None, help="write the returns as JSON here")
     dt_check.set_defaults(func=_dt_check)
 

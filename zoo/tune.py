@@ -38,7 +38,16 @@ from typing import Any
 
 import numpy as np
 import yaml
-from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_dir, train_run
+from hdt_agent.zoo.benchmark import (
+    ALGOS,
+    RunSpec,
+    identity_differences,
+    identity_key,
+    recorded_identity,
+    run_dir,
+    run_identity,
+    train_run,
+)
 from hdt_agent.zoo.config import (
     config_dir,
     load_budget,
@@ -352,18 +361,29 @@ def write_tuned(study: Any, config_name: str, dataset: str, command: str,
 
 
 def _grid(runs: Sequence[RunSpec]) -> list[list[Any]]:
-    return [[r.algo, r.dataset, r.seed, r.total_steps] for r in runs]
+    return [[r.algo, r.dataset, r.seed, r.total_steps, r.eval_freq, r.eval_episodes]
+            for r in runs]
 
 
 def finished_results(runs: Sequence[RunSpec], root: str | Path) -> list[dict[str, Any]]:
-    """The results of the runs of ``runs`` that have finished under ``root``."""
-    paths = [run_dir(root, r.algo, r.dataset, r.seed) / "result.json" for r in runs]
-    return [json.loads(p.read_text()) for p in paths if p.exists()]
+    """The results of the runs of ``runs`` that have finished under ``root`` with the identity
+    each asks for (a finished run of another budget or config is not one of them)."""
+    results = []
+    for spec in runs:
+        folder = run_dir(root, spec.algo, spec.dataset, spec.seed)
+        recorded = recorded_identity(folder)
+        if not (folder / "result.json").exists() or recorded is None:
+            continue
+        asked = run_identity(spec)
+        if not identity_differences(recorded, asked):
+            results.append({**json.loads((folder / "result.json").read_text()),
+                            "identity": identity_key(asked)})
+    return results
 
 
 def work_grid(runs: Sequence[RunSpec], storage: str, study_name: str = "benchmark",
               root: str | Path = "logs", heartbeat: int = 60, progress_bar: bool = False,
-              wait: float | None = None) -> list[dict[str, Any]]:
+              wait: float | None = None, overwrite: bool = False) -> list[dict[str, Any]]:
     """Work a benchmark grid shared through ``storage`` until every run is done.
 
     The first worker queues the grid's runs; every worker claims waiting runs one at a time;
@@ -378,8 +398,12 @@ def work_grid(runs: Sequence[RunSpec], storage: str, study_name: str = "benchmar
     :param progress_bar: show a progress bar per run.
     :param wait: seconds between looks at the queue while runs are claimed (default:
         ``heartbeat``).
+    :param overwrite: discard a run of another identity in a run's folder (see
+        :func:`~hdt_agent.zoo.benchmark.train_run`) instead of stopping.
     :return: the results of the grid's finished runs.
     :raises ValueError: when the storage's queue holds another grid.
+    :raises RunIdentityError: (a ``ValueError``) when a run's folder holds a run of another
+        identity and ``overwrite`` is off: the worker never counts it as done.
     """
     optuna = _optuna()
     state = optuna.trial.TrialState
@@ -404,7 +428,8 @@ def work_grid(runs: Sequence[RunSpec], storage: str, study_name: str = "benchmar
         spec = runs[index]
         trial.set_user_attr("run", str(run_dir(root, spec.algo, spec.dataset, spec.seed)))
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
-        return train_run(spec, root=root, progress_bar=progress_bar)["best_return"]
+        return train_run(spec, root=root, progress_bar=progress_bar,
+                         overwrite=overwrite)["best_return"]
 
     while True:
         optuna.storages.fail_stale_trials(study)

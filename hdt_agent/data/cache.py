@@ -22,23 +22,38 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ARRAYS", "cache_folder", "read_cached", "write_cached"]
+__all__ = ["ARRAYS", "cache_folder", "dataset_fingerprint", "read_cached", "write_cached"]
 
 ARRAYS = ("observations", "actions", "rewards", "terminations", "truncations",
           "episode_lengths")
 CACHE_VERSION = 1  # bump when what is stored changes
 
 
+def _data_files(dataset: Any) -> list[list[Any]] | None:
+    """The names, sizes and modification times of ``dataset``'s data files; ``None`` when it
+    has no local data folder."""
+    data_path = getattr(getattr(dataset, "storage", None), "data_path", None)
+    if data_path is None or not Path(data_path).is_dir():
+        return None
+    files = sorted(p for p in Path(data_path).iterdir() if p.is_file())
+    return [[p.name, p.stat().st_size, p.stat().st_mtime_ns] for p in files]
+
+
+def dataset_fingerprint(dataset: Any) -> str | None:
+    """A key of ``dataset``'s (a ``MinariDataset``) files, as the cache keys them: a remade or
+    edited dataset gets another. ``None`` when it has no local data folder."""
+    files = _data_files(dataset)
+    return None if files is None else hashlib.sha256(json.dumps(files).encode()).hexdigest()[:16]
+
+
 def cache_folder(dataset: Any) -> Path | None:
     """Where ``dataset``'s (a ``MinariDataset``) arrays are cached; ``None`` when the cache is
     off or the dataset has no local data folder."""
     root = os.environ.get("HDT_AGENT_CACHE", "")
-    data_path = getattr(getattr(dataset, "storage", None), "data_path", None)
-    if root.lower() == "off" or data_path is None or not Path(data_path).is_dir():
+    files = _data_files(dataset)
+    if root.lower() == "off" or files is None:
         return None
-    files = sorted(p for p in Path(data_path).iterdir() if p.is_file())
-    stamp = [CACHE_VERSION] + [[p.name, p.stat().st_size, p.stat().st_mtime_ns] for p in files]
-    key = hashlib.sha256(json.dumps(stamp).encode()).hexdigest()[:16]
+    key = hashlib.sha256(json.dumps([CACHE_VERSION, *files]).encode()).hexdigest()[:16]
     base = Path(root) if root else Path.home() / ".cache" / "hdt-agent"
     return base / str(dataset.spec.dataset_id) / key
 
