@@ -6,7 +6,9 @@ Three measurements, each cheap next to training:
   token family (sub-goal, state, past actions, returns, timesteps) shuffled across the batch.
   A family whose shuffling leaves the loss unchanged is ignored. For networks that predict
   actions, the *copycat* baseline (predict ``a_{t-1}`` for ``a_t``) says whether the policy
-  is doing more than repeating itself.
+  is doing more than repeating itself; for HDT's high level, the same losses on the steps
+  where the label changes (where copying the previous sub-goal cannot be right) say whether
+  it reads the state to choose the next one.
 - :func:`timestep_coverage`: the share of an evaluation episode's steps whose episode timestep
   lies beyond every training episode, and what the networks embed there.
 - :class:`OracleSubgoalPolicy`: HDT's low level acting on sub-goals from a function of the
@@ -51,7 +53,10 @@ def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = Non
     :return: per network, ``{"loss": ..., "shuffled:<family>": ..., "copycat": ...}`` (copycat
         for action networks only: the loss of predicting the previous action, over the steps
         that have one in their window, beside ``"loss_with_previous"``, the network's loss on
-        those same steps).
+        those same steps). The high level's row also holds ``"label_changes"``: the share of
+        steps (with a previous one in their window) whose label differs from the previous
+        step's, and ``"changed"``, its loss and shuffled losses on those steps alone (absent
+        when no step of the windows changes label).
     """
     data = agent.dataset if dataset is None else agent._as_dataset(dataset)
     sampler: WindowSampler = agent._make_sampler(data)
@@ -70,6 +75,8 @@ def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = Non
             for family in [*level.inputs, "timesteps"]:
                 row[f"shuffled:{family}"] = float(
                     agent._level_loss(name, _shuffled(level, family, permutation), net))
+            if name == "high_level":
+                row.update(_on_label_changes(agent, name, level, net, permutation))
             if name in ACTION_TARGETS:
                 previous = level.mask[:, 1:] & level.mask[:, :-1]
                 row["loss_with_previous"] = float(masked_mse(
@@ -78,6 +85,24 @@ def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = Non
                                                   previous))
             report[name] = row
     return report
+
+
+def _on_label_changes(agent: SequenceAgent, name: str, level: LevelBatch, net: Any,
+                      permutation: torch.Tensor) -> dict[str, Any]:
+    """The high level's losses on the steps whose label differs from the previous step's."""
+    has_previous = torch.zeros_like(level.mask)
+    has_previous[:, 1:] = level.mask[:, 1:] & level.mask[:, :-1]
+    changed = torch.zeros_like(level.mask)
+    changed[:, 1:] = (level.target[:, 1:] != level.target[:, :-1]).any(dim=-1)
+    changed &= has_previous
+    out: dict[str, Any] = {"label_changes": float(changed.sum() / has_previous.sum().clamp(min=1))}
+    if changed.any():
+        on_changes = level._replace(mask=changed)
+        out["changed"] = {"loss": float(agent._level_loss(name, on_changes, net)), **{
+            f"shuffled:{family}": float(agent._level_loss(
+                name, _shuffled(on_changes, family, permutation), net))
+            for family in [*level.inputs, "timesteps"]}}
+    return out
 
 
 def timestep_coverage(agent: SequenceAgent, episode_length: int) -> dict[str, Any]:

@@ -70,7 +70,7 @@ def test_reliance_is_repeatable_and_leaves_training_mode_alone():
     assert first == second
     assert set(first) == {"high_level", "low_level"}
     assert set(first["high_level"]) == {"loss", "shuffled:state", "shuffled:subgoal",
-                                        "shuffled:timesteps"}
+                                        "shuffled:timesteps", "label_changes"}
 
 
 @pytest.mark.parametrize("mode, largest", [("episode", 11), ("window", 3)])
@@ -99,3 +99,17 @@ def test_oracle_policy_feeds_the_given_subgoal_to_the_low_level():
     np.testing.assert_allclose(action, expected.numpy(), atol=1e-5)
     with pytest.raises(ValueError, match="must return a vector of 2 numbers"):
         OracleSubgoalPolicy(agent, lambda obs: np.zeros(3)).predict(obs)
+
+
+def test_label_changes_are_counted_and_measured_apart():
+    data = dataset(toward_goal, n_episodes=20)
+    # "final": one label per episode, so no step changes it and there is nothing to measure.
+    held = input_reliance(HDTAgent(data, seed=0, **TINY), n_windows=256)["high_level"]
+    assert held["label_changes"] == 0.0 and "changed" not in held
+    # The next state as label: every step with a previous one in its window changes it.
+    moving = HDTAgent(data, seed=0, **{**TINY, "subgoal_method": "fixed_horizon",
+                                       "subgoal_options": {"horizon": 1}})
+    high = input_reliance(moving, n_windows=256)["high_level"]
+    assert high["label_changes"] == 1.0
+    assert set(high["changed"]) == {"loss", "shuffled:state", "shuffled:subgoal",
+                                    "shuffled:timesteps"}

@@ -99,6 +99,17 @@ def test_committed_policies_are_small():
         assert spec["evaluation"]["episodes"] >= 100 and "mean_return" in spec["evaluation"]
 
 
+def test_a_committed_medium_policy_is_below_its_expert():
+    # Otherwise the expert's return, the datasets' ref_max_score, would normalise the medium
+    # data above 1 (a remade medium Walker2d once beat the committed Walker2d expert).
+    for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5", "Ant-v5"):
+        paths = [policy_stem(env, level).with_suffix(".json") for level in ("medium", "expert")]
+        if all(path.exists() for path in paths):
+            medium, expert = (json.loads(p.read_text())["evaluation"]["mean_return"]
+                              for p in paths)
+            assert medium < expert, env
+
+
 def test_hopper_medium_dataset_tiny():
     dataset_id = "hdt/hopper/medium-v0"
     assert dataset_id in LOCOMOTION_DATASETS
@@ -120,3 +131,21 @@ def test_hopper_medium_dataset_tiny():
     assert meta["zoo_behaviour_policy"] == "zoo/policies/hopper-medium"
     score = minari.get_normalized_score(dataset, np.array(meta["ref_max_score"]))
     assert score == pytest.approx(1.0)
+
+
+def test_the_lookahead_oracle_plays_the_stored_policy_from_the_observed_state():
+    import gymnasium as gym
+    from hdt_agent.zoo.diagnose import locomotion_oracles
+    from hdt_agent.zoo.policies import load_policy
+
+    oracles = locomotion_oracles("Hopper-v5", horizon=3)
+    assert set(oracles) == {"medium-lookahead-3", "expert-lookahead-3"}
+    # The same 3 steps played in a real env from a reset (whose x position the observation
+    # skips, and the dynamics ignore) reach the state the oracle proposes.
+    env, policy = gym.make("Hopper-v5"), load_policy("Hopper-v5", "medium")
+    obs, _ = env.reset(seed=4)
+    start = obs
+    for _ in range(3):
+        obs, *_ = env.step(policy(obs))
+    np.testing.assert_allclose(oracles["medium-lookahead-3"](start), obs, atol=1e-6)
+    assert not np.allclose(oracles["expert-lookahead-3"](start), obs, atol=1e-3)

@@ -8,9 +8,9 @@ the run folder and evaluated on ``eval_episodes`` episodes, acting as the datase
 (sampling from the policy's Gaussian). At the end the chosen snapshots are evaluated on
 ``final_eval_episodes`` episodes and copied to ``zoo/policies/``:
 
-- ``medium``: the snapshot whose return is nearest one third of D4RL's expert return (as
-  D4RL's medium policies). With ``--level medium`` the run stops at the first snapshot that
-  reaches that return.
+- ``medium``: the snapshot whose return is nearest the config's ``medium_return`` (the HDT
+  paper's average return of D4RL's medium data). With ``--level medium`` the run stops at
+  the first snapshot that reaches that return.
 - ``expert``: the run's best snapshot, after the full budget; the same run also provides the
   medium snapshot (the one a medium run with the same seed stops at), when it came within a
   factor 1.5 of the medium return.
@@ -181,7 +181,7 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
     """Train a behaviour policy for ``env_id`` and store it; return ``{level: json path}``.
 
     :param env_id: Gymnasium id with an entry in the config.
-    :param level: ``"medium"`` (stop at one third of D4RL's expert return) or ``"expert"``
+    :param level: ``"medium"`` (stop at the config's ``medium_return``) or ``"expert"``
         (the full budget; also stores the run's medium snapshot when there is one).
     :param config_path: the YAML config.
     :param out_dir: where the chosen policies are written.
@@ -196,7 +196,7 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
     torch.set_num_threads(1)
     config = load_config(env_id, config_path)
     steps = int(timesteps or config["timesteps"])
-    medium_return = float(config["d4rl_expert_return"]) / 3
+    medium_return = float(config["medium_return"])
     run_dir = Path(run_dir or f"logs/behaviour/{env_id}-{level}-seed{config['seed']}")
     if run_dir.exists():
         shutil.rmtree(run_dir / "snapshots", ignore_errors=True)

@@ -7,7 +7,15 @@ sub-goals instead of its high level:
 
 - ``goal``: the maze's fixed evaluation target at zero velocity;
 - ``next-cell``: the centre of the next cell on the shortest path to it, at zero velocity
-  (the target itself in its own cell).
+  (the target itself in its own cell);
+
+and on the MuJoCo locomotion tasks:
+
+- ``LEVEL-lookahead-H``: the state the zoo's stored policy of that level for the env (medium,
+  and expert where one is stored; acting deterministically) reaches in H steps from the
+  current state, played out in a copy of the simulator; H is the agent's label horizon (its
+  ``fixed_horizon`` option, else 10). The medium policy's sub-goals lie inside the data: can
+  the low level follow sub-goals at all? The expert's: would better sub-goals pay?
 
 The report is printed as a table and written to ``RUN/diagnose.json``; for HDT on a maze,
 ``RUN/rollout.png`` draws one episode with the sub-goals its high level proposed, and
@@ -27,7 +35,11 @@ from stable_baselines3.common.evaluation import evaluate_policy
 
 from hdt_agent.diagnostics import OracleSubgoalPolicy, input_reliance, timestep_coverage
 
-__all__ = ["diagnose_run", "maze_oracles", "format_report", "plot_maze_rollout"]
+__all__ = ["diagnose_run", "maze_oracles", "locomotion_oracles", "format_report",
+           "plot_maze_rollout"]
+
+# The label horizon the lookahead oracle uses when the agent's labels have none.
+DEFAULT_LOOKAHEAD = 10
 
 
 def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
@@ -49,6 +61,41 @@ def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
         return np.r_[expert.waypoint(observation[:2], target), 0.0, 0.0]
 
     return {"goal": goal, "next-cell": next_cell}
+
+
+def locomotion_oracles(env_id: str, horizon: int) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+    """Oracle sub-goals for a Gymnasium MuJoCo locomotion env (v5, the positions the
+    observation skips set to zero: the dynamics do not depend on them).
+
+    :param env_id: e.g. ``"Hopper-v5"``.
+    :param horizon: steps the stored policy plays from the current state.
+    :return: ``{"LEVEL-lookahead-H": ...}`` for each stored level, functions of one
+        observation.
+    """
+    import gymnasium as gym
+    from hdt_agent.zoo.policies import load_policy, policy_stem
+
+    simulator = gym.make(env_id).unwrapped
+    structure = simulator.observation_structure
+    skipped, n_qpos, n_qvel = structure["skipped_qpos"], structure["qpos"], structure["qvel"]
+    simulator.reset(seed=0)
+
+    def oracle(policy: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
+        def lookahead(observation: np.ndarray) -> np.ndarray:
+            qpos = np.r_[np.zeros(skipped), observation[:n_qpos]]
+            simulator.set_state(qpos, observation[n_qpos:n_qpos + n_qvel])
+            state = np.asarray(observation, dtype=np.float64)
+            for _ in range(horizon):
+                state, _, terminated, _, _ = simulator.step(policy(state))
+                if terminated:
+                    break
+            return state
+
+        return lookahead
+
+    return {f"{level}-lookahead-{horizon}": oracle(load_policy(env_id, level))
+            for level in ("medium", "expert")
+            if policy_stem(env_id, level).with_suffix(".json").exists()}
 
 
 def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0,
@@ -139,8 +186,18 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
         report["reliance"] = input_reliance(agent, n_windows=n_windows, seed=seed)
         report["timesteps"] = timestep_coverage(agent, episode_length)
     policies: dict[str, Any] = {"agent": agent}
-    if "low_level" in agent.networks and hasattr(env.envs[0].unwrapped, "target"):
-        for name, subgoal in maze_oracles(env.envs[0]).items():
+    if "low_level" in agent.networks and not agent.uses_returns:
+        base = env.envs[0].unwrapped
+        if hasattr(base, "target"):
+            oracles = maze_oracles(env.envs[0])
+        elif hasattr(base, "observation_structure"):  # Gymnasium's MuJoCo locomotion envs
+            options = agent.config.subgoal_options
+            horizon = (options.get("horizon", DEFAULT_LOOKAHEAD)
+                       if agent.config.subgoal_method == "fixed_horizon" else DEFAULT_LOOKAHEAD)
+            oracles = locomotion_oracles(base.spec.id, horizon)
+        else:
+            oracles = {}
+        for name, subgoal in oracles.items():
             policies[f"oracle:{name}"] = OracleSubgoalPolicy(agent, subgoal)
     report["returns"] = {}
     for name, policy in policies.items():
@@ -149,7 +206,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
                                      return_episode_rewards=True)
         report["returns"][name] = {"mean": float(np.mean(returns)),
                                    "std": float(np.std(returns)), "episodes": episodes}
-    if policies.keys() > {"agent"}:
+    if policies.keys() > {"agent"} and hasattr(env.envs[0].unwrapped, "target"):
         single = dataset.recover_environment(eval_env=True)
         report["rollout_return"] = plot_maze_rollout(agent, single, folder / "rollout.png", seed)
         for name, policy in policies.items():
@@ -169,6 +226,15 @@ def format_report(report: dict[str, Any]) -> str:
             if key.startswith("shuffled:"):
                 lines.append(f"  {key[9:]:<10} shuffled  {value:.4f}  "
                              f"({value / max(row['loss'], 1e-12):.2f}x)")
+        if "label_changes" in row:
+            lines.append(f"  labels change on {row['label_changes']:.1%} of steps")
+        if "changed" in row:
+            changed = row["changed"]
+            lines.append(f"  on those steps: loss {changed['loss']:.4f}")
+            for key, value in changed.items():
+                if key.startswith("shuffled:"):
+                    lines.append(f"    {key[9:]:<8} shuffled  {value:.4f}  "
+                                 f"({value / max(changed['loss'], 1e-12):.2f}x)")
         if "copycat" in row:
             lines.append(f"  copycat (previous action) {row['copycat']:.4f}; the network on "
                          f"the same steps {row['loss_with_previous']:.4f}")

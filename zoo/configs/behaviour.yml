@@ -19,11 +19,19 @@ default:
   hyperparams:
     n_steps: 256
 
+# `medium_return`: the return a medium policy is stopped at, the HDT paper's average episode
+# return of D4RL's medium data for the env (its Table 4), so that "medium" here means what it
+# means in the paper. (Until 2026-12-17 it was one third of `d4rl_expert_return`: Hopper 1,078,
+# Walker2d 1,531, Ant 1,293, whose data came out 21-68% below the paper's.)
+# `d4rl_expert_return`: D4RL's reference expert score, the `ref_max_score` of an env without a
+# zoo expert.
 Hopper-v5:
-  d4rl_expert_return: 3234  # medium = one third of D4RL's expert, as D4RL's medium policies
+  d4rl_expert_return: 3234
+  medium_return: 1422
 
 HalfCheetah-v5:
   d4rl_expert_return: 12135
+  medium_return: 4770
   # A medium HalfCheetah (~4,000) needs rl-zoo3's tuned PPO: with SB3 defaults PPO plateaus near
   # 1,500-2,000 in 1M steps. Values are rl-zoo3's HalfCheetah-v3 entry (5,819 at 1M steps).
   n_envs: 1
@@ -46,9 +54,11 @@ HalfCheetah-v5:
 
 Walker2d-v5:
   d4rl_expert_return: 4592
+  medium_return: 2852
 
 Ant-v5:
   d4rl_expert_return: 3879
+  medium_return: 3051
   hyperparams:
     n_steps: 256
     policy_kwargs:
