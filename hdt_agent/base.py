@@ -47,6 +47,7 @@ from hdt_agent.rollout import (
     choose_context,
     env_actions,
     normalised_states,
+    same_spaces,
     start_episodes,
 )
 from hdt_agent.save_format import (
@@ -67,7 +68,11 @@ class OfflineAgent(abc.ABC):
     :param dataset: the demonstrations: a Minari dataset id (on disk), a ``MinariDataset``, a
         :class:`TrajectoryDataset`, or a list of imitation-style trajectories.
     :param env: evaluation env (``gym.Env`` or SB3 ``VecEnv``). ``None`` recovers the Minari
-        dataset's evaluation env when there is one.
+        dataset's evaluation env when there is one. A given env's spaces are the agent's:
+        trajectories are read in them, and every recorded action must lie in its action space
+        (the error names the first episode and step that does not). Without an env, spaces of
+        trajectories are inferred (:meth:`TrajectoryDataset.from_trajectories`). Only Box
+        actions are supported.
     :param seed: seeds python, numpy, torch and the window sampler.
     :param device: ``"auto"`` (CUDA when available), ``"cpu"``, ``"cuda"``, or a torch device.
     :param verbose: 0 silent, 1 training logs on stdout.
@@ -106,9 +111,16 @@ class OfflineAgent(abc.ABC):
         config = make_config(self.config_class, hyperparameters)
         context_keep = check_context_keep(context_keep, config.context_length)
         seed = check_seed(seed)
-        data = TrajectoryDataset.from_any(dataset)
+        # A given env's spaces are the agent's: trajectories are read in them, a dataset with
+        # spaces of its own (inferred from arrays, say) is checked against them.
+        env = None if env is None else as_vec_env(env)
+        data = TrajectoryDataset.from_any(dataset, *(
+            () if env is None else (env.observation_space, env.action_space)))
         if env is None and hasattr(data.source, "recover_environment"):
             env = data.source.recover_environment(eval_env=True)
+        elif env is not None and not same_spaces(env.observation_space, env.action_space,
+                                                 data.observation_space, data.action_space):
+            data = data.with_spaces(env.observation_space, env.action_space)
         data_stats = self._data_stats(data, config, env)
         check_timestep_embedding(data.episode_lengths, data_stats.max_timestep)
         spec = AgentSpec(data.observation_space, data.action_space, data.state_mean,

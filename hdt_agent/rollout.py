@@ -18,11 +18,18 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent.models import KVCache
-from hdt_agent.spaces import batch_of_one, batch_size_of, flat_dim, flatten_batch
+from hdt_agent.spaces import (
+    actions_within,
+    batch_of_one,
+    batch_size_of,
+    flat_dim,
+    flatten_batch,
+    same_layout,
+)
 
 __all__ = ["ActFunction", "RolloutContext", "as_vec_env", "check_spaces", "choose_context",
            "env_actions", "episode_starts", "flatten_observation", "nested_dict",
-           "normalised_states", "start_episodes"]
+           "normalised_states", "same_spaces", "start_episodes"]
 
 
 class RolloutContext:
@@ -246,17 +253,32 @@ def as_vec_env(env: gym.Env | VecEnv) -> VecEnv:
     return DummyVecEnv([lambda: Monitor(env)])
 
 
+def same_spaces(observation_space: spaces.Space, action_space: spaces.Space,
+                own_observation_space: spaces.Space, own_action_space: spaces.Space) -> bool:
+    """Whether the first two spaces are exactly the other two (a nested Dict's flattened
+    space counting as that Dict, as :func:`as_vec_env` flattens it)."""
+    observations_equal = observation_space == own_observation_space or (
+        nested_dict(own_observation_space)
+        and observation_space == spaces.flatten_space(own_observation_space))
+    return observations_equal and action_space == own_action_space
+
+
 def check_spaces(spec: Any, observation_space: spaces.Space, action_space: spaces.Space,
                  what: str) -> None:
-    """Refuse spaces (of ``what``: an env, a dataset) other than the agent's ``spec``'s; a
-    nested Dict's flattened space is the agent's too."""
+    """Refuse spaces (of ``what``: an env, a dataset) the agent of ``spec`` cannot act in:
+    observations of another layout (:func:`~hdt_agent.spaces.same_layout`; dtypes and bounds
+    may differ, the networks read float32 vectors; a nested Dict's flattened space is the
+    agent's too), or an action space that is no Box of the agent's shape holding the agent's
+    bounds (every action the agent can output must be valid there)."""
     problems = []
-    flat_ok = nested_dict(spec.observation_space) and (
-        observation_space == spaces.flatten_space(spec.observation_space))
-    if observation_space != spec.observation_space and not flat_ok:
-        problems.append(f"observation space {observation_space} != the agent's "
-                        f"{spec.observation_space}")
-    if action_space != spec.action_space:
-        problems.append(f"action space {action_space} != the agent's {spec.action_space}")
+    own = spec.observation_space
+    if not (same_layout(observation_space, own)
+            or (nested_dict(own) and same_layout(observation_space, spaces.flatten_space(own)))):
+        problems.append(f"observation space {observation_space} does not fit the agent's {own}")
+    own_action = spec.action_space
+    if not (isinstance(action_space, spaces.Box) and action_space.shape == own_action.shape
+            and np.all(actions_within(action_space, own_action.low.reshape(1, -1)))
+            and np.all(actions_within(action_space, own_action.high.reshape(1, -1)))):
+        problems.append(f"action space {action_space} does not hold the agent's {own_action}")
     if problems:
         raise ValueError(f"{what} does not match the agent: " + "; ".join(problems))

@@ -16,7 +16,61 @@ import torch
 from gymnasium import spaces
 
 __all__ = ["flatten_batch", "flat_dim", "flat_column_names", "batch_size_of", "space_to_json",
-           "space_from_json", "batch_of_one", "first_of_batch", "action_bounds"]
+           "space_from_json", "batch_of_one", "first_of_batch", "action_bounds",
+           "check_action_space", "same_layout", "infer_action_space", "actions_within"]
+
+# Recorded actions may overshoot their Box by float rounding (a float64 env's bound read back
+# as float32, say): by this much they still count as inside.
+ACTION_TOLERANCE = 1e-4
+
+
+def check_action_space(space: spaces.Space, what: str = "the action space") -> None:
+    """Refuse anything but a Box: the policies' heads are continuous.
+
+    :raises TypeError: naming the space.
+    """
+    if not isinstance(space, spaces.Box):
+        raise TypeError(f"{what} is {space}: hdt-agent's policies predict continuous actions "
+                        "and need a Box action space; Discrete and MultiDiscrete actions are not "
+                        "supported")
+
+
+def same_layout(a: spaces.Space, b: spaces.Space) -> bool:
+    """Whether two observation spaces flatten to the same slots: Boxes of the same shape
+    (whatever their dtype and bounds; the networks see float32 vectors), or Dicts with the
+    same keys, in the same order, each of the same layout."""
+    if isinstance(a, spaces.Box) and isinstance(b, spaces.Box):
+        return a.shape == b.shape
+    if isinstance(a, spaces.Dict) and isinstance(b, spaces.Dict):
+        return list(a.spaces) == list(b.spaces) and all(
+            same_layout(a[k], b[k]) for k in a.spaces)
+    return False
+
+
+def infer_action_space(actions: np.ndarray) -> spaces.Box:
+    """The action Box of recorded actions ``(n, act_dim)`` when nobody says what it is:
+    ``[-1, 1]`` when every action lies there (the usual bound, which the data need not touch),
+    else the data's own range per dimension.
+
+    :raises TypeError: for integer or boolean actions (a Discrete env's).
+    """
+    actions = np.asarray(actions)
+    if actions.dtype.kind in "biu":
+        raise TypeError(f"the actions are {actions.dtype} numbers, as a Discrete env's: "
+                        "hdt-agent's policies predict continuous actions and need a Box action "
+                        "space; Discrete and MultiDiscrete actions are not supported")
+    actions = actions.astype(np.float32).reshape(len(actions), -1)
+    if np.all(np.abs(actions) <= 1 + ACTION_TOLERANCE):
+        return spaces.Box(-1.0, 1.0, actions.shape[1:], np.float32)
+    return spaces.Box(actions.min(axis=0), actions.max(axis=0), dtype=np.float32)
+
+
+def actions_within(space: spaces.Box, actions: np.ndarray) -> np.ndarray:
+    """Per row of ``actions`` ``(n, act_dim)``, whether it lies in ``space`` up to
+    :data:`ACTION_TOLERANCE`."""
+    low, high = space.low.reshape(1, -1), space.high.reshape(1, -1)
+    return np.all((actions >= low - ACTION_TOLERANCE) & (actions <= high + ACTION_TOLERANCE),
+                  axis=1)
 
 
 def _check_supported(space: spaces.Space) -> None:

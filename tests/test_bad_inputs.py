@@ -186,10 +186,10 @@ def test_a_discrete_action_space_in_a_minari_dataset():
         author="hdt-agent tests", author_email="tests@hdt-agent.invalid",
         code_permalink="tests/test_bad_inputs.py", description="random CartPole",
         data_format="hdf5")
-    with pytest.raises(TypeError, match=r"needs a Box action space, got Discrete\(2\). "
-                                        "Discrete actions are not supported"):
+    with pytest.raises(TypeError, match=r"is Discrete\(2\).*need a Box action space; "
+                                        "Discrete and MultiDiscrete actions are not supported"):
         HDTAgent(dataset, **TINY)
-    with pytest.raises(TypeError, match="needs a Box action space"):
+    with pytest.raises(TypeError, match="need a Box action space"):
         HDTAgent.from_minari("test/cartpole/random-v0", **TINY)
 
 
@@ -199,13 +199,22 @@ def test_a_discrete_action_space_in_a_minari_dataset():
 def test_envs_that_do_not_match(box_agent, tmp_path):
     path = box_agent.save(tmp_path / "box")
     box_obs = spaces.Box(-np.inf, np.inf, (4,))
-    wrong_actions = _SpacesEnv(box_obs, spaces.Box(-2, 2, (2,), np.float32))
+    # Narrower bounds than the agent's: some of its actions would be invalid there.
+    wrong_actions = _SpacesEnv(box_obs, spaces.Box(-0.5, 0.5, (2,), np.float32))
     with pytest.raises(ValueError, match=r"the env does not match the agent: action space "
-                                         r"Box\(-2.0, 2.0, \(2,\), float32\) != the agent's"):
+                                         r"Box\(-0.5, 0.5, \(2,\), float32\) does not hold the "
+                                         r"agent's"):
         HDTAgent.load(path, env=wrong_actions)
-    with pytest.raises(ValueError, match="the env does not match the agent: observation space"):
+    # Wider bounds and float64 observations hold everything the agent does.
+    HDTAgent.load(path, env=_SpacesEnv(spaces.Box(-np.inf, np.inf, (4,), np.float64),
+                                       spaces.Box(-2, 2, (2,), np.float32)))
+    with pytest.raises(ValueError, match=r"the env does not match the agent: action space "
+                                         r"Discrete\(2\) does not hold"):
         box_agent.set_env(DummyVecEnv([lambda: gym.make("CartPole-v1")]))
-    with pytest.raises(ValueError, match=r"action space Discrete\(2\) != the agent's"):
+    with pytest.raises(ValueError, match="the env does not match the agent: observation space"):
+        box_agent.set_env(DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
+    with pytest.raises(TypeError, match=r"the env's action space is Discrete\(2\).*not "
+                                        "supported"):
         HDTAgent(box_data(), env=_SpacesEnv(box_obs, spaces.Discrete(2)), **TINY)
     with pytest.raises(TypeError, match=r"env must be a gymnasium.Env or a Stable-Baselines3 "
                                         r"VecEnv, got str: use gymnasium.make\('Pendulum-v1'\)"):

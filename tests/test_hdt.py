@@ -220,7 +220,7 @@ def test_load_with_a_cached_context(trained, tmp_path):
 
 def test_load_onto_mismatched_env_fails_clearly(trained, tmp_path):
     path = trained.save(tmp_path / "hdt.zip")
-    with pytest.raises(ValueError, match="observation space .* != the agent's"):
+    with pytest.raises(ValueError, match="observation space .* does not fit the agent's"):
         HDTAgent.load(path, env=gym.make("Pendulum-v1"))
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hdt_agent import HDTAgent
-from hdt_agent.spaces import flat_dim
+from hdt_agent.spaces import flat_dim, same_layout
 
 __all__ = ["HighLevel", "HighLevelLike", "SubGoalFunction"]
 
@@ -38,7 +38,8 @@ class HighLevel:
         the process that steps the env), or a :data:`SubGoalFunction`. A callable's
         ``observation_space`` attribute, when it has one, is checked like an agent's.
     :param env_space: the observation space of the env being wrapped.
-    :raises ValueError: if the high level was trained on another observation space.
+    :raises ValueError: if the high level was trained on observations of another layout
+        (:func:`~hdt_agent.spaces.same_layout`).
     :raises TypeError: if ``high_level`` is none of the above.
     """
 
@@ -56,7 +57,9 @@ class HighLevel:
         else:
             raise TypeError(f"high_level must be an HDTAgent, a path to a saved one or a "
                             f"callable, not {type(high_level).__name__}")
-        if trained_on is not None and trained_on != env_space:
+        # The same layout is enough (the networks read float32 vectors): an agent trained on
+        # recorded float32 observations serves the env's float64 ones.
+        if trained_on is not None and not same_layout(trained_on, env_space):
             raise ValueError(f"the high level was trained on observation space {trained_on}, "
                              f"but the env's observation space is {env_space}")
         self.subgoal_dim = getattr(high_level, "subgoal_dim", None) or flat_dim(env_space)

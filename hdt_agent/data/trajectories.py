@@ -21,7 +21,15 @@ import numpy as np
 from gymnasium import spaces
 
 from hdt_agent.data.cache import ARRAYS, cache_folder, read_cached, write_cached
-from hdt_agent.spaces import flat_column_names, flat_dim, flatten_batch
+from hdt_agent.spaces import (
+    actions_within,
+    check_action_space,
+    flat_column_names,
+    flat_dim,
+    flatten_batch,
+    infer_action_space,
+    same_layout,
+)
 from hdt_agent.subgoals import label_subgoals, resolve_selector
 
 __all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset"]
@@ -128,11 +136,7 @@ class TrajectoryDataset:
     state_std: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.action_space, spaces.Box):
-            raise TypeError(
-                f"HDT predicts continuous actions and needs a Box action space, got "
-                f"{self.action_space}. Discrete actions are not supported."
-            )
+        check_action_space(self.action_space)
         lengths = np.asarray(self.episode_lengths, dtype=np.int64)
         if lengths.ndim != 1 or len(lengths) == 0:
             raise ValueError("the dataset is empty: it needs at least one episode")
@@ -224,15 +228,20 @@ class TrajectoryDataset:
         )
 
     @classmethod
-    def from_any(cls, dataset: Any) -> TrajectoryDataset:
+    def from_any(cls, dataset: Any, observation_space: spaces.Space | None = None,
+                 action_space: spaces.Box | None = None) -> TrajectoryDataset:
         """``dataset`` itself, or one read from a Minari dataset id, a ``MinariDataset`` or a
-        list of imitation-style trajectories: what the agents accept as demonstrations."""
+        list of imitation-style trajectories: what the agents accept as demonstrations.
+
+        :param observation_space: with ``action_space``, the spaces of trajectories that carry
+            none (an env's), as for :meth:`from_trajectories`; datasets keep their own.
+        """
         if isinstance(dataset, TrajectoryDataset):
             return dataset
         if isinstance(dataset, str) or hasattr(dataset, "iterate_episodes"):
             return cls.from_minari(dataset)
         if isinstance(dataset, (list, tuple)):
-            return cls.from_trajectories(dataset)
+            return cls.from_trajectories(dataset, observation_space, action_space)
         raise TypeError(f"cannot train from {type(dataset).__name__}: pass a Minari dataset id, "
                         "a MinariDataset, a TrajectoryDataset or a list of trajectories")
 
@@ -277,8 +286,15 @@ class TrajectoryDataset:
 
         ``terminal=True`` marks the last step as a termination. imitation also sets it on
         time-limit truncations, so treat it as "the episode ended" rather than a true terminal.
-        Without spaces, Box spaces are inferred from the data (unbounded observations, action
-        bounds from the observed range).
+        Without spaces, Box spaces are inferred from the data: unbounded float32
+        observations, and actions in ``[-1, 1]`` when they all lie there, else in their
+        observed range (:func:`~hdt_agent.spaces.infer_action_space`). An agent given an env
+        passes the env's spaces here. A given action space must hold every recorded action.
+
+        :raises TypeError: for integer actions (a Discrete env's) or a non-Box action space:
+            only Box actions are supported.
+        :raises ValueError: for an action outside a given action space, naming its episode and
+            step.
         """
         if len(trajectories) == 0:
             raise ValueError("the dataset is empty: it needs at least one trajectory")
@@ -305,9 +321,12 @@ class TrajectoryDataset:
             first = np.asarray(episodes[0]["observations"], dtype=np.float32)
             observation_space = spaces.Box(-np.inf, np.inf, first.shape[1:], np.float32)
         if action_space is None:
-            acts = np.concatenate([np.asarray(e["actions"], np.float32) for e in episodes])
-            action_space = spaces.Box(acts.min(axis=0), acts.max(axis=0), dtype=np.float32)
-        return cls.from_episodes(episodes, observation_space, action_space, source=trajectories)
+            action_space = infer_action_space(
+                np.concatenate([np.asarray(e["actions"]) for e in episodes]))
+        check_action_space(action_space)
+        data = cls.from_episodes(episodes, observation_space, action_space, source=trajectories)
+        data._check_actions_within(action_space)
+        return data
 
     @classmethod
     def from_arrays(
@@ -325,10 +344,13 @@ class TrajectoryDataset:
 
         An episode ends after a step whose termination or truncation is set (and at the end of
         the arrays). Its final observation is ``next_observations`` of its last step when given;
-        otherwise its last observation is repeated.
+        otherwise its last observation is repeated. Spaces not given are inferred as by
+        :meth:`from_trajectories`.
         """
         observations = np.asarray(observations, dtype=np.float32)
         n = len(observations)
+        if action_space is None:
+            action_space = infer_action_space(actions) if n else None
         terminations = _as_flags("terminations", terminations)
         truncations = (np.zeros(n, bool) if truncations is None
                        else _as_flags("truncations", truncations))
@@ -350,8 +372,6 @@ class TrajectoryDataset:
         if observation_space is None:
             observation_space = spaces.Box(-np.inf, np.inf, observations.shape[1:], np.float32)
         actions = np.asarray(actions, dtype=np.float32).reshape(n, -1)
-        if action_space is None:
-            action_space = spaces.Box(actions.min(axis=0), actions.max(axis=0), dtype=np.float32)
         return cls(
             observations=obs_rows.reshape(len(obs_rows), -1),
             actions=actions,
@@ -362,6 +382,45 @@ class TrajectoryDataset:
             observation_space=observation_space,
             action_space=action_space,
         )
+
+    def with_spaces(self, observation_space: spaces.Space,
+                    action_space: spaces.Space) -> TrajectoryDataset:
+        """The same data under an env's spaces, checked against them.
+
+        The arrays stay as they are (flat float32, what the networks read, whatever the
+        observation space's dtype); the spaces become the given ones, so an agent built on the
+        result acts in exactly that env.
+
+        :param observation_space: must flatten to the same slots as the data's
+            (:func:`~hdt_agent.spaces.same_layout`: the same shape, or the same Dict keys).
+        :param action_space: a Box of the data's action shape that holds every recorded action
+            (up to :data:`~hdt_agent.spaces.ACTION_TOLERANCE`).
+        :raises TypeError: for a non-Box action space.
+        :raises ValueError: for another layout or shape, or an action outside the bounds,
+            naming its episode and step.
+        """
+        check_action_space(action_space, "the env's action space")
+        if not same_layout(observation_space, self.observation_space):
+            raise ValueError(f"the env's observation space {observation_space} does not fit the "
+                             f"data's observations ({self.observation_space})")
+        if action_space.shape != self.action_space.shape:
+            raise ValueError(f"the env's action space {action_space} has shape "
+                             f"{action_space.shape}; the data's actions have shape "
+                             f"{self.action_space.shape}")
+        self._check_actions_within(action_space)
+        return TrajectoryDataset(self.observations, self.actions, self.rewards,
+                                 self.terminations, self.truncations, self.episode_lengths,
+                                 observation_space, action_space, source=self.source)
+
+    def _check_actions_within(self, action_space: spaces.Box) -> None:
+        outside = ~actions_within(action_space, self.actions)
+        if outside.any():
+            row = int(np.flatnonzero(outside)[0])
+            episode = int(self.episode_of_step()[row])
+            raise ValueError(
+                f"action {self.actions[row].tolist()} at episode {episode}, step "
+                f"{row - self.step_starts[episode]} lies outside the env's action space "
+                f"{action_space}")
 
     # ------------------------------------------------------------------ views
 
