@@ -75,3 +75,34 @@ def umaze_dataset(minari_root):
         description="Noisy scripted expert on goal-observed PointMaze UMaze.",
         data_format="hdf5",
     )
+
+
+def _record_episodes(env, n_episodes, seed=0, dtype=None, max_steps=None):
+    """Imitation-style dicts (``obs`` T+1, ``acts``, ``rews``, ``terminal``) of random episodes
+    of ``env``, each at most ``max_steps`` long; Dict observations as dicts of arrays."""
+    env.action_space.seed(seed)
+    trajectories = []
+    for k in range(n_episodes):
+        obs, _ = env.reset(seed=seed + k)
+        observations, actions, rewards, done = [obs], [], [], False
+        while not done and (max_steps is None or len(actions) < max_steps):
+            action = env.action_space.sample()
+            obs, reward, terminated, truncated, _ = env.step(action)
+            observations.append(obs)
+            actions.append(action)
+            rewards.append(reward)
+            done = terminated or truncated
+        if isinstance(obs, dict):
+            observations = {key: np.stack([o[key] for o in observations]) for key in obs}
+        else:
+            observations = np.asarray(observations, dtype=dtype)
+        trajectories.append({"obs": observations, "acts": np.asarray(actions),
+                             "rews": np.asarray(rewards), "terminal": done})
+    return trajectories
+
+
+@pytest.fixture(scope="session")
+def record_episodes():
+    """Records random episodes of an env as imitation-style trajectories (see
+    ``_record_episodes``)."""
+    return _record_episodes

@@ -18,33 +18,11 @@ from hdt_agent import HDTAgent, TrajectoryDataset
 TINY = dict(batch_size=8, context_length=4, embed_dim=16, n_layers=1, warmup_steps=1)
 
 
-def record(env, n_episodes, seed=0, dtype=None, max_steps=40):
-    """Imitation-style dicts of random episodes (``obs`` T+1, ``acts``, ``rews``, ``terminal``)."""
-    env.action_space.seed(seed)
-    trajectories = []
-    for k in range(n_episodes):
-        obs, _ = env.reset(seed=seed + k)
-        observations, actions, rewards, done = [obs], [], [], False
-        while not done and len(actions) < max_steps:
-            action = env.action_space.sample()
-            obs, reward, terminated, truncated, _ = env.step(action)
-            observations.append(obs)
-            actions.append(action)
-            rewards.append(reward)
-            done = terminated or truncated
-        if isinstance(obs, dict):
-            observations = {key: np.stack([o[key] for o in observations]) for key in obs}
-        else:
-            observations = np.asarray(observations, dtype=dtype)
-        trajectories.append({"obs": observations, "acts": np.asarray(actions),
-                             "rews": np.asarray(rewards), "terminal": done})
-    return trajectories
-
-
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_hopper_trajectories_train_and_evaluate_on_the_env_given(dtype):
+def test_hopper_trajectories_train_and_evaluate_on_the_env_given(dtype, record_episodes):
     env = gym.make("Hopper-v5")
-    agent = HDTAgent(record(env, 5, dtype=dtype), env=env, seed=0, **TINY)
+    agent = HDTAgent(record_episodes(env, 5, dtype=dtype, max_steps=40), env=env, seed=0,
+                     **TINY)
     # The env's spaces, not ones inferred from five random episodes.
     assert agent.observation_space == env.observation_space
     assert agent.action_space == env.action_space
@@ -53,18 +31,18 @@ def test_hopper_trajectories_train_and_evaluate_on_the_env_given(dtype):
     assert np.isfinite(mean)
 
 
-def test_an_action_outside_the_envs_bounds_names_its_episode_and_step():
+def test_an_action_outside_the_envs_bounds_names_its_episode_and_step(record_episodes):
     env = gym.make("Hopper-v5")
-    trajectories = record(env, 3)
+    trajectories = record_episodes(env, 3, max_steps=40)
     trajectories[1]["acts"][4] = [0.0, 1.5, 0.0]
     with pytest.raises(ValueError, match=r"action \[0.0, 1.5, 0.0\] at episode 1, step 4 lies "
                                          r"outside the env's action space"):
         HDTAgent(trajectories, env=env, **TINY)
 
 
-def test_dict_observations_from_pointmaze_take_the_envs_spaces():
+def test_dict_observations_from_pointmaze_take_the_envs_spaces(record_episodes):
     env = make_env("umaze", continuing_task=False)
-    agent = HDTAgent(record(env, 3, max_steps=20), env=env, seed=0, **TINY)
+    agent = HDTAgent(record_episodes(env, 3, max_steps=20), env=env, seed=0, **TINY)
     assert agent.observation_space == env.observation_space
     obs, _ = env.reset(seed=0)
     action, _ = agent.predict(obs)
@@ -92,8 +70,8 @@ def test_imitations_own_rollouts_on_a_vec_env():
     assert np.isfinite(mean)
 
 
-def test_integer_actions_are_refused_at_construction():
-    trajectories = record(gym.make("CartPole-v1"), 3)
+def test_integer_actions_are_refused_at_construction(record_episodes):
+    trajectories = record_episodes(gym.make("CartPole-v1"), 3)
     assert trajectories[0]["acts"].dtype.kind == "i"
     with pytest.raises(TypeError, match="Discrete and MultiDiscrete actions are not supported"):
         HDTAgent(trajectories, **TINY)

@@ -35,25 +35,10 @@ def agent_path(agent, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def pendulum_agent():
+def pendulum_agent(record_episodes):
     """An HDT agent trained a few steps on random Pendulum rollouts (a Box observation env)."""
     env = gym.make("Pendulum-v1")
-    env.action_space.seed(0)
-    trajectories = []
-    for episode in range(3):
-        obs, _ = env.reset(seed=episode)
-        observations, actions, rewards = [obs], [], []
-        done = False
-        while not done:
-            action = env.action_space.sample()
-            obs, reward, terminated, truncated, _ = env.step(action)
-            observations.append(obs)
-            actions.append(action)
-            rewards.append(reward)
-            done = terminated or truncated
-        trajectories.append({"obs": np.array(observations), "acts": np.array(actions),
-                             "rews": np.array(rewards), "terminal": True})
-    data = TrajectoryDataset.from_trajectories(trajectories, env.observation_space,
+    data = TrajectoryDataset.from_trajectories(record_episodes(env, 3), env.observation_space,
                                                env.action_space)
     return HDTAgent(data, seed=0, **FAST).learn(10)
 
