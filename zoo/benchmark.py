@@ -115,6 +115,9 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
+    # The paper's reward-rate labels on an entry that labels otherwise (the locomotion one).
+    "hdt-reward-rate": (HDTAgent, "hdt", {"subgoal_method": "reward_rate",
+                                          "subgoal_options": {}}),
     "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
     # Selector ablation (each selector with its own defaults).
     "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon", "subgoal_options": {}}),

@@ -33,10 +33,14 @@ hdt/pointmaze/umaze-v0: &bc_maze
 hdt/pointmaze/medium-v0: *bc_maze
 hdt/pointmaze/large-v0: *bc_maze
 
-hdt/hopper/medium-v0:
-  # The transformers' hopper budget and learning rate.
+hdt/hopper/medium-v0: &bc_locomotion
+  # The transformers' locomotion budget, learning rate and evaluation.
   learning_rate: 3.0e-4
   batch_size: 32
   total_steps: 3000
   eval_freq: 1000
-  eval_episodes: 5
+  eval_episodes: 20
+# The Hopper entry's values, not tuned on these tasks.
+hdt/halfcheetah/medium-v0: *bc_locomotion
+hdt/walker2d/medium-v0: *bc_locomotion
+hdt/ant/medium-v0: *bc_locomotion

@@ -48,9 +48,10 @@ hdt/pointmaze/umaze-v0: &dt_maze
 hdt/pointmaze/medium-v0: *dt_maze
 hdt/pointmaze/large-v0: *dt_maze
 
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &dt_locomotion
   # Locomotion on a 3k-step budget: the maze entries' small model, a gentler learning rate
-  # (dense rewards, 1000-step episodes), and 5 evaluation episodes of up to 1000 steps.
+  # (dense rewards, 1000-step episodes), and 20 evaluation episodes of up to 1000 steps, as
+  # HDT's entry.
   embed_dim: 64
   n_layers: 2
   batch_size: 32
@@ -58,4 +59,13 @@ hdt/hopper/medium-v0:
   warmup_steps: 200
   total_steps: 3000
   eval_freq: 1000
-  eval_episodes: 5
+  eval_episodes: 20
+  # Act with the sliding window of the last K steps, not the cached context restarted from
+  # its last 3K/4 (the benchmark's default, measured on the mazes): on Hopper the restarts
+  # cost HDT 1103.7 against 1290.3 (the seed-0 final model, 20 episodes;
+  # zoo/results/locomotion/README.md).
+  eval_context_keep: null
+# The Hopper entry's values, not tuned on these tasks.
+hdt/halfcheetah/medium-v0: *dt_locomotion
+hdt/walker2d/medium-v0: *dt_locomotion
+hdt/ant/medium-v0: *dt_locomotion

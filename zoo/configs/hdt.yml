@@ -98,14 +98,34 @@ hdt/pointmaze/medium-v0:
   subgoal_options: {fallback: final}
 hdt/pointmaze/large-v0: *hdt_maze
 
-hdt/hopper/medium-v0:
-  # Locomotion on a 3k-step budget: the maze entries' small model, a gentler learning rate
-  # (dense rewards, 1000-step episodes), and 5 evaluation episodes of up to 1000 steps.
+# MuJoCo locomotion medium data (dense reward, 1000-step episodes; zoo/results/locomotion/).
+# On Hopper the paper's reward-rate labels are one state per episode, 183 steps ahead on
+# average (the reward per step grows as the hopper speeds up, so the best rate lies near the
+# episode's end): the low level ignored its sub-goal (loss 1.00x with it shuffled) and the
+# high level copied its last one. Labels the state 10 steps ahead (fixed_horizon, the paper's
+# ablation selector) make both levels use their inputs (low level 1.66x with the sub-goal
+# shuffled, high level 7.94x with the state shuffled on label-change steps; seed 0, 3k
+# steps). `hdt-reward-rate` keeps the paper's labels on this entry.
+hdt/hopper/medium-v0: &hdt_locomotion
+  # A 3k-step budget: the maze entries' small model, a gentler learning rate; evaluation
+  # returns are flat from 1k steps on (Hopper, every algorithm, seed 0).
   embed_dim: 64
   n_layers: 2
   batch_size: 32
   learning_rate: 3.0e-4
   warmup_steps: 200
+  subgoal_method: fixed_horizon
+  subgoal_options: {horizon: 10}
   total_steps: 3000
   eval_freq: 1000
-  eval_episodes: 5
+  # 20 episodes of up to 1000 steps, played at once (the cost of a few played alone).
+  eval_episodes: 20
+  # Act with the sliding window of the last K steps, not the cached context restarted from
+  # its last 3K/4 (the benchmark's default, measured on the mazes): on Hopper the restarts
+  # cost HDT 1103.7 against 1290.3 (the seed-0 final model, 20 episodes;
+  # zoo/results/locomotion/README.md).
+  eval_context_keep: null
+# The Hopper entry's values, not tuned on these tasks.
+hdt/halfcheetah/medium-v0: *hdt_locomotion
+hdt/walker2d/medium-v0: *hdt_locomotion
+hdt/ant/medium-v0: *hdt_locomotion
