@@ -9,6 +9,8 @@ Three measurements, each cheap next to training:
   is doing more than repeating itself; for HDT's high level, the same losses on the steps
   where the label changes (where copying the previous sub-goal cannot be right) say whether
   it reads the state to choose the next one.
+- :func:`label_statistics`: how far ahead an agent's sub-goal labels lie, how often they are
+  "the next state", and how often they change: what the high level must learn to predict.
 - :func:`timestep_coverage`: the share of an evaluation episode's steps whose episode timestep
   lies beyond every training episode, and what the networks embed there.
 - :class:`OracleSubgoalPolicy`: HDT's low level acting on sub-goals from a function of the
@@ -29,7 +31,7 @@ from hdt_agent.models import masked_mse
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent
 
-__all__ = ["OracleSubgoalPolicy", "input_reliance", "timestep_coverage"]
+__all__ = ["OracleSubgoalPolicy", "input_reliance", "label_statistics", "timestep_coverage"]
 
 ACTION_TARGETS = ("low_level", "policy")  # networks whose target is the action
 
@@ -103,6 +105,32 @@ def _on_label_changes(agent: SequenceAgent, name: str, level: LevelBatch, net: A
                 name, _shuffled(on_changes, family, permutation), net))
             for family in [*level.inputs, "timesteps"]}}
     return out
+
+
+def label_statistics(agent: SequenceAgent,
+                     dataset: TrajectoryDataset | None = None) -> dict[str, float] | None:
+    """The sub-goal labels an agent trains on, summarised over every step of the data.
+
+    :param agent: a trained agent (``None`` is returned for one without sub-goals).
+    :param dataset: default the agent's own.
+    :return: ``mean_ahead`` / ``median_ahead`` (steps from a state to its sub-goal),
+        ``next_state`` (share labelled with the very next state), ``changes`` (share of steps,
+        after an episode's first, whose label differs from the previous step's) and
+        ``mean_segment`` (steps per held label).
+    """
+    data = agent.dataset if dataset is None else agent._as_dataset(dataset)
+    labels = agent._subgoal_labels(data)
+    if labels is None:
+        return None
+    ahead = labels - data.observation_rows()
+    first = np.zeros(len(data), bool)
+    first[data.step_starts[:-1]] = True
+    changed = np.r_[False, labels[1:] != labels[:-1]] & ~first
+    segments = int(changed.sum()) + data.num_episodes
+    return {"mean_ahead": float(ahead.mean()), "median_ahead": float(np.median(ahead)),
+            "next_state": float(np.mean(ahead == 1)),
+            "changes": float(changed.sum() / max(1, len(data) - data.num_episodes)),
+            "mean_segment": len(data) / segments}
 
 
 def timestep_coverage(agent: SequenceAgent, episode_length: int) -> dict[str, Any]:

@@ -6,7 +6,12 @@ import torch
 from gymnasium import spaces
 
 from hdt_agent import HDTAgent, TrajectoryDataset
-from hdt_agent.diagnostics import OracleSubgoalPolicy, input_reliance, timestep_coverage
+from hdt_agent.diagnostics import (
+    OracleSubgoalPolicy,
+    input_reliance,
+    label_statistics,
+    timestep_coverage,
+)
 
 TINY = dict(batch_size=64, context_length=4, embed_dim=32, n_layers=1, dropout=0.0,
             learning_rate=3e-3, warmup_steps=20, subgoal_method="final")
@@ -113,3 +118,19 @@ def test_label_changes_are_counted_and_measured_apart():
     assert high["label_changes"] == 1.0
     assert set(high["changed"]) == {"loss", "shuffled:state", "shuffled:subgoal",
                                     "shuffled:timesteps"}
+
+
+def test_label_statistics_by_hand():
+    # Two episodes of 4 steps, rewards [0, 1, 0, 0] and [0, 0, 0, 1]: the paper's labels are
+    # [2, 2, 3, 4] (from s_2 no reward lies ahead: the tie goes to the nearest state) and
+    # [4, 4, 4, 4] (local indices), so 2, 1, 1, 1 and 4, 3, 2, 1 steps ahead.
+    rng = np.random.default_rng(0)
+    data = TrajectoryDataset.from_arrays(
+        rng.normal(size=(8, 2)), rng.uniform(-1, 1, (8, 2)), [0, 1, 0, 0, 0, 0, 0, 1.0],
+        terminations=np.arange(8) % 4 == 3, action_space=spaces.Box(-1, 1, (2,)))
+    agent = HDTAgent(data, seed=0, **{**TINY, "subgoal_method": "reward_rate"})
+    stats = label_statistics(agent)
+    assert stats["mean_ahead"] == pytest.approx(15 / 8)
+    assert stats["next_state"] == pytest.approx(4 / 8)
+    assert stats["changes"] == pytest.approx(2 / 6)  # 2 changes in 6 steps with a previous one
+    assert stats["mean_segment"] == pytest.approx(8 / 4)

@@ -33,7 +33,12 @@ import numpy as np
 from hdt_agent.zoo.datasets import load_dataset
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from hdt_agent.diagnostics import OracleSubgoalPolicy, input_reliance, timestep_coverage
+from hdt_agent.diagnostics import (
+    OracleSubgoalPolicy,
+    input_reliance,
+    label_statistics,
+    timestep_coverage,
+)
 
 __all__ = ["diagnose_run", "maze_oracles", "locomotion_oracles", "format_report",
            "plot_maze_rollout"]
@@ -184,6 +189,9 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
                               "dataset": spec["dataset"], "steps": agent.num_timesteps}
     if hasattr(agent, "_level_batches"):
         report["reliance"] = input_reliance(agent, n_windows=n_windows, seed=seed)
+        labels = label_statistics(agent)
+        if labels is not None:
+            report["labels"] = labels
         report["timesteps"] = timestep_coverage(agent, episode_length)
     policies: dict[str, Any] = {"agent": agent}
     if "low_level" in agent.networks and not agent.uses_returns:
@@ -238,6 +246,12 @@ def format_report(report: dict[str, Any]) -> str:
         if "copycat" in row:
             lines.append(f"  copycat (previous action) {row['copycat']:.4f}; the network on "
                          f"the same steps {row['loss_with_previous']:.4f}")
+    if "labels" in report:
+        lab = report["labels"]
+        lines += ["", f"labels: {lab['mean_ahead']:.1f} steps ahead on average (median "
+                  f"{lab['median_ahead']:.0f}), the next state on {lab['next_state']:.1%} of "
+                  f"steps, changing on {lab['changes']:.1%} ({lab['mean_segment']:.1f} steps "
+                  "per label)"]
     if "timesteps" in report:
         t = report["timesteps"]
         lines += ["", f"timesteps ({t['timestep_mode']}): {t['fraction_beyond']:.0%} of a "
