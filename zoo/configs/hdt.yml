@@ -127,5 +127,10 @@ hdt/hopper/medium-v0: &hdt_locomotion
   eval_context_keep: null
 # The Hopper entry's values, not tuned on these tasks.
 hdt/halfcheetah/medium-v0: *hdt_locomotion
-hdt/walker2d/medium-v0: *hdt_locomotion
+hdt/walker2d/medium-v0:
+  <<: *hdt_locomotion
+  # Every algorithm's return still climbs at 3k steps on Walker2d (3 seeds each, to about the
+  # behaviour policy's deterministic 4,097 by 3k; zoo/results/locomotion/README.md): twice the
+  # budget.
+  total_steps: 6000
 hdt/ant/medium-v0: *hdt_locomotion
