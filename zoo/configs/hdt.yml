@@ -122,8 +122,8 @@ hdt/hopper/medium-v0: &hdt_locomotion
   eval_episodes: 20
   # Act with the sliding window of the last K steps, not the cached context restarted from
   # its last 3K/4 (the benchmark's default, measured on the mazes): on Hopper the restarts
-  # cost HDT 1103.7 against 1290.3 (the seed-0 final model, 20 episodes;
-  # zoo/results/locomotion/README.md).
+  # cost HDT 1103.7 against 1290.3 (the seed-0 final model, the same 20 start states;
+  # `python -m benchmarks.bench_eval`, zoo/results/locomotion/README.md).
   eval_context_keep: null
 # The Hopper entry's values, not tuned on these tasks.
 hdt/halfcheetah/medium-v0: *hdt_locomotion
