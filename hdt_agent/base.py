@@ -114,8 +114,8 @@ class OfflineAgent(abc.ABC):
         # A given env's spaces are the agent's: trajectories are read in them, a dataset with
         # spaces of its own (inferred from arrays, say) is checked against them.
         env = None if env is None else as_vec_env(env)
-        data = TrajectoryDataset.from_any(dataset, *(
-            () if env is None else (env.observation_space, env.action_space)))
+        data = TrajectoryDataset.from_any(dataset, getattr(env, "observation_space", None),
+                                          getattr(env, "action_space", None))
         if env is None and hasattr(data.source, "recover_environment"):
             env = data.source.recover_environment(eval_env=True)
         elif env is not None and not same_spaces(env.observation_space, env.action_space,

@@ -276,9 +276,9 @@ def check_spaces(spec: Any, observation_space: spaces.Space, action_space: space
             or (nested_dict(own) and same_layout(observation_space, spaces.flatten_space(own)))):
         problems.append(f"observation space {observation_space} does not fit the agent's {own}")
     own_action = spec.action_space
+    bounds = np.stack([own_action.low.reshape(-1), own_action.high.reshape(-1)])
     if not (isinstance(action_space, spaces.Box) and action_space.shape == own_action.shape
-            and np.all(actions_within(action_space, own_action.low.reshape(1, -1)))
-            and np.all(actions_within(action_space, own_action.high.reshape(1, -1)))):
+            and actions_within(action_space, bounds).all()):
         problems.append(f"action space {action_space} does not hold the agent's {own_action}")
     if problems:
         raise ValueError(f"{what} does not match the agent: " + "; ".join(problems))

@@ -50,7 +50,8 @@ from hdt_agent.data.cache import dataset_fingerprint
 
 __all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run", "evaluate_run",
            "summarize", "run_dir", "run_identity", "recorded_identity", "identity_differences",
-           "identity_key", "relabel_run", "run_timings", "evaluate_agent", "evaluation_env"]
+           "identity_key", "finished_result", "relabel_run", "run_timings", "evaluate_agent",
+           "evaluation_env"]
 
 # The paper's HDT as its authors describe it (issue 13 keeps it beside the new defaults).
 HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
@@ -204,6 +205,8 @@ class RunSpec:
     :param hyperparameters: overrides on top of the config entry and the algorithm's own (a
         tuning trial's choices; a dotted key such as ``"subgoal_options.fallback"`` sets one
         field of a dict option, see :func:`~hdt_agent.zoo.config.merge_hyperparameters`).
+    :raises ValueError: for a budget, evaluation frequency or number of episodes or envs
+        below 1.
     """
 
     algo: str
@@ -214,6 +217,13 @@ class RunSpec:
     eval_episodes: int | None = None
     n_envs: int | None = None
     hyperparameters: dict[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        # Checked here, before any dataset is read: a bad number fails at once.
+        for name in ("total_steps", "eval_freq", "eval_episodes", "n_envs"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ValueError(f"RunSpec.{name} must be at least 1, not {value}")
 
 
 def run_dir(root: str | Path, algo: str, dataset: str, seed: int) -> Path:
@@ -237,15 +247,9 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
     :param spec: the run asked for.
     :param dataset: its ``MinariDataset``, when already loaded (else loaded here).
     :raises KeyError: for an algorithm not in :data:`ALGOS`.
-    :raises ValueError: for a budget, evaluation frequency or number of episodes or envs
-        below 1.
     """
     if spec.algo not in ALGOS:
         raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
-    for name in ("total_steps", "eval_freq", "eval_episodes", "n_envs"):
-        value = getattr(spec, name)
-        if value is not None and value < 1:
-            raise ValueError(f"RunSpec.{name} must be at least 1, not {value}")
     agent_class, config_name, overrides = ALGOS[spec.algo]
     table = merge_hyperparameters(load_hyperparameters(config_name, spec.dataset), overrides,
                                   spec.hyperparameters or {})
@@ -431,6 +435,26 @@ def _holds_run(folder: Path) -> bool:
         _latest_checkpoint(folder / "checkpoints") is not None
 
 
+def _read_result(folder: Path, identity: dict[str, Any]) -> dict[str, Any]:
+    """A finished run's ``result.json`` with the key of its identity."""
+    return {**json.loads((folder / "result.json").read_text()), "identity": identity_key(identity)}
+
+
+def finished_result(spec: RunSpec, root: str | Path = "logs") -> dict[str, Any] | None:
+    """The result of ``spec``'s run under ``root`` when its folder holds a finished run of the
+    identity ``spec`` asks for; ``None`` otherwise (unfinished, or another budget or config).
+
+    :param spec: the run asked for.
+    :param root: the logs folder.
+    """
+    folder = run_dir(root, spec.algo, spec.dataset, spec.seed)
+    recorded = recorded_identity(folder)
+    if recorded is None or not (folder / "result.json").exists():
+        return None
+    identity = run_identity(spec)
+    return None if identity_differences(recorded, identity) else _read_result(folder, identity)
+
+
 def _check_folder(folder: Path, identity: dict[str, Any], overwrite: bool) -> bool:
     """Whether ``folder`` holds a run of ``identity`` (to return or resume); a run of another
     identity raises :class:`RunIdentityError`, or with ``overwrite`` is deleted."""
@@ -474,8 +498,7 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     seconds = {"load": time.perf_counter() - clock}
     identity = run_identity(spec, dataset)
     if _check_folder(folder, identity, overwrite) and (folder / "result.json").exists():
-        return {**json.loads((folder / "result.json").read_text()),
-                "identity": identity_key(identity)}
+        return _read_result(folder, identity)
     agent_class, config_name, _ = ALGOS[spec.algo]
     table = identity["hyperparameters"]
     total, eval_freq = identity["total_steps"], identity["eval_freq"]

@@ -194,9 +194,10 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
             report["labels"] = labels
         report["timesteps"] = timestep_coverage(agent, episode_length)
     policies: dict[str, Any] = {"agent": agent}
+    base = env.envs[0].unwrapped
+    maze = hasattr(base, "target")  # a D4RL-style PointMaze, which also gets rollout pictures
     if "low_level" in agent.networks and not agent.uses_returns:
-        base = env.envs[0].unwrapped
-        if hasattr(base, "target"):
+        if maze:
             oracles = maze_oracles(env.envs[0])
         elif hasattr(base, "observation_structure"):  # Gymnasium's MuJoCo locomotion envs
             options = agent.config.subgoal_options
@@ -214,7 +215,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
                                      return_episode_rewards=True)
         report["returns"][name] = {"mean": float(np.mean(returns)),
                                    "std": float(np.std(returns)), "episodes": episodes}
-    if policies.keys() > {"agent"} and hasattr(env.envs[0].unwrapped, "target"):
+    if policies.keys() > {"agent"} and maze:
         single = dataset.recover_environment(eval_env=True)
         report["rollout_return"] = plot_maze_rollout(agent, single, folder / "rollout.png", seed)
         for name, policy in policies.items():

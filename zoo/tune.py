@@ -38,16 +38,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from hdt_agent.zoo.benchmark import (
-    ALGOS,
-    RunSpec,
-    identity_differences,
-    identity_key,
-    recorded_identity,
-    run_dir,
-    run_identity,
-    train_run,
-)
+from hdt_agent.zoo.benchmark import ALGOS, RunSpec, finished_result, run_dir, train_run
 from hdt_agent.zoo.config import (
     config_dir,
     load_budget,
@@ -368,17 +359,7 @@ def _grid(runs: Sequence[RunSpec]) -> list[list[Any]]:
 def finished_results(runs: Sequence[RunSpec], root: str | Path) -> list[dict[str, Any]]:
     """The results of the runs of ``runs`` that have finished under ``root`` with the identity
     each asks for (a finished run of another budget or config is not one of them)."""
-    results = []
-    for spec in runs:
-        folder = run_dir(root, spec.algo, spec.dataset, spec.seed)
-        recorded = recorded_identity(folder)
-        if not (folder / "result.json").exists() or recorded is None:
-            continue
-        asked = run_identity(spec)
-        if not identity_differences(recorded, asked):
-            results.append({**json.loads((folder / "result.json").read_text()),
-                            "identity": identity_key(asked)})
-    return results
+    return [result for spec in runs if (result := finished_result(spec, root)) is not None]
 
 
 def work_grid(runs: Sequence[RunSpec], storage: str, study_name: str = "benchmark",

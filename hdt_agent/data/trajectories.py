@@ -323,7 +323,6 @@ class TrajectoryDataset:
         if action_space is None:
             action_space = infer_action_space(
                 np.concatenate([np.asarray(e["actions"]) for e in episodes]))
-        check_action_space(action_space)
         data = cls.from_episodes(episodes, observation_space, action_space, source=trajectories)
         data._check_actions_within(action_space)
         return data
