@@ -1,6 +1,7 @@
 """The benchmark runner: runs finish, resume from checkpoints, and are skipped when done."""
 
 import json
+import shutil
 
 import pytest
 from hdt_agent.zoo.__main__ import main as zoo_main
@@ -293,3 +294,46 @@ def test_a_missing_run_folder_is_a_one_line_error(tmp_path):
         zoo_main(["relabel", str(tmp_path), "--as", "bc"])
     with pytest.raises(ValueError, match="total_steps must be at least 1"):
         train_run(RunSpec("bc", DATASET, total_steps=-5), root=tmp_path)
+
+
+def test_run_records_remake_the_table_without_the_runs(umaze_dataset, tmp_path, capsys):
+    # Two seeds trained by the benchmark command; their records (no models) alone remake its
+    # table, and list the command that trained them.
+    root, records = tmp_path / "runs", tmp_path / "records"
+    argv = ["benchmark", "--algos", "bc", "--datasets", DATASET, "--seeds", "0", "1",
+            "--steps", "2", "--eval-freq", "2", "--eval-episodes", "2", "--root", str(root),
+            "--results", str(tmp_path / "first")]
+    zoo_main(argv)
+    trained = [line for line in (tmp_path / "first" / "RESULTS.md").read_text().splitlines()
+               if line.startswith(f"| {DATASET} | bc |")]
+    zoo_main(["summarize", str(root), "--records", str(records), "--results",
+              str(tmp_path / "copied")])
+    assert "2 run records copied" in capsys.readouterr().out
+    assert {p.name for p in run_dir(records, "bc", DATASET, 0).iterdir()} == {
+        "config.json", "result.json", "evaluations.jsonl"}
+    shutil.rmtree(root)
+    zoo_main(["summarize", str(records), "--results", str(tmp_path / "again")])
+    text = (tmp_path / "again" / "RESULTS.md").read_text()
+    assert [line for line in text.splitlines() if line.startswith(f"| {DATASET} | bc |")] == trained
+    assert f"- `python -m hdt_agent.zoo {' '.join(argv)}`" in text
+    assert "Produced by `python -m hdt_agent.zoo summarize" in text
+    # Filters, and a records folder is never overwritten by another identity's run.
+    with pytest.raises(SystemExit, match="no finished runs"):
+        zoo_main(["summarize", str(records), "--algos", "dt", "--results", str(tmp_path / "x")])
+    train_run(RunSpec("bc", DATASET, seed=0, total_steps=4, eval_freq=2, **TINY),
+              root=tmp_path / "longer", progress_bar=False)
+    with pytest.raises(SystemExit, match="another identity.*total_steps: 2 there, 4"):
+        zoo_main(["summarize", str(tmp_path / "longer"), "--records", str(records),
+                  "--results", str(tmp_path / "x")])
+
+
+def test_normalised_scores_come_from_the_recorded_references(tmp_path):
+    runs = [{"algo": "bc", "dataset": "nowhere/set-v0", "seed": seed, "steps": 10,
+             "best_return": best, "best_step": 10, "final_return": best / 2,
+             "curve": [[10, best]], "reference_scores": [-100.0, 300.0]}
+            for seed, best in ((0, 100.0), (1, 300.0))]
+    text = summarize(runs, tmp_path, "pytest").read_text()
+    # (100 + 100) / 400 = 0.5 and (300 + 100) / 400 = 1.0; finals (50, 150): 0.375, 0.625.
+    assert "| 200.00 ± 100.00 | 100.00 ± 50.00 | 0.75 ± 0.25 | 0.50 ± 0.12 |" in text
+    del runs[0]["reference_scores"]  # and where one has none, and no dataset: no score
+    assert "| - | - |" in summarize(runs, tmp_path, "pytest").read_text()

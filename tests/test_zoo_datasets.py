@@ -275,10 +275,12 @@ def test_aliases_resolve_and_are_listed(capsys, monkeypatch):
     assert len(ALIASES) == len(DATASETS)  # one short name per dataset, none shared
     assert resolve_dataset_id("hdt/pointmaze/medium-v0") == "hdt/pointmaze/medium-v0"
     assert all(dataset_id in DATASETS for dataset_id in ALIASES.values())
-    monkeypatch.setenv("COLUMNS", "250")  # rich would wrap or cut columns at 80
+    monkeypatch.setenv("COLUMNS", "80")  # a plain terminal: every id and alias whole
     zoo_main(["datasets", "list"])
     out = capsys.readouterr().out
-    assert all(alias in out for alias in ALIASES)
+    assert all(f"({alias})" in out for alias in ALIASES)
+    assert all(dataset_id in out for dataset_id in DATASETS)
+    assert max(len(line) for line in out.splitlines()) <= 80
     with pytest.raises(SystemExit, match="unknown zoo dataset"):
         zoo_main(["datasets", "make", "pointmaze-nowhere"])
 

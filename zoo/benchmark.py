@@ -10,6 +10,10 @@ Each (algorithm, dataset, seed) run lives in ``logs/ALGO/DATASET_seedN/``::
     result.json         best and final evaluation; its presence marks the run finished
     timings.json        wall seconds loading, setting up, training, evaluating and writing
 
+and ``logs/commands.txt`` lists the benchmark commands run there. A run's record (``config.json``,
+``result.json``, ``evaluations.jsonl``) is what its table needs: :func:`export_records` copies
+records to a folder that can be committed, and ``zoo summarize`` tabulates them on any machine.
+
 A run is identified by what determines its result (:func:`run_identity`: the algorithm, the
 dataset and its files, the seed, the merged hyper-parameters, the budget and the evaluation
 settings), recorded in ``config.json``. A rerun with the same identity skips a finished run and
@@ -49,7 +53,9 @@ from hdt_agent.config import check_context_keep
 from hdt_agent.data.cache import dataset_fingerprint
 
 __all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run", "evaluate_run",
-           "summarize", "run_dir", "run_identity", "recorded_identity", "identity_differences",
+           "summarize", "collect_results", "export_records", "record_command",
+           "recorded_commands", "reference_scores", "run_dir", "run_identity",
+           "recorded_identity", "identity_differences",
            "identity_key", "finished_result", "relabel_run", "run_timings", "evaluate_agent",
            "evaluation_env"]
 
@@ -69,6 +75,9 @@ POSITIONS = {"subgoal_dims": [0, 1], "rest_dims": None, "subgoal_options.fallbac
 HAND_PICKED = {"learning_rate": 1.0e-3, "warmup_steps": 200, "embed_dim": 64, "n_layers": 2,
                "context_length": 20, "dropout": 0.1, "batch_size": 32, "ema_decay": 0.0,
                **POSITIONS}
+# What a run's record keeps (export_records): its identity, result and every evaluation.
+RECORD_FILES = ("config.json", "result.json", "evaluations.jsonl")
+COMMANDS_FILE = "commands.txt"
 # name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
 ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt": (HDTAgent, "hdt", {}),
@@ -90,6 +99,9 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     # moving average of the weights over about 1,000 steps (both measured on the maze entry
     # with FINAL labels, zoo/results/hierarchy/).
     "hdt-decay": (HDTAgent, "hdt", {"decay_steps": 20_000}),
+    # The same decay over the mazes' 5k-step budget (issue 26: Large's trained weights end at
+    # a tenth of their best).
+    "hdt-decay-5k": (HDTAgent, "hdt", {"decay_steps": 5_000}),
     "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
     # The low level's labels where no reward lies ahead: a random later state (hindsight
     # "future") or the state 25 steps ahead (UMaze's and Large's; Medium's until the fifth
@@ -546,7 +558,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
               "identity": identity_key(identity), "steps": agent.num_timesteps,
               "best_return": means[best],
               "best_step": records[best]["step"], "final_return": means[-1],
-              "curve": [[r["step"], m] for r, m in zip(records, means, strict=True)]}
+              "curve": [[r["step"], m] for r, m in zip(records, means, strict=True)],
+              "reference_scores": reference_scores(dataset)}
     if all("returns_trained" in r for r in records):
         trained = [float(np.mean(r["returns_trained"])) for r in records]
         result.update(best_return_trained=max(trained), final_return_trained=trained[-1])
@@ -630,13 +643,128 @@ def relabel_run(folder: str | Path, algo: str, root: str | Path = "logs") -> Pat
     return target
 
 
+def reference_scores(dataset: Any) -> list[float] | None:
+    """``[ref_min_score, ref_max_score]`` of a ``MinariDataset``, ``None`` where it has none:
+    recorded in ``result.json`` so a table can be normalised without the dataset."""
+    metadata = dataset.storage.metadata
+    if metadata.get("ref_min_score") is None or metadata.get("ref_max_score") is None:
+        return None
+    return [float(metadata["ref_min_score"]), float(metadata["ref_max_score"])]
+
+
+def record_command(root: str | Path, command: str) -> None:
+    """Add ``command`` to ``root/commands.txt`` (once): the commands that made a root's runs,
+    which :func:`summarize` lists under its table."""
+    path = Path(root) / COMMANDS_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    known = path.read_text().splitlines() if path.exists() else []
+    if command not in known:
+        path.write_text("".join(line + "\n" for line in [*known, command]))
+
+
+def recorded_commands(roots: Sequence[str | Path]) -> list[str]:
+    """The commands of :func:`record_command` under ``roots``, in order, each once."""
+    commands: list[str] = []
+    for root in roots:
+        path = Path(root) / COMMANDS_FILE
+        lines = path.read_text().splitlines() if path.exists() else []
+        commands += [line for line in lines if line.strip() and line not in commands]
+    return commands
+
+
+def collect_results(roots: Sequence[str | Path], algos: Sequence[str] | None = None,
+                    datasets: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """The results of every finished run under ``roots`` (``ROOT/ALGO/RUN/result.json``),
+    whichever command made it, each with the identity key its ``config.json`` records.
+
+    :param roots: run roots (``--root`` of ``benchmark``) or records folders
+        (:func:`export_records`).
+    :param algos: keep only these algorithms (``None``: all).
+    :param datasets: keep only these dataset ids (``None``: all).
+    """
+    results = []
+    for root in roots:
+        for path in sorted(Path(root).glob("*/*/result.json")):
+            result = json.loads(path.read_text())
+            identity = recorded_identity(path.parent)
+            if identity is not None:
+                result["identity"] = identity_key(identity)
+            if (algos is None or result["algo"] in algos) and \
+                    (datasets is None or result["dataset"] in datasets):
+                results.append(result)
+    return results
+
+
+def export_records(roots: Sequence[str | Path], destination: str | Path,
+                   algos: Sequence[str] | None = None,
+                   datasets: Sequence[str] | None = None) -> int:
+    """Copy the record of every finished run under ``roots`` (:data:`RECORD_FILES`, a few kB,
+    no model) to ``destination/ALGO/RUN/``, with the roots' commands, so its table can be
+    remade without the runs (``zoo summarize DESTINATION``). Reference scores missing from an
+    older ``result.json`` are added from the local dataset.
+
+    :return: the number of runs copied.
+    :raises RunIdentityError: when ``destination`` holds a record of another identity for a
+        run (it is never overwritten).
+    """
+    destination = Path(destination)
+    copied = 0
+    for root in roots:
+        for path in sorted(Path(root).glob("*/*/result.json")):
+            result = json.loads(path.read_text())
+            if (algos is not None and result["algo"] not in algos) or \
+                    (datasets is not None and result["dataset"] not in datasets):
+                continue
+            target = destination / path.parent.relative_to(root)
+            recorded, there = recorded_identity(path.parent), recorded_identity(target)
+            if there is not None and recorded is not None and \
+                    identity_key(there) != identity_key(recorded):
+                raise RunIdentityError(f"{target} holds a record of another identity than "
+                                       f"{path.parent}: " + "; ".join(
+                                           identity_differences(there, recorded)))
+            target.mkdir(parents=True, exist_ok=True)
+            for name in RECORD_FILES:
+                if (path.parent / name).exists():
+                    shutil.copy2(path.parent / name, target / name)
+            if result.get("reference_scores") is None:
+                try:
+                    result["reference_scores"] = reference_scores(load_dataset(result["dataset"]))
+                except FileNotFoundError:
+                    result["reference_scores"] = None
+                (target / "result.json").write_text(json.dumps(result, indent=2))
+            copied += 1
+    for command in recorded_commands(roots):
+        record_command(destination, command)
+    return copied
+
+
+def _normalised(runs: Sequence[dict[str, Any]], key: str) -> np.ndarray | None:
+    """``key`` of ``runs`` normalised with their dataset's reference scores (D4RL's
+    ``(x - random) / (expert - random)``, as ``minari.get_normalized_score``), ``None`` where
+    a run has none recorded and the dataset is not on this machine."""
+    values = []
+    for run in runs:
+        scores = run.get("reference_scores")
+        if scores is None:
+            try:
+                scores = reference_scores(load_dataset(run["dataset"]))
+            except FileNotFoundError:
+                scores = None
+        if scores is None:
+            return None
+        values.append((run[key] - scores[0]) / (scores[1] - scores[0]))
+    return np.array(values)
+
+
 def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
-              command: str) -> Path:
+              command: str, made_by: Sequence[str] = ()) -> Path:
     """Write ``RESULTS.md`` (mean ± std over seeds, raw and normalised) and curve PNGs.
 
     :param results: run results from :func:`train_run`.
     :param out_dir: where ``RESULTS.md`` and the figures go.
     :param command: the command that produced the results, written beside the table.
+    :param made_by: the commands that trained the runs, when ``command`` only tabulated them
+        (``zoo summarize``), listed under it.
     :return: the path of ``RESULTS.md``.
     :raises RunIdentityError: when the seeds of one row had different identities (another
         budget, config or dataset): a row never mixes them.
@@ -645,7 +773,6 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import minari
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -663,7 +790,10 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
             rows[dataset_id, f"{algo} (trained weights)"] = [
                 {**r, "best_return": r["best_return_trained"],
                  "final_return": r["final_return_trained"]} for r in runs]
-    lines = ["# Results", "", f"Produced by `{command}`.", "",
+    lines = ["# Results", "", f"Produced by `{command}`.", ""]
+    if made_by:
+        lines += ["The runs were trained by:", "", *[f"- `{c}`" for c in made_by], ""]
+    lines += [
              "Best: the best evaluation during training (the paper's protocol); final: the last.",
              "Mean ± std over seeds; normalised with `minari.get_normalized_score`. Identity: "
              "the seeds of a row share it (the same dataset files, hyper-parameters, budget and "
@@ -673,14 +803,10 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
     for (dataset_id, algo), runs in sorted(rows.items()):
         best = np.array([r["best_return"] for r in runs])
         final = np.array([r["final_return"] for r in runs])
-        try:
-            dataset = minari.load_dataset(dataset_id)
-            norm_best = minari.get_normalized_score(dataset, best)
-            norm_final = minari.get_normalized_score(dataset, final)
-            normalised = (f"{norm_best.mean():.2f} ± {norm_best.std():.2f} | "
-                          f"{norm_final.mean():.2f} ± {norm_final.std():.2f}")
-        except (ValueError, KeyError, FileNotFoundError):
-            normalised = "- | -"
+        norm_best, norm_final = _normalised(runs, "best_return"), _normalised(runs, "final_return")
+        normalised = ("- | -" if norm_best is None or norm_final is None else
+                      f"{norm_best.mean():.2f} ± {norm_best.std():.2f} | "
+                      f"{norm_final.mean():.2f} ± {norm_final.std():.2f}")
         lines.append(f"| {dataset_id} | {algo} | {len(runs)} | {runs[0]['steps']} | "
                      f"{best.mean():.2f} ± {best.std():.2f} | {final.mean():.2f} ± "
                      f"{final.std():.2f} | {normalised} | {runs[0].get('identity', '-')} |")

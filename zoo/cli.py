@@ -30,13 +30,16 @@ def _datasets_list(args: argparse.Namespace) -> None:
     from rich.table import Table
 
     aliases = {dataset_id: alias for alias, dataset_id in ALIASES.items()}
+    # The id and its alias share a cell and the description takes what is left: on an
+    # 80-column terminal a column each squeezed the description to four letters a line.
     table = Table()
-    table.add_column("dataset id", no_wrap=True)
-    table.add_column("alias", no_wrap=True)
-    for header in ("default steps", "on disk", "what it is"):
-        table.add_column(header)
+    table.add_column("dataset id (alias)", no_wrap=True)
+    table.add_column("steps", justify="right", no_wrap=True)
+    table.add_column("on disk", no_wrap=True)
+    table.add_column("what it is", ratio=1)
     for name, recipe in DATASETS.items():
-        table.add_row(name, aliases.get(name, ""), f"{recipe.default_steps:,}",
+        alias = aliases.get(name)
+        table.add_row(f"{name}\n({alias})" if alias else name, f"{recipe.default_steps:,}",
                       "yes" if dataset_exists(name) else "-", recipe.description)
     Console().print(table)
 
@@ -174,8 +177,8 @@ def _benchmark(args: argparse.Namespace) -> None:
     from hdt_agent.zoo.benchmark import (
         RunIdentityError,
         RunSpec,
+        record_command,
         run_timings,
-        summarize,
         train_run,
     )
     from hdt_agent.zoo.progress import progress
@@ -183,6 +186,8 @@ def _benchmark(args: argparse.Namespace) -> None:
     if args.worker and not args.storage:
         raise SystemExit("--worker works a grid shared through --storage URL")
     datasets = [_ensure_dataset(name, args.dataset_steps, 0) for name in args.datasets]
+    command = " ".join(["python -m hdt_agent.zoo", *args.argv])
+    record_command(args.root, command)
     runs = [RunSpec(algo, dataset_id, seed, total_steps=args.steps, eval_freq=args.eval_freq,
                     eval_episodes=args.eval_episodes)
             for dataset_id in datasets for algo in args.algos for seed in args.seeds]
@@ -206,18 +211,51 @@ def _benchmark(args: argparse.Namespace) -> None:
                 results.append(train_run(spec, root=args.root, overwrite=args.overwrite))
             except RunIdentityError as error:
                 raise SystemExit(str(error)) from None
-    command = " ".join(["python -m hdt_agent.zoo", *args.argv])
+    _write_summary(results, args.results, command)
+    spent = run_timings(runs, args.root)
+    if spent:
+        print("wall seconds, all runs: " + ", ".join(f"{phase} {seconds:.0f}"
+                                                    for phase, seconds in spent.items()))
+
+
+def _write_summary(results: list, out_dir: str, command: str, made_by: list | None = None) -> None:
+    from hdt_agent.zoo.benchmark import RunIdentityError, summarize
+
     try:
-        path = summarize(results, args.results, command)
+        path = summarize(results, out_dir, command, made_by or [])
     except RunIdentityError as error:
         raise SystemExit(str(error)) from None
     table = [line for line in path.read_text().splitlines() if line.startswith("|")]
     print("\n".join(table))
     print(f"results and learning curves: {path.parent}")
-    spent = run_timings(runs, args.root)
-    if spent:
-        print("wall seconds, all runs: " + ", ".join(f"{phase} {seconds:.0f}"
-                                                    for phase, seconds in spent.items()))
+
+
+def _summarize(args: argparse.Namespace) -> None:
+    from hdt_agent.zoo.benchmark import (
+        RunIdentityError,
+        collect_results,
+        export_records,
+        recorded_commands,
+    )
+    from hdt_agent.zoo.datasets import resolve_dataset_id
+
+    datasets = [resolve_dataset_id(name) for name in args.datasets] if args.datasets else None
+    roots = args.roots
+    if args.records:
+        try:
+            copied = export_records(roots, args.records, args.algos, datasets)
+        except RunIdentityError as error:
+            raise SystemExit(str(error)) from None
+        print(f"{copied} run records copied to {args.records}")
+        roots = [args.records]
+    missing = [root for root in roots if not Path(root).is_dir()]
+    if missing:
+        raise SystemExit(f"no such folder: {', '.join(missing)}")
+    results = collect_results(roots, args.algos, datasets)
+    if not results:
+        raise SystemExit(f"no finished runs under {', '.join(roots)}")
+    command = " ".join(["python -m hdt_agent.zoo", *args.argv])
+    _write_summary(results, args.results, command, recorded_commands(roots))
 
 
 def _tune(args: argparse.Namespace) -> None:
@@ -401,6 +439,17 @@ def main(argv: list[str] | None = None) -> None:
                        help="seconds between a run's heartbeats; a dead worker's run is claimable "
                             "again after twice this")
     bench.set_defaults(func=_benchmark)
+
+    summary = commands.add_parser(
+        "summarize", help="tabulate the finished runs under run roots or records folders")
+    summary.add_argument("roots", nargs="+", help="benchmark --root folders or records folders")
+    summary.add_argument("--results", default="logs/results", help="where RESULTS.md goes")
+    summary.add_argument("--records", default=None,
+                         help="first copy the runs' records (config, result, evaluations; no "
+                              "models) here and tabulate from them: a folder to commit")
+    summary.add_argument("--algos", nargs="+", default=None, help="only these algorithms")
+    summary.add_argument("--datasets", nargs="+", default=None, help="only these datasets")
+    summary.set_defaults(func=_summarize)
 
     tune = commands.add_parser("tune", help="Optuna search over an algorithm's hyper-parameters")
     tune.add_argument("--algo", required=True, choices=sorted(ALGOS))
