@@ -106,12 +106,13 @@ def test_paper_shaped_tables_put_ours_beside_the_papers(tmp_path):
                 "best_step": 10, "final_return": best, "curve": [[10, best]]}
 
     hopper = "hdt/hopper/medium-v0"
-    results = [result("hdt", hopper, 100.0, 0), result("hdt", hopper, 300.0, 1),
+    data = {"episodes": 4, "mean_length": 356.4, "mean_return": 1119.31}
+    results = [{**result("hdt", hopper, 100.0, 0), "data": data}, result("hdt", hopper, 300.0, 1),
                result("dt", hopper, 50.0, 0), result("dt-noreturn", hopper, 7.0, 0),
                result("bc", "other/set-v0", 1.0, 0)]
     text = summarize(results, tmp_path, "pytest").read_text()
-    assert ("| hdt/hopper/medium-v0 | Hopper medium | 200.0 ± 100.0 (2) [3071] | "
-            "50.0 ± 0.0 (1) [2557] | - [1969] |") in text
+    assert ("| hdt/hopper/medium-v0 | Hopper medium | 356 / 1119.3 [457 / 1422] | "
+            "200.0 ± 100.0 (2) [3071] | 50.0 ± 0.0 (1) [2557] | - [1969] |") in text
     assert ("| hdt/hopper/medium-v0 | Hopper medium | 50.0 ± 0.0 (1) [2557] | - [2303] | "
             "- [2036] | 7.0 ± 0.0 (1) [300] |") in text
     assert "Table 2" not in text  # only one of its algorithms ran
@@ -311,6 +312,8 @@ def test_run_records_remake_the_table_without_the_runs(umaze_dataset, tmp_path, 
     assert "2 run records copied" in capsys.readouterr().out
     assert {p.name for p in run_dir(records, "bc", DATASET, 0).iterdir()} == {
         "config.json", "result.json", "evaluations.jsonl"}
+    recorded = json.loads((run_dir(records, "bc", DATASET, 0) / "result.json").read_text())
+    assert recorded["data"]["episodes"] == 40 and recorded["reference_scores"] is None
     shutil.rmtree(root)
     zoo_main(["summarize", str(records), "--results", str(tmp_path / "again")])
     text = (tmp_path / "again" / "RESULTS.md").read_text()

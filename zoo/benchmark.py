@@ -50,11 +50,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from hdt_agent import HDTAgent, OfflineAgent
 from hdt_agent.config import check_context_keep
+from hdt_agent.data import TrajectoryDataset
 from hdt_agent.data.cache import dataset_fingerprint
 
 __all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run", "evaluate_run",
            "summarize", "collect_results", "export_records", "record_command",
-           "recorded_commands", "reference_scores", "run_dir", "run_identity",
+           "recorded_commands", "dataset_facts", "run_dir", "run_identity",
            "recorded_identity", "identity_differences",
            "identity_key", "finished_result", "relabel_run", "run_timings", "evaluate_agent",
            "evaluation_env"]
@@ -151,6 +152,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
 PAPER_TASKS = {"hdt/pointmaze/medium-v0": "Maze 2D medium", "hdt/hopper/medium-v0": "Hopper medium",
                "hdt/halfcheetah/medium-v0": "Half-Cheetah medium",
                "hdt/walker2d/medium-v0": "Walker 2D medium", "hdt/ant/medium-v0": "Ant medium"}
+# The paper's data (D4RL's files): average episode length and return, from its Table 3.
+PAPER_DATA = {"Maze 2D medium": (168, 4), "Hopper medium": (457, 1422),
+              "Half-Cheetah medium": (1000, 4770), "Walker 2D medium": (840, 2852),
+              "Ant medium": (832, 3051)}
 PAPER_TABLES: list[tuple[str, dict[str, str], dict[str, dict[str, float]]]] = [
     ("Table 3: HDT against DT and BC", {"hdt": "HDT", "dt": "DT", "bc": "BC"}, {
         "Maze 2D medium": {"hdt": 188, "dt": 68, "bc": 37},
@@ -179,15 +184,23 @@ PAPER_TABLES: list[tuple[str, dict[str, str], dict[str, dict[str, float]]]] = [
 
 def _paper_tables(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
     """The paper's tables, in its shape, for the datasets where two or more of a table's
-    algorithms ran: best return, mean ± std over seeds (n), the paper's in brackets."""
+    algorithms ran: best return, mean ± std over seeds (n), the paper's in brackets; the first
+    table also gives our data's average episode length and return beside the paper's."""
     lines = []
-    for title, columns, paper in PAPER_TABLES:
+    for number, (title, columns, paper) in enumerate(PAPER_TABLES):
         rows = []
         for dataset_id in sorted({d for d, _ in groups}):
             if sum((dataset_id, algo) in groups for algo in columns) < 2:
                 continue
             task = PAPER_TASKS.get(dataset_id, "-")
             cells = []
+            if number == 0:
+                data = next((r["data"] for (d, _), runs in groups.items() if d == dataset_id
+                             for r in runs if "data" in r), None)
+                theirs = PAPER_DATA.get(task)
+                cells.append((f"{data['mean_length']:.0f} / {data['mean_return']:.1f}"
+                              if data else "-") +
+                             (f" [{theirs[0]} / {theirs[1]}]" if theirs else ""))
             for algo in columns:
                 runs = groups.get((dataset_id, algo))
                 best = np.array([r["best_return"] for r in runs]) if runs else None
@@ -196,9 +209,10 @@ def _paper_tables(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[s
                 cells.append(ours + (f" [{theirs:g}]" if theirs is not None else ""))
             rows.append(f"| {dataset_id} | {task} | " + " | ".join(cells) + " |")
         if rows:
+            headers = (["data: length / return"] if number == 0 else []) + list(columns.values())
             lines += ["", f"### {title}", "",
-                      "| dataset | paper's task | " + " | ".join(columns.values()) + " |",
-                      "|---|---|" + "---|" * len(columns), *rows]
+                      "| dataset | paper's task | " + " | ".join(headers) + " |",
+                      "|---|---|" + "---|" * len(headers), *rows]
     return lines
 
 
@@ -559,7 +573,7 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
               "best_return": means[best],
               "best_step": records[best]["step"], "final_return": means[-1],
               "curve": [[r["step"], m] for r, m in zip(records, means, strict=True)],
-              "reference_scores": reference_scores(dataset)}
+              **dataset_facts(dataset)}
     if all("returns_trained" in r for r in records):
         trained = [float(np.mean(r["returns_trained"])) for r in records]
         result.update(best_return_trained=max(trained), final_return_trained=trained[-1])
@@ -643,13 +657,20 @@ def relabel_run(folder: str | Path, algo: str, root: str | Path = "logs") -> Pat
     return target
 
 
-def reference_scores(dataset: Any) -> list[float] | None:
-    """``[ref_min_score, ref_max_score]`` of a ``MinariDataset``, ``None`` where it has none:
-    recorded in ``result.json`` so a table can be normalised without the dataset."""
+def dataset_facts(dataset: Any) -> dict[str, Any]:
+    """What a table says about a ``MinariDataset`` beside a run's returns, recorded in
+    ``result.json`` so that the table can be made without the dataset:
+    ``reference_scores`` (``[ref_min_score, ref_max_score]``, ``None`` where it has none) and
+    ``data`` (episodes, mean length, mean episode return)."""
     metadata = dataset.storage.metadata
-    if metadata.get("ref_min_score") is None or metadata.get("ref_max_score") is None:
-        return None
-    return [float(metadata["ref_min_score"]), float(metadata["ref_max_score"])]
+    scores = (None if metadata.get("ref_min_score") is None or
+              metadata.get("ref_max_score") is None else
+              [float(metadata["ref_min_score"]), float(metadata["ref_max_score"])])
+    returns = TrajectoryDataset.from_minari(dataset).episode_returns()  # cached after once
+    return {"reference_scores": scores,
+            "data": {"episodes": int(dataset.total_episodes),
+                     "mean_length": float(dataset.total_steps / dataset.total_episodes),
+                     "mean_return": float(returns.mean())}}
 
 
 def record_command(root: str | Path, command: str) -> None:
@@ -700,8 +721,8 @@ def export_records(roots: Sequence[str | Path], destination: str | Path,
                    datasets: Sequence[str] | None = None) -> int:
     """Copy the record of every finished run under ``roots`` (:data:`RECORD_FILES`, a few kB,
     no model) to ``destination/ALGO/RUN/``, with the roots' commands, so its table can be
-    remade without the runs (``zoo summarize DESTINATION``). Reference scores missing from an
-    older ``result.json`` are added from the local dataset.
+    remade without the runs (``zoo summarize DESTINATION``). The dataset's facts missing from an
+    older ``result.json`` (:func:`dataset_facts`) are added from the local dataset.
 
     :return: the number of runs copied.
     :raises RunIdentityError: when ``destination`` holds a record of another identity for a
@@ -726,12 +747,12 @@ def export_records(roots: Sequence[str | Path], destination: str | Path,
             for name in RECORD_FILES:
                 if (path.parent / name).exists():
                     shutil.copy2(path.parent / name, target / name)
-            if result.get("reference_scores") is None:
+            if "data" not in result:  # written before result.json recorded them
                 try:
-                    result["reference_scores"] = reference_scores(load_dataset(result["dataset"]))
+                    result.update(dataset_facts(load_dataset(result["dataset"])))
+                    (target / "result.json").write_text(json.dumps(result, indent=2))
                 except FileNotFoundError:
-                    result["reference_scores"] = None
-                (target / "result.json").write_text(json.dumps(result, indent=2))
+                    pass
             copied += 1
     for command in recorded_commands(roots):
         record_command(destination, command)
@@ -745,9 +766,9 @@ def _normalised(runs: Sequence[dict[str, Any]], key: str) -> np.ndarray | None:
     values = []
     for run in runs:
         scores = run.get("reference_scores")
-        if scores is None:
+        if scores is None and "data" not in run:  # an older result: the local dataset's
             try:
-                scores = reference_scores(load_dataset(run["dataset"]))
+                scores = dataset_facts(load_dataset(run["dataset"]))["reference_scores"]
             except FileNotFoundError:
                 scores = None
         if scores is None:
