@@ -127,6 +127,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-positions": (HDTAgent, "hdt", POSITIONS),
     # Sub-goals at most 50 steps ahead (about a cell and a half), with either fallback.
     "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
+    # The entry's labels where reward lies ahead capped at 25 steps, as the labels where none
+    # does: on Large the high level, trained on those steps only, proposed the goal itself
+    # from across the maze (issue 26).
+    "hdt-cap25": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
     # The paper's reward-rate labels on an entry that labels otherwise (the locomotion one).
