@@ -131,6 +131,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     # does: on Large the high level, trained on those steps only, proposed the goal itself
     # from across the maze (issue 26).
     "hdt-cap25": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25}),
+    # ... and not held: every such step labelled the state 25 steps on (or the reward, when
+    # nearer), a function of the state alone, as the labels where no reward lies ahead.
+    "hdt-slide25": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25,
+                                      "subgoal_options.hold": False}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
     # The paper's reward-rate labels on an entry that labels otherwise (the locomotion one).
