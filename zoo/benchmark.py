@@ -135,6 +135,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     # nearer), a function of the state alone, as the labels where no reward lies ahead.
     "hdt-slide25": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25,
                                       "subgoal_options.hold": False}),
+    # ... with the learning rate decayed over the 5k budget (its trained weights lag its
+    # average on Large).
+    "hdt-slide25-decay": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25,
+                                            "subgoal_options.hold": False, "decay_steps": 5_000}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
     # The paper's reward-rate labels on an entry that labels otherwise (the locomotion one).
@@ -824,7 +828,8 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
         lines += ["The runs were trained by:", "", *[f"- `{c}`" for c in made_by], ""]
     lines += [
              "Best: the best evaluation during training (the paper's protocol); final: the last.",
-             "Mean ± std over seeds; normalised with `minari.get_normalized_score`. Identity: "
+             "Mean ± std over seeds; normalised with the dataset's reference scores (random 0, "
+             "expert 1: `minari.get_normalized_score`'s formula). Identity: "
              "the seeds of a row share it (the same dataset files, hyper-parameters, budget and "
              "evaluation; `zoo/benchmark.py`'s `identity_key`).", "",
              "| dataset | algo | seeds | steps | best return | final return | best normalised "
