@@ -133,3 +133,17 @@ def test_importing_the_library_leaves_the_zoo_and_heavy_packages_unloaded():
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True).stdout.split()
     assert loaded == []
+
+
+def test_the_zoo_imports_without_the_adroit_notice():
+    # gymnasium-robotics prints a notice about Adroit's reward versions on import; the zoo,
+    # which makes no Adroit env, drops exactly that one (issue 27) and keeps other notices.
+    code = ("import farama_notifications as f\n"
+            "f.notifications.setdefault('gymnasium_robotics', {})["
+            "'0.0.0-other'] = 'another notice'\n"
+            "import hdt_agent.zoo.datasets.pointmaze\n"
+            "import gymnasium_robotics\n"
+            "assert 'another notice' in f.notifications['gymnasium_robotics'].values()\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT, check=True)
+    assert "AdroitHand" not in done.stderr + done.stdout

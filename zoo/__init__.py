@@ -4,4 +4,21 @@ Importing ``hdt_agent.zoo`` registers its Gymnasium envs (:mod:`hdt_agent.zoo.en
 FrankaKitchen-v1 work on new mujoco versions.
 """
 
-from hdt_agent.zoo import envs  # noqa: F401  (registers the envs on import)
+
+def _drop_adroit_notice() -> None:
+    """gymnasium-robotics prints, on import, a notice about the reward versions of its Adroit
+    envs (from ``farama_notifications``): on every zoo command, though the zoo makes no Adroit
+    env. Drop exactly that notice before the first import; any other stays."""
+    try:
+        from farama_notifications import notifications
+    except ImportError:
+        return
+    versions = notifications.get("gymnasium_robotics", {})
+    for version, message in list(versions.items()):
+        if message.startswith("AdroitHandRelocateDense-v1, AdroitHandHammerDense-v1"):
+            del versions[version]
+
+
+_drop_adroit_notice()
+
+from hdt_agent.zoo import envs  # noqa: E402, F401  (registers the envs on import)
