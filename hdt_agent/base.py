@@ -14,13 +14,14 @@ from __future__ import annotations
 import abc
 import dataclasses
 import json
+import sys
 from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.utils import configure_logger, get_device, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -280,8 +281,18 @@ class OfflineAgent(abc.ABC):
     def logger(self) -> Logger:
         """The SB3 logger (configured by :meth:`learn` unless :meth:`set_logger` was called)."""
         if self._logger is None:
-            self._logger = configure_logger(self.verbose, None, "", True)
+            self._logger = self._default_logger("", True)
         return self._logger
+
+    def _default_logger(self, tb_log_name: str, reset_num_timesteps: bool) -> Logger:
+        """SB3's logger for ``verbose`` and ``tensorboard_log``; without TensorBoard one that
+        prints (verbose) or drops the records, with no folder: SB3's ``configure`` would make
+        an empty ``SB3-<time>`` folder in the temp root for every ``learn``."""
+        if self.tensorboard_log is not None:
+            return configure_logger(self.verbose, self.tensorboard_log, tb_log_name,
+                                    reset_num_timesteps)
+        return Logger(folder=None,
+                      output_formats=[HumanOutputFormat(sys.stdout)] if self.verbose else [])
 
     def set_logger(self, logger: Logger) -> None:
         """Log with ``logger`` (e.g. ``stable_baselines3.common.logger.configure(path,
@@ -337,9 +348,8 @@ class OfflineAgent(abc.ABC):
         if reset_num_timesteps:
             self.num_timesteps = 0
         if not self._custom_logger:
-            self._logger = configure_logger(self.verbose, self.tensorboard_log,
-                                            tb_log_name or self.default_log_name,
-                                            reset_num_timesteps)
+            self._logger = self._default_logger(tb_log_name or self.default_log_name,
+                                                reset_num_timesteps)
         callback = init_callback(callback, progress_bar, self)
         total_timesteps = self.num_timesteps + total_timesteps
         callback.on_training_start(locals(), globals())

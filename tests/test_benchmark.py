@@ -1,7 +1,10 @@
 """The benchmark runner: runs finish, resume from checkpoints, and are skipped when done."""
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 
 import pytest
 from hdt_agent.zoo.__main__ import main as zoo_main
@@ -340,3 +343,30 @@ def test_normalised_scores_come_from_the_recorded_references(tmp_path):
     assert "| 200.00 ± 100.00 | 100.00 ± 50.00 | 0.75 ± 0.25 | 0.50 ± 0.12 |" in text
     del runs[0]["reference_scores"]  # and where one has none, and no dataset: no score
     assert "| - | - |" in summarize(runs, tmp_path, "pytest").read_text()
+
+
+def test_runs_leave_nothing_in_the_temp_folder(umaze_dataset, tmp_path):
+    # A benchmark of two algorithms with evaluations (a maze env per episode) and an agent's
+    # own learn without a logger, in a fresh process whose temp folder is empty: gymnasium-
+    # robotics' maze XML files and SB3's empty SB3-<time> folders used to stay (issue 27).
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    code = f"""
+import minari
+from hdt_agent import HDTAgent
+from hdt_agent.zoo.__main__ import main
+from hdt_agent.zoo.benchmark import ALGOS
+small = dict(batch_size=8, context_length=4, embed_dim=16, n_layers=1, warmup_steps=1)
+for name, extra in (("hdt", small), ("bc", dict(hidden_size=16, batch_size=8))):
+    cls, config, overrides = ALGOS[name]
+    ALGOS[name] = (cls, config, {{**overrides, **extra}})
+main(["benchmark", "--algos", "hdt", "bc", "--datasets", "{DATASET}", "--steps", "2",
+      "--eval-freq", "2", "--eval-episodes", "2", "--root", r"{tmp_path / 'runs'}",
+      "--results", r"{tmp_path / 'results'}"])
+HDTAgent(minari.load_dataset("{DATASET}"), **small).learn(2)
+"""
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                   env={**os.environ, "TMPDIR": str(temp), "OMP_NUM_THREADS": "1"})
+    assert (tmp_path / "results" / "RESULTS.md").exists()
+    # torch's own compile cache (torchinductor_USER) is torch's to keep, as pip's is pip's.
+    assert [p.name for p in temp.iterdir() if not p.name.startswith("torchinductor_")] == []

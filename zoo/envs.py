@@ -14,11 +14,15 @@ Their entry point is the string ``"hdt_agent.zoo.envs:PointMazeD4RL"``, so the E
 Minari stores in a dataset rebuilds the env in a fresh process (``gym.make`` imports this module).
 
 **FrankaKitchen-v1 on new mujoco.** See :func:`patch_gymnasium_robotics_joint_types`.
+
+**No maze files left in the temp folder.** See :func:`remove_maze_xml_files`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -30,7 +34,7 @@ from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
 from gymnasium_robotics.utils import mujoco_utils
 
 __all__ = ["MAZE2D", "PointMazeD4RL", "d4rl_env_id", "maze2d_reward",
-           "patch_gymnasium_robotics_joint_types", "SUCCESS_RADIUS"]
+           "patch_gymnasium_robotics_joint_types", "remove_maze_xml_files", "SUCCESS_RADIUS"]
 
 # maze name -> (id stem, layout, D4RL's target cell (row, col), D4RL's episode length)
 MAZE2D: dict[str, tuple[str, list, tuple[int, int], int]] = {
@@ -216,5 +220,35 @@ def patch_gymnasium_robotics_joint_types() -> bool:
     return True
 
 
+# ---------------------------------------------------------------------------- maze XML files
+#
+# gymnasium-robotics' maze envs write their MJCF model, the maze's walls added to the agent's
+# XML, to `<temp root>/ant_maze<time>.xml` (`envs/maze/maze_v4.py`, `Maze.make_maze`, PointMaze
+# too) and never remove it: the zoo makes one env per evaluation episode, so a grid left
+# hundreds in /tmp. MuJoCo has read the file once the env's __init__ returns.
+
+
+def remove_maze_xml_files() -> bool:
+    """Make every ``PointMazeEnv`` remove its temporary MJCF file once it is built (applied when
+    ``zoo`` is imported; :class:`PointMazeD4RL`, the goal-observed PointMaze ids and the envs
+    Minari recovers for the zoo's datasets all build one).
+
+    :return: whether ``PointMazeEnv.__init__`` was wrapped now (``False``: it already was).
+    """
+    build = PointMazeEnv.__init__
+    if getattr(build, "removes_xml_file", False):
+        return False
+
+    @functools.wraps(build)
+    def __init__(self: PointMazeEnv, *args: Any, **kwargs: Any) -> None:
+        build(self, *args, **kwargs)
+        Path(self.tmp_xml_file_path).unlink(missing_ok=True)
+
+    __init__.removes_xml_file = True
+    PointMazeEnv.__init__ = __init__
+    return True
+
+
 _register_maze2d()
 patch_gymnasium_robotics_joint_types()
+remove_maze_xml_files()
