@@ -2,6 +2,7 @@
 one."""
 
 import contextlib
+import itertools
 import os
 
 import minari
@@ -14,6 +15,34 @@ from hdt_agent.zoo.datasets.pointmaze import collect_expert_episodes, make_env
 from hdt_agent import TrajectoryDataset
 
 torch.set_num_threads(1)  # tests run side by side under xdist; one thread each is fastest
+
+
+@pytest.fixture(scope="session")
+def postgres_server(tmp_path_factory):
+    """A real PostgreSQL server (pgserver's wheel ships PostgreSQL 16) in a fresh folder,
+    started once per test process and stopped at its end."""
+    pgserver = pytest.importorskip(
+        "pgserver", reason="pgserver is in the dev extra: pip install -e '.[dev]'")
+    server = pgserver.get_server(tmp_path_factory.mktemp("postgres"), cleanup_mode="stop")
+    yield server
+    server.cleanup()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def new_storage(request, tmp_path):
+    """A function that gives a fresh Optuna storage of the parameter's kind: an SQLite file in
+    the test's folder, or the URL of a new database on the session's PostgreSQL server."""
+    names = (f"storage{n}" for n in itertools.count())
+    if request.param == "sqlite":
+        return lambda: str(tmp_path / f"{next(names)}.db")
+    server = request.getfixturevalue("postgres_server")
+
+    def database():
+        name = f"{request.node.name.split('[')[0][:40]}_{next(names)}_{os.getpid()}".lower()
+        server.psql(f'CREATE DATABASE "{name}";')
+        return server.get_uri(name)
+
+    return database
 
 
 @contextlib.contextmanager

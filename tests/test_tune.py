@@ -1,5 +1,6 @@
 """Tuning with Optuna and benchmark grids shared by worker processes: real studies in real
-SQLite files, real processes, a worker killed with SIGKILL."""
+SQLite files and on a real PostgreSQL server (the ``new_storage`` fixture), real processes, a
+worker killed with SIGKILL."""
 
 import json
 import multiprocessing
@@ -109,12 +110,12 @@ def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp
 
 
 def test_a_command_joining_a_study_does_not_replay_its_draws(umaze_dataset, tmp_path,
-                                                            tiny_configs):
+                                                            tiny_configs, new_storage):
     """A second ``tune`` on the same storage (another machine, say) seeds its sampler by the
     trials already there; with the first command's seed it would draw the same values."""
     (tiny_configs / "search" / "hdt.yml").write_text(yaml.safe_dump(
         {"learning_rate": {"type": "float", "low": 1e-4, "high": 1e-2, "log": True}}))
-    kwargs = dict(budget=2, storage=str(tmp_path / "study.db"), root=tmp_path, eval_freq=2,
+    kwargs = dict(budget=2, storage=new_storage(), root=tmp_path, eval_freq=2,
                   eval_episodes=1, sampler="random", pruner="none")
     first = tune("hdt", DATASET, 2, **kwargs).trials  # the config's values, then one draw
     joined = tune("hdt", DATASET, 3, **kwargs).trials
@@ -169,12 +170,13 @@ GRID = ["--algos", "hdt", "bc", "--datasets", DATASET, "--seeds", "0", "1", "--s
 
 
 def grid_trials(storage):
-    study = optuna.load_study(study_name="benchmark", storage=f"sqlite:///{storage}")
+    url = storage if "://" in storage else f"sqlite:///{storage}"
+    study = optuna.load_study(study_name="benchmark", storage=url)
     return [t for t in study.get_trials() if not t.user_attrs.get("skipped")]
 
 
-def test_two_workers_share_a_grid_and_run_each_run_once(umaze_dataset, tmp_path):
-    storage, root = tmp_path / "grid.db", tmp_path / "logs"
+def test_two_workers_share_a_grid_and_run_each_run_once(umaze_dataset, tmp_path, new_storage):
+    storage, root = new_storage(), tmp_path / "logs"
     common = [*GRID, "--storage", str(storage), "--root", str(root), "--results",
               str(tmp_path / "results"), "--heartbeat", "2"]
     workers = [zoo("benchmark", *common, "--worker") for _ in range(2)]
@@ -194,10 +196,11 @@ def test_two_workers_share_a_grid_and_run_each_run_once(umaze_dataset, tmp_path)
     assert other.returncode != 0 and "another grid" in out
 
 
-def test_a_killed_worker_loses_no_run_and_its_run_resumes_exactly(umaze_dataset, tmp_path):
+def test_a_killed_worker_loses_no_run_and_its_run_resumes_exactly(umaze_dataset, tmp_path,
+                                                                  new_storage):
     grid = ["--algos", "hdt", "--datasets", DATASET, "--seeds", "0", "1", "--steps", "40",
             "--eval-freq", "10", "--eval-episodes", "1"]
-    storage, root = tmp_path / "grid.db", tmp_path / "logs"
+    storage, root = new_storage(), tmp_path / "logs"
     shared = [*grid, "--storage", str(storage), "--root", str(root), "--heartbeat", "1",
               "--results", str(tmp_path / "results")]
     first = zoo("benchmark", *shared, "--worker")
