@@ -346,9 +346,10 @@ def test_normalised_scores_come_from_the_recorded_references(tmp_path):
 
 
 def test_runs_leave_nothing_in_the_temp_folder(umaze_dataset, tmp_path):
-    # A benchmark of two algorithms with evaluations (a maze env per episode) and an agent's
-    # own learn without a logger, in a fresh process whose temp folder is empty: gymnasium-
-    # robotics' maze XML files and SB3's empty SB3-<time> folders used to stay (issue 27).
+    # A benchmark of two algorithms with evaluations (a maze env per episode), an agent's own
+    # learn without a logger and a tune trial, in a fresh process whose temp folder is empty:
+    # gymnasium-robotics' maze XML files and SB3's empty SB3-<time> folders used to stay
+    # (issue 27).
     temp = tmp_path / "temp"
     temp.mkdir()
     code = f"""
@@ -364,6 +365,9 @@ main(["benchmark", "--algos", "hdt", "bc", "--datasets", "{DATASET}", "--steps",
       "--eval-freq", "2", "--eval-episodes", "2", "--root", r"{tmp_path / 'runs'}",
       "--results", r"{tmp_path / 'results'}"])
 HDTAgent(minari.load_dataset("{DATASET}"), **small).learn(2)
+from hdt_agent.zoo.tune import tune
+tune("bc", "{DATASET}", 1, budget=2, storage=r"{tmp_path / 'study.db'}",
+     root=r"{tmp_path / 'tune'}", eval_freq=2, eval_episodes=1)
 """
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                    env={**os.environ, "TMPDIR": str(temp), "OMP_NUM_THREADS": "1"})
