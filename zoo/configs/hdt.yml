@@ -96,6 +96,12 @@ hdt/pointmaze/medium-v0:
   # goal alone 386.1 against 359.0 (zoo/results/hierarchy/, fifth pass). With position
   # sub-goals 25 steps on was better (hierarchy/h25/); the study searched only those.
   subgoal_options: {fallback: final}
+# Large: the entry swings (3 seeds, 5k: best 298.6 +- 34.2, final 238.9 +- 89.9, 2026-12-18).
+# Its high level, trained on the 6% of steps with reward ahead, is labelled with the goal
+# there and proposes the goal from across the maze; the low level follows the next cell of
+# the shortest path to 97% of the expert. Labels 25 steps ahead on those steps too, not held
+# (`hdt-slide25`), route the point round the maze: final 327.6 +- 145.0, a higher mean with a
+# larger std, so the entry is unchanged (zoo/results/hierarchy/large/).
 hdt/pointmaze/large-v0: *hdt_maze
 
 # MuJoCo locomotion medium data (dense reward, 1000-step episodes; zoo/results/locomotion/).
