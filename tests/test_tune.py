@@ -170,8 +170,7 @@ GRID = ["--algos", "hdt", "bc", "--datasets", DATASET, "--seeds", "0", "1", "--s
 
 
 def grid_trials(storage):
-    url = storage if "://" in storage else f"sqlite:///{storage}"
-    study = optuna.load_study(study_name="benchmark", storage=url)
+    study = optuna.load_study(study_name="benchmark", storage=open_storage(storage))
     return [t for t in study.get_trials() if not t.user_attrs.get("skipped")]
 
 

@@ -34,7 +34,7 @@ import json
 import re
 import shutil
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +76,8 @@ POSITIONS = {"subgoal_dims": [0, 1], "rest_dims": None, "subgoal_options.fallbac
 HAND_PICKED = {"learning_rate": 1.0e-3, "warmup_steps": 200, "embed_dim": 64, "n_layers": 2,
                "context_length": 20, "dropout": 0.1, "batch_size": 32, "ema_decay": 0.0,
                **POSITIONS}
+# Labels where reward lies ahead at most 25 steps ahead and not held (issue 26, Large).
+SLIDE25 = {"subgoal_options.max_steps": 25, "subgoal_options.hold": False}
 # What a run's record keeps (export_records): its identity, result and every evaluation.
 RECORD_FILES = ("config.json", "result.json", "evaluations.jsonl")
 COMMANDS_FILE = "commands.txt"
@@ -133,12 +135,10 @@ ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
     "hdt-cap25": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25}),
     # ... and not held: every such step labelled the state 25 steps on (or the reward, when
     # nearer), a function of the state alone, as the labels where no reward lies ahead.
-    "hdt-slide25": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25,
-                                      "subgoal_options.hold": False}),
+    "hdt-slide25": (HDTAgent, "hdt", SLIDE25),
     # ... with the learning rate decayed over the 5k budget (its trained weights lag its
     # average on Large).
-    "hdt-slide25-decay": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25,
-                                            "subgoal_options.hold": False, "decay_steps": 5_000}),
+    "hdt-slide25-decay": (HDTAgent, "hdt", {**SLIDE25, "decay_steps": 5_000}),
     "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
                                                                "max_steps": 50}}),
     # The paper's reward-rate labels on an entry that labels otherwise (the locomotion one).
@@ -705,6 +705,32 @@ def recorded_commands(roots: Sequence[str | Path]) -> list[str]:
     return commands
 
 
+def _finished_runs(roots: Sequence[str | Path], algos: Sequence[str] | None,
+                   datasets: Sequence[str] | None) -> Iterator[tuple[Path, Path, dict[str, Any]]]:
+    """``(root, folder, result)`` of every finished run under ``roots``
+    (``ROOT/ALGO/RUN/result.json``) of the given algorithms and datasets (``None``: all)."""
+    for root in roots:
+        for path in sorted(Path(root).glob("*/*/result.json")):
+            result = json.loads(path.read_text())
+            if (algos is None or result["algo"] in algos) and \
+                    (datasets is None or result["dataset"] in datasets):
+                yield Path(root), path.parent, result
+
+
+def _with_local_facts(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``results``, those written before ``result.json`` recorded :func:`dataset_facts` given
+    them from the local dataset (read once per dataset), or left as they are where it is not
+    on this machine."""
+    facts: dict[str, dict[str, Any] | None] = {}
+    for dataset_id in {r["dataset"] for r in results if "data" not in r}:
+        try:
+            facts[dataset_id] = dataset_facts(load_dataset(dataset_id))
+        except FileNotFoundError:
+            facts[dataset_id] = None
+    return [r if "data" in r or facts[r["dataset"]] is None else {**r, **facts[r["dataset"]]}
+            for r in results]
+
+
 def collect_results(roots: Sequence[str | Path], algos: Sequence[str] | None = None,
                     datasets: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """The results of every finished run under ``roots`` (``ROOT/ALGO/RUN/result.json``),
@@ -716,15 +742,11 @@ def collect_results(roots: Sequence[str | Path], algos: Sequence[str] | None = N
     :param datasets: keep only these dataset ids (``None``: all).
     """
     results = []
-    for root in roots:
-        for path in sorted(Path(root).glob("*/*/result.json")):
-            result = json.loads(path.read_text())
-            identity = recorded_identity(path.parent)
-            if identity is not None:
-                result["identity"] = identity_key(identity)
-            if (algos is None or result["algo"] in algos) and \
-                    (datasets is None or result["dataset"] in datasets):
-                results.append(result)
+    for _, folder, result in _finished_runs(roots, algos, datasets):
+        identity = recorded_identity(folder)
+        if identity is not None:
+            result["identity"] = identity_key(identity)
+        results.append(result)
     return results
 
 
@@ -741,52 +763,35 @@ def export_records(roots: Sequence[str | Path], destination: str | Path,
         run (it is never overwritten).
     """
     destination = Path(destination)
-    copied = 0
-    for root in roots:
-        for path in sorted(Path(root).glob("*/*/result.json")):
-            result = json.loads(path.read_text())
-            if (algos is not None and result["algo"] not in algos) or \
-                    (datasets is not None and result["dataset"] not in datasets):
-                continue
-            target = destination / path.parent.relative_to(root)
-            recorded, there = recorded_identity(path.parent), recorded_identity(target)
-            if there is not None and recorded is not None and \
-                    identity_key(there) != identity_key(recorded):
-                raise RunIdentityError(f"{target} holds a record of another identity than "
-                                       f"{path.parent}: " + "; ".join(
-                                           identity_differences(there, recorded)))
-            target.mkdir(parents=True, exist_ok=True)
-            for name in RECORD_FILES:
-                if (path.parent / name).exists():
-                    shutil.copy2(path.parent / name, target / name)
-            if "data" not in result:  # written before result.json recorded them
-                try:
-                    result.update(dataset_facts(load_dataset(result["dataset"])))
-                    (target / "result.json").write_text(json.dumps(result, indent=2))
-                except FileNotFoundError:
-                    pass
-            copied += 1
+    runs = list(_finished_runs(roots, algos, datasets))
+    completed = _with_local_facts([result for _, _, result in runs])
+    for (root, folder, result), complete in zip(runs, completed, strict=True):
+        target = destination / folder.relative_to(root)
+        recorded, there = recorded_identity(folder), recorded_identity(target)
+        if there is not None and recorded is not None and \
+                identity_key(there) != identity_key(recorded):
+            raise RunIdentityError(f"{target} holds a record of another identity than "
+                                   f"{folder}: " + "; ".join(
+                                       identity_differences(there, recorded)))
+        target.mkdir(parents=True, exist_ok=True)
+        for name in RECORD_FILES:
+            if (folder / name).exists():
+                shutil.copy2(folder / name, target / name)
+        if complete is not result:  # written before result.json recorded the facts
+            (target / "result.json").write_text(json.dumps(complete, indent=2))
     for command in recorded_commands(roots):
         record_command(destination, command)
-    return copied
+    return len(runs)
 
 
 def _normalised(runs: Sequence[dict[str, Any]], key: str) -> np.ndarray | None:
-    """``key`` of ``runs`` normalised with their dataset's reference scores (D4RL's
+    """``key`` of ``runs`` normalised with their recorded reference scores (D4RL's
     ``(x - random) / (expert - random)``, as ``minari.get_normalized_score``), ``None`` where
-    a run has none recorded and the dataset is not on this machine."""
-    values = []
-    for run in runs:
-        scores = run.get("reference_scores")
-        if scores is None and "data" not in run:  # an older result: the local dataset's
-            try:
-                scores = dataset_facts(load_dataset(run["dataset"]))["reference_scores"]
-            except FileNotFoundError:
-                scores = None
-        if scores is None:
-            return None
-        values.append((run[key] - scores[0]) / (scores[1] - scores[0]))
-    return np.array(values)
+    a run has none."""
+    if any(run.get("reference_scores") is None for run in runs):
+        return None
+    return np.array([(run[key] - run["reference_scores"][0]) /
+                     (run["reference_scores"][1] - run["reference_scores"][0]) for run in runs])
 
 
 def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
@@ -810,7 +815,7 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for result in results:
+    for result in _with_local_facts(results):
         groups.setdefault((result["dataset"], result["algo"]), []).append(result)
     for (dataset_id, algo), runs in groups.items():
         keys = sorted({str(r.get("identity")) for r in runs})

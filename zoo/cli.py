@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = ["main"]
@@ -218,11 +219,11 @@ def _benchmark(args: argparse.Namespace) -> None:
                                                     for phase, seconds in spent.items()))
 
 
-def _write_summary(results: list, out_dir: str, command: str, made_by: list | None = None) -> None:
+def _write_summary(results: list, out_dir: str, command: str, made_by: Sequence[str] = ()) -> None:
     from hdt_agent.zoo.benchmark import RunIdentityError, summarize
 
     try:
-        path = summarize(results, out_dir, command, made_by or [])
+        path = summarize(results, out_dir, command, made_by)
     except RunIdentityError as error:
         raise SystemExit(str(error)) from None
     table = [line for line in path.read_text().splitlines() if line.startswith("|")]
