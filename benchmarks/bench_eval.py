@@ -77,7 +77,7 @@ def main() -> None:
         folder = Path(run)
         spec = json.loads((folder / "config.json").read_text())["spec"]
         dataset = load_dataset(spec["dataset"])
-        agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip", dataset=dataset)
+        agent = ALGOS[spec["algo"]].agent_class.load(folder / "final_model.zip", dataset=dataset)
         rows = play_modes(agent, dataset, args.episodes, args.seed)
         report["runs"][run] = rows
         print(f"{run} ({args.episodes} episodes)")

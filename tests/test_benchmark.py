@@ -1,5 +1,6 @@
 """The benchmark runner: runs finish, resume from checkpoints, and are skipped when done."""
 
+import dataclasses
 import json
 import os
 import shutil
@@ -29,9 +30,10 @@ def tiny_configs(monkeypatch):
     # The test dataset has no config entry: make every algorithm tiny through its overrides.
     small = {"batch_size": 8, "context_length": 4, "embed_dim": 16, "n_layers": 1,
              "warmup_steps": 1}
-    for name, (cls, config, overrides) in list(ALGOS.items()):
+    for name, variant in list(ALGOS.items()):
         extra = {"hidden_size": 16, "batch_size": 8} if name == "bc" else small
-        monkeypatch.setitem(ALGOS, name, (cls, config, {**overrides, **extra}))
+        monkeypatch.setitem(ALGOS, name, dataclasses.replace(
+            variant, overrides={**variant.overrides, **extra}))
 
 
 def test_run_writes_everything_and_is_skipped_when_finished(umaze_dataset, tmp_path):
@@ -208,8 +210,9 @@ def test_a_config_edited_before_resuming_does_not_resume_the_old_checkpoint(
 
     with pytest.raises(Interrupt):
         train_run(spec, root=tmp_path, progress_bar=False, on_evaluation=stop_at_4)
-    cls, config, overrides = ALGOS["dt"]
-    monkeypatch.setitem(ALGOS, "dt", (cls, config, {**overrides, "learning_rate": 0.5}))
+    dt = ALGOS["dt"]
+    monkeypatch.setitem(ALGOS, "dt", dataclasses.replace(
+        dt, overrides={**dt.overrides, "learning_rate": 0.5}))
     with pytest.raises(RunIdentityError, match=r"learning_rate: 0\.0001 there, 0\.5 asked"):
         train_run(spec, root=tmp_path, progress_bar=False)
     result = train_run(spec, root=tmp_path, progress_bar=False, overwrite=True)
@@ -264,6 +267,9 @@ def test_relabelling_a_run_is_checked_against_the_variants_config(umaze_dataset,
     spec = RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY)
     result = train_run(spec, root=tmp_path, progress_bar=False)
     folder = run_dir(tmp_path, "bc", DATASET, 0)
+    bc = ALGOS["bc"]
+    monkeypatch.setitem(ALGOS, "bc-ema", dataclasses.replace(
+        bc, overrides={**bc.overrides, "ema_decay": 0.999}))
     with pytest.raises(RunIdentityError, match="not a run of 'bc-ema': .*ema_decay"):
         relabel_run(folder, "bc-ema", tmp_path)
     monkeypatch.setitem(ALGOS, "bc-copy", ALGOS["bc"])  # a variant defined after the run
@@ -353,14 +359,15 @@ def test_runs_leave_nothing_in_the_temp_folder(umaze_dataset, tmp_path):
     temp = tmp_path / "temp"
     temp.mkdir()
     code = f"""
+import dataclasses
 import minari
 from hdt_agent import HDTAgent
 from hdt_agent.zoo.__main__ import main
 from hdt_agent.zoo.benchmark import ALGOS
 small = dict(batch_size=8, context_length=4, embed_dim=16, n_layers=1, warmup_steps=1)
 for name, extra in (("hdt", small), ("bc", dict(hidden_size=16, batch_size=8))):
-    cls, config, overrides = ALGOS[name]
-    ALGOS[name] = (cls, config, {{**overrides, **extra}})
+    ALGOS[name] = dataclasses.replace(ALGOS[name],
+                                      overrides={{**ALGOS[name].overrides, **extra}})
 main(["benchmark", "--algos", "hdt", "bc", "--datasets", "{DATASET}", "--steps", "2",
       "--eval-freq", "2", "--eval-episodes", "2", "--root", r"{tmp_path / 'runs'}",
       "--results", r"{tmp_path / 'results'}"])

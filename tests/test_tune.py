@@ -252,9 +252,9 @@ def test_the_zoos_maze_entry_is_the_studys_best_trial_and_hand_picked_its_first(
     assert trials[0]["source"] == "config" and best["number"] == 3
 
     def config(algo, dataset="hdt/pointmaze/medium-v0"):
-        _, name, overrides = ALGOS[algo]
-        return HDTConfig(**merge_hyperparameters(load_hyperparameters(name, dataset),
-                                                 overrides))
+        variant = ALGOS[algo]
+        return HDTConfig(**merge_hyperparameters(
+            load_hyperparameters(variant.config_name, dataset), variant.overrides))
 
     def as_trial(trial):
         return HDTConfig(**merge_hyperparameters(load_hyperparameters(

@@ -29,6 +29,7 @@ with a cached context that restarts from its last three quarters (a config entry
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import re
@@ -39,16 +40,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hdt_agent.zoo.agents import BCAgent, DTAgent
+import yaml
 from hdt_agent.zoo.config import load_budget, load_hyperparameters, merge_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
+from hdt_agent.zoo.variants import Variant, load_variants
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from hdt_agent import HDTAgent, OfflineAgent
+from hdt_agent import OfflineAgent
 from hdt_agent.config import check_context_keep
 from hdt_agent.data import TrajectoryDataset
 from hdt_agent.data.cache import dataset_fingerprint
@@ -60,138 +62,23 @@ __all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run",
            "identity_key", "finished_result", "relabel_run", "run_timings", "evaluate_agent",
            "evaluation_env"]
 
-# The paper's HDT as its authors describe it (issue 13 keeps it beside the new defaults).
-HDT_PAPER = {"subgoal_method": "reward_rate", "subgoal_options": {}, "high_level_steps": "all",
-             "past_actions": "keep", "action_dropout": 0.0, "relative_subgoal": False,
-             "subgoal_dims": None, "timestep_mode": "episode"}
-# The episode's final state as the label where no reward lies ahead (Medium's entry; UMaze and
-# Large label the state 25 steps ahead).
-FINAL = {"subgoal_method": "reward_rate_hindsight", "subgoal_options": {"fallback": "final"}}
-# The sub-goal as the position alone, labels 25 steps ahead where no reward lies ahead (the
-# maze entry before whole-state sub-goals reached at rest and the episode's final state as
-# label came in).
-POSITIONS = {"subgoal_dims": [0, 1], "rest_dims": None, "subgoal_options.fallback": 25}
-# The maze entry of zoo/configs/hdt.yml as it was hand-picked, before the values of the Medium
-# study's best trial replaced it (the study's trial 0, zoo/results/tuning/).
-HAND_PICKED = {"learning_rate": 1.0e-3, "warmup_steps": 200, "embed_dim": 64, "n_layers": 2,
-               "context_length": 20, "dropout": 0.1, "batch_size": 32, "ema_decay": 0.0,
-               **POSITIONS}
-# Labels where reward lies ahead at most 25 steps ahead and not held (issue 26, Large).
-SLIDE25 = {"subgoal_options.max_steps": 25, "subgoal_options.hold": False}
 # What a run's record keeps (export_records): its identity, result and every evaluation.
 RECORD_FILES = ("config.json", "result.json", "evaluations.jsonl")
 COMMANDS_FILE = "commands.txt"
-# name -> (agent class, config file, hyper-parameter overrides): the paper's variants.
-ALGOS: dict[str, tuple[type[OfflineAgent], str, dict[str, Any]]] = {
-    "hdt": (HDTAgent, "hdt", {}),
-    "hdt-paper": (HDTAgent, "hdt", HDT_PAPER),
-    # The steps from the paper's HDT to the maze entry's (zoo/results/hierarchy/), measured with
-    # the episode's final state as the label where no reward lies ahead (FINAL): hindsight
-    # labels, a reward-only high level and window timesteps, sub-goals whole and absolute ...
-    "hdt-hindsight": (HDTAgent, "hdt", {**FINAL, "relative_subgoal": False,
-                                        "subgoal_dims": None}),
-    # ... with the past actions kept, ...
-    "hdt-hindsight-keep": (HDTAgent, "hdt", {**FINAL, "relative_subgoal": False,
-                                             "subgoal_dims": None, "past_actions": "keep"}),
-    # ... and seen as offsets from the state; "hdt-final-label" then keeps only the position.
-    "hdt-relative": (HDTAgent, "hdt", {**FINAL, "subgoal_dims": None}),
-    # The episode's final state as the label where no reward lies ahead: Medium's own again
-    # since whole-state sub-goals at rest (fifth pass; with positions, 25 steps on won).
-    "hdt-final-label": (HDTAgent, "hdt", FINAL),
-    # The entry with the learning rate decayed to a tenth over 20k steps, or acting with a
-    # moving average of the weights over about 1,000 steps (both measured on the maze entry
-    # with FINAL labels, zoo/results/hierarchy/).
-    "hdt-decay": (HDTAgent, "hdt", {"decay_steps": 20_000}),
-    # The same decay over the mazes' 5k-step budget (issue 26: Large's trained weights end at
-    # a tenth of their best).
-    "hdt-decay-5k": (HDTAgent, "hdt", {"decay_steps": 5_000}),
-    "hdt-ema": (HDTAgent, "hdt", {"ema_decay": 0.999}),
-    # The low level's labels where no reward lies ahead: a random later state (hindsight
-    # "future") or the state 25 steps ahead (UMaze's and Large's; Medium's until the fifth
-    # pass).
-    "hdt-future": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future"}}),
-    "hdt-h25": (HDTAgent, "hdt", {"subgoal_options": {"fallback": 25}}),
-    # Tuned against hand-picked on Medium, and the tuned entry with one value put back.
-    "hdt-hand-picked": (HDTAgent, "hdt", HAND_PICKED),
-    "hdt-context20": (HDTAgent, "hdt", {"context_length": 20, **POSITIONS}),
-    "hdt-no-ema": (HDTAgent, "hdt", {"ema_decay": 0.0, **POSITIONS}),
-    # Training and acting under bfloat16 autocast (an agent option, not a hyper-parameter).
-    "hdt-bf16": (HDTAgent, "hdt", {"precision": "bf16", **POSITIONS}),
-    # The whole state as the sub-goal's offset (position and velocity): a sub-goal "here, at
-    # rest" then asks for braking, which the position alone cannot say.
-    # Both with labels 25 steps ahead, as measured (fourth pass).
-    "hdt-velocity": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": None,
-                                       "subgoal_options.fallback": 25}),
-    # ... and, acting, asked to arrive at the high level's positions at rest (rest_dims: the
-    # maze entry's own since; "hdt-positions" is the tuned entry with position sub-goals).
-    "hdt-velocity-rest": (HDTAgent, "hdt", {"subgoal_dims": None, "rest_dims": [2, 3],
-                                            "subgoal_options.fallback": 25}),
-    "hdt-positions": (HDTAgent, "hdt", POSITIONS),
-    # Sub-goals at most 50 steps ahead (about a cell and a half), with either fallback.
-    "hdt-cap50": (HDTAgent, "hdt", {"subgoal_options": {"max_steps": 50}}),
-    # The entry's labels where reward lies ahead capped at 25 steps, as the labels where none
-    # does: on Large the high level, trained on those steps only, proposed the goal itself
-    # from across the maze (issue 26).
-    "hdt-cap25": (HDTAgent, "hdt", {"subgoal_options.max_steps": 25}),
-    # ... and not held: every such step labelled the state 25 steps on (or the reward, when
-    # nearer), a function of the state alone, as the labels where no reward lies ahead.
-    "hdt-slide25": (HDTAgent, "hdt", SLIDE25),
-    # ... with the learning rate decayed over the 5k budget (its trained weights lag its
-    # average on Large).
-    "hdt-slide25-decay": (HDTAgent, "hdt", {**SLIDE25, "decay_steps": 5_000}),
-    "hdt-future-cap50": (HDTAgent, "hdt", {"subgoal_options": {"fallback": "future",
-                                                               "max_steps": 50}}),
-    # The paper's reward-rate labels on an entry that labels otherwise (the locomotion one).
-    "hdt-reward-rate": (HDTAgent, "hdt", {"subgoal_method": "reward_rate",
-                                          "subgoal_options": {}}),
-    "hdt-rtg": (HDTAgent, "hdt", {"use_returns": True}),  # Table 2: HDT with desired returns
-    # Selector ablation (each selector with its own defaults).
-    "hdt-fixed": (HDTAgent, "hdt", {"subgoal_method": "fixed_horizon", "subgoal_options": {}}),
-    "hdt-final": (HDTAgent, "hdt", {"subgoal_method": "final", "subgoal_options": {}}),
-    "dt": (DTAgent, "dt", {"target_return": "max"}),  # Table 1: target = best dataset return
-    "dt-ema": (DTAgent, "dt", {"target_return": "max", "ema_decay": 0.999}),
-    "dt-half": (DTAgent, "dt", {"target_return": "half"}),
-    "dt-10000": (DTAgent, "dt", {"target_return": 10000}),
-    "dt-noreturn": (DTAgent, "dt", {"use_returns": False}),
-    "bc": (BCAgent, "bc", {}),
-    "bc-ema": (BCAgent, "bc", {"ema_decay": 0.999}),
-}
+# Every algorithm and variant, from configs/variants.yml (``hdt-zoo algos`` lists them).
+ALGOS: dict[str, Variant] = load_variants()
 
 
-# The paper's best returns (Correia & Alexandre, best evaluation over 100k steps) for the tasks
-# our datasets mirror: its Table 3 (HDT, DT, BC), Table 1 (DT's desired return: the dataset's
-# best, half of it, 10000, none) and Table 2 (HDT without and with desired returns, the best).
-PAPER_TASKS = {"hdt/pointmaze/medium-v0": "Maze 2D medium", "hdt/hopper/medium-v0": "Hopper medium",
-               "hdt/halfcheetah/medium-v0": "Half-Cheetah medium",
-               "hdt/walker2d/medium-v0": "Walker 2D medium", "hdt/ant/medium-v0": "Ant medium"}
-# The paper's data (D4RL's files): average episode length and return, from its Table 3.
-PAPER_DATA = {"Maze 2D medium": (168, 4), "Hopper medium": (457, 1422),
-              "Half-Cheetah medium": (1000, 4770), "Walker 2D medium": (840, 2852),
-              "Ant medium": (832, 3051)}
-PAPER_TABLES: list[tuple[str, dict[str, str], dict[str, dict[str, float]]]] = [
-    ("Table 3: HDT against DT and BC", {"hdt": "HDT", "dt": "DT", "bc": "BC"}, {
-        "Maze 2D medium": {"hdt": 188, "dt": 68, "bc": 37},
-        "Hopper medium": {"hdt": 3071, "dt": 2557, "bc": 1969},
-        "Half-Cheetah medium": {"hdt": 5205, "dt": 5095, "bc": 5198},
-        "Walker 2D medium": {"hdt": 3879, "dt": 3711, "bc": 3723},
-        "Ant medium": {"hdt": 3993, "dt": 3943, "bc": 3952}}),
-    ("Table 1: does DT rely on desired returns?",
-     {"dt": "DT, best return", "dt-half": "DT, half", "dt-10000": "DT, 10000",
-      "dt-noreturn": "DT w/o returns"}, {
-        "Hopper medium": {"dt": 2557, "dt-half": 2303, "dt-10000": 2036, "dt-noreturn": 300},
-        "Half-Cheetah medium": {"dt": 5092, "dt-half": 5095, "dt-10000": 4953,
-                                "dt-noreturn": 47},
-        "Walker 2D medium": {"dt": 3711, "dt-half": 3619, "dt-10000": 3100,
-                             "dt-noreturn": 149}}),
-    ("Table 2: does HDT replace desired returns?",
-     {"hdt": "HDT", "hdt-rtg": "HDT with desired returns (best)"}, {
-        "Hopper medium": {"hdt": 3071, "hdt-rtg": 1198},
-        "Half-Cheetah medium": {"hdt": 5205, "hdt-rtg": 5002},
-        "Walker 2D medium": {"hdt": 3879, "hdt-rtg": 3516}}),
-    ("Sub-goal selector ablation (not in the paper)",
-     {"hdt": "reward rate (paper)", "hdt-fixed": "fixed horizon", "hdt-final": "final state"},
-     {}),
-]
+# The paper's numbers for the tasks our datasets mirror: its Tables 1-3 and its data.
+PAPER_FILE = Path(__file__).parent / "configs" / "paper.yml"
+
+
+@functools.cache
+def paper_numbers() -> dict[str, Any]:
+    """``configs/paper.yml``: ``tasks`` (our dataset id -> the paper's task), ``data`` (task
+    -> its data's average episode length and return) and ``tables`` (each with ``title``,
+    ``columns``: algorithm -> header, and ``paper``: task -> algorithm -> the paper's value)."""
+    return yaml.safe_load(PAPER_FILE.read_text())
 
 
 def _paper_tables(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
@@ -199,17 +86,19 @@ def _paper_tables(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[s
     algorithms ran: best return, mean ± std over seeds (n), the paper's in brackets; the first
     table also gives our data's average episode length and return beside the paper's."""
     lines = []
-    for number, (title, columns, paper) in enumerate(PAPER_TABLES):
+    numbers = paper_numbers()
+    for number, table in enumerate(numbers["tables"]):
+        title, columns, paper = table["title"], table["columns"], table["paper"]
         rows = []
         for dataset_id in sorted({d for d, _ in groups}):
             if sum((dataset_id, algo) in groups for algo in columns) < 2:
                 continue
-            task = PAPER_TASKS.get(dataset_id, "-")
+            task = numbers["tasks"].get(dataset_id, "-")
             cells = []
             if number == 0:
                 data = next((r["data"] for (d, _), runs in groups.items() if d == dataset_id
                              for r in runs if "data" in r), None)
-                theirs = PAPER_DATA.get(task)
+                theirs = numbers["data"].get(task)
                 cells.append((f"{data['mean_length']:.0f} / {data['mean_return']:.1f}"
                               if data else "-") +
                              (f" [{theirs[0]} / {theirs[1]}]" if theirs else ""))
@@ -288,13 +177,13 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
     """
     if spec.algo not in ALGOS:
         raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
-    agent_class, config_name, overrides = ALGOS[spec.algo]
-    table = merge_hyperparameters(load_hyperparameters(config_name, spec.dataset), overrides,
-                                  spec.hyperparameters or {})
-    budget = load_budget(config_name, spec.dataset)
+    variant = ALGOS[spec.algo]
+    table = merge_hyperparameters(load_hyperparameters(variant.config_name, spec.dataset),
+                                  variant.overrides, spec.hyperparameters or {})
+    budget = load_budget(variant.config_name, spec.dataset)
     total = spec.total_steps or budget.get("total_steps", 10_000)
     episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
-    defaults = {f.name: f.default for f in dataclasses.fields(agent_class.config_class)}
+    defaults = {f.name: f.default for f in dataclasses.fields(variant.agent_class.config_class)}
     context_length = table.get("context_length", defaults["context_length"])
     # Cached acting, the context restarting from its last 3K/4 steps: 2-4x faster evaluations
     # at the sliding window's return (paired differences within noise on 6 maze runs; from
@@ -537,22 +426,23 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     identity = run_identity(spec, dataset)
     if _check_folder(folder, identity, overwrite) and (folder / "result.json").exists():
         return _read_result(folder, identity)
-    agent_class, config_name, _ = ALGOS[spec.algo]
+    variant = ALGOS[spec.algo]
     table = identity["hyperparameters"]
     total, eval_freq = identity["total_steps"], identity["eval_freq"]
     episodes, n_envs = identity["eval_episodes"], identity["eval_envs"]
     context_keep = identity["eval_context_keep"]
-    checkpoint_freq = load_budget(config_name, spec.dataset).get("checkpoint_freq", eval_freq)
+    checkpoint_freq = load_budget(variant.config_name, spec.dataset).get("checkpoint_freq",
+                                                                        eval_freq)
     folder.mkdir(parents=True, exist_ok=True)
 
     clock = time.perf_counter()
     latest = _latest_checkpoint(folder / "checkpoints")
     if latest is None:
-        agent = agent_class(dataset, seed=spec.seed, verbose=verbose, **table)
+        agent = variant.agent_class(dataset, seed=spec.seed, verbose=verbose, **table)
         (folder / "evaluations.jsonl").unlink(missing_ok=True)
     else:
-        agent = agent_class.load(latest[0], dataset=dataset, verbose=verbose,
-                                 precision=table.get("precision", "fp32"))
+        agent = variant.agent_class.load(latest[0], dataset=dataset, verbose=verbose,
+                                         precision=table.get("precision", "fp32"))
         kept = read_evaluations(folder / "evaluations.jsonl", up_to=latest[1])
         (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
     (folder / "config.json").write_text(json.dumps(
@@ -627,7 +517,7 @@ def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
                                "final_model.zip): give a folder that `zoo train` wrote")
     config = json.loads((folder / "config.json").read_text())
     spec = config["spec"]
-    agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip")
+    agent = ALGOS[spec["algo"]].agent_class.load(folder / "final_model.zip")
     env = evaluation_env(load_dataset(spec["dataset"]), n_envs, agent)
     returns, _ = evaluate_agent(agent, env, n_episodes, seed, config.get("eval_context_keep"))
     return float(np.mean(returns)), float(np.std(returns))

@@ -1,6 +1,7 @@
 """The zoo's command line (``python -m hdt_agent.zoo``, or the ``hdt-zoo`` script).
 
 ``datasets list|make|info``   local Minari datasets
+``algos``                     the algorithms and variants, one line each
 ``benchmark``                 HDT vs DT vs BC: train, evaluate, tabulate, plot
                               (``--storage URL --worker``: a grid shared by workers)
 ``tune``                      Optuna search of an algorithm's hyper-parameters
@@ -8,7 +9,7 @@
 ``relabel RUN --as ALGO``     copy a run to a variant that gives it the same identity
 ``diagnose RUN``              which inputs a run's policy uses; oracle sub-goals
 ``quickstart``                HDT on goal-observed PointMaze UMaze in a minute
-``wrapper-study``             PPO on the raw env vs on SubGoalObservationWrapper
+``wrapper-study``             PPO on a task, raw and with HDT's sub-goals
 ``bc-check``                  our BC against imitation's BC on the same data
 ``dt-check``                  our DT against d3rlpy's DT on the same data
 """
@@ -16,6 +17,7 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -281,7 +283,7 @@ def _tune(args: argparse.Namespace) -> None:
         print(f"best trial {best.number}: objective {best.value:.2f} with {best.params}")
     if args.write_config:
         try:
-            path = write_tuned(study, ALGOS[args.algo][1], dataset_id,
+            path = write_tuned(study, ALGOS[args.algo].config_name, dataset_id,
                                " ".join(["python -m hdt_agent.zoo", *args.argv]),
                                trial=args.trial)
         except ValueError as error:
@@ -324,10 +326,27 @@ def _dt_check(args: argparse.Namespace) -> None:
              "runs": runs, "mean_of_seeds": means}, indent=2))
 
 
-def _wrapper_study(args: argparse.Namespace) -> None:
-    from hdt_agent.zoo.wrapper_study import main as study
+ALGO_HELP = "an algorithm of zoo/configs/variants.yml (hdt-zoo algos lists them)"
 
-    study(args.rest)
+
+def algo_name(text: str) -> str:
+    """An argparse type: the name of an algorithm in ``configs/variants.yml``."""
+    from hdt_agent.zoo.benchmark import ALGOS
+
+    if text in ALGOS:
+        return text
+    close = difflib.get_close_matches(text, ALGOS, n=3)
+    raise argparse.ArgumentTypeError(
+        f"unknown algorithm {text!r}" + (f" (did you mean {', '.join(close)}?)" if close else "")
+        + "; `hdt-zoo algos` lists them")
+
+
+def _algos(args: argparse.Namespace) -> None:
+    from hdt_agent.zoo.benchmark import ALGOS
+
+    width = max(map(len, ALGOS))
+    for name, variant in ALGOS.items():
+        print(f"{name:{width}s}  {variant.config_name:3s}  {variant.why}")
 
 
 def positive_int(text: str) -> int:
@@ -369,6 +388,9 @@ def main(argv: list[str] | None = None) -> None:
     info.add_argument("name", help="a dataset id or alias")
     info.set_defaults(func=_datasets_info)
 
+    commands.add_parser("algos", help="the algorithms and variants (configs/variants.yml)"
+                        ).set_defaults(func=_algos)
+
     quick = commands.add_parser(
         "quickstart", help="make a PointMaze dataset, train HDT, evaluate it against random")
     quick.add_argument("--steps", type=positive_int, default=2000, help="gradient steps")
@@ -378,12 +400,10 @@ def main(argv: list[str] | None = None) -> None:
     quick.add_argument("--out", default="logs/quickstart")
     quick.set_defaults(func=_quickstart)
 
-    from hdt_agent.zoo.benchmark import ALGOS
-
     overwrite_help = ("discard a run of another identity (budget, config, evaluation, dataset "
                       "files) found in a run's folder; without it such a folder is refused")
     train = commands.add_parser("train", help="train and evaluate one run (resumable)")
-    train.add_argument("--algo", required=True, choices=sorted(ALGOS))
+    train.add_argument("--algo", required=True, type=algo_name, help=ALGO_HELP)
     train.add_argument("--dataset", required=True, help="Minari dataset id or zoo alias")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--steps", type=positive_int, default=None,
@@ -398,7 +418,7 @@ def main(argv: list[str] | None = None) -> None:
     relabel = commands.add_parser(
         "relabel", help="copy a finished run to a variant that gives it the same identity")
     relabel.add_argument("run", help="a finished run folder")
-    relabel.add_argument("--as", dest="algo", required=True, choices=sorted(ALGOS),
+    relabel.add_argument("--as", dest="algo", required=True, type=algo_name,
                          help="the variant; its config must give the run's hyper-parameters")
     relabel.add_argument("--root", default="logs", help="the copy goes to ROOT/ALGO/...")
     relabel.set_defaults(func=_relabel)
@@ -420,7 +440,8 @@ def main(argv: list[str] | None = None) -> None:
 
     bench = commands.add_parser(
         "benchmark", help="train every algo x dataset x seed, then write RESULTS.md and plots")
-    bench.add_argument("--algos", nargs="+", default=["hdt", "dt", "bc"], choices=sorted(ALGOS))
+    bench.add_argument("--algos", nargs="+", default=["hdt", "dt", "bc"], type=algo_name,
+                       metavar="ALGO", help=ALGO_HELP)
     bench.add_argument("--datasets", nargs="+", default=["pointmaze-medium"])
     bench.add_argument("--seeds", nargs="+", type=int, default=[0])
     bench.add_argument("--steps", type=positive_int, default=None,
@@ -453,7 +474,7 @@ def main(argv: list[str] | None = None) -> None:
     summary.set_defaults(func=_summarize)
 
     tune = commands.add_parser("tune", help="Optuna search over an algorithm's hyper-parameters")
-    tune.add_argument("--algo", required=True, choices=sorted(ALGOS))
+    tune.add_argument("--algo", required=True, type=algo_name, help=ALGO_HELP)
     tune.add_argument("--dataset", required=True, help="Minari dataset id or zoo alias")
     tune.add_argument("--trials", type=positive_int, required=True,
                       help="finished trials the study should hold")
@@ -492,14 +513,19 @@ def main(argv: list[str] | None = None) -> None:
     dt_check.add_argument("--output", default=None, help="write the returns as JSON here")
     dt_check.set_defaults(func=_dt_check)
 
-    study = commands.add_parser("wrapper-study", add_help=False,
-                                help="PPO raw vs wrapped env "
-                                     "(see python -m hdt_agent.zoo.wrapper_study -h)")
-    study.add_argument("rest", nargs=argparse.REMAINDER)
-    study.set_defaults(func=_wrapper_study)
+    # Parsed by the study's own parser (an argparse REMAINDER would take no leading option).
+    commands.add_parser("wrapper-study", add_help=False,
+                        help="PPO on a task, raw and with HDT's sub-goals "
+                             "(wrapper-study -h for its options)")
 
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["wrapper-study"]:
+        from hdt_agent.zoo.wrapper_study import main as study
+
+        study(argv[1:])
+        return
     args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)
+    args.argv = argv
     args.func(args)
 
 

@@ -182,7 +182,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
                                 "(python -m hdt_agent.zoo train ...)")
     spec = json.loads((folder / "config.json").read_text())["spec"]
     dataset = load_dataset(spec["dataset"])
-    agent = ALGOS[spec["algo"]][0].load(folder / "final_model.zip", dataset=dataset)
+    agent = ALGOS[spec["algo"]].agent_class.load(folder / "final_model.zip", dataset=dataset)
     env = evaluation_env(dataset, n_envs, agent)
     episode_length = env.get_attr("spec")[0].max_episode_steps
     report: dict[str, Any] = {"run": str(folder), "algo": spec["algo"],

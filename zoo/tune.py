@@ -198,7 +198,7 @@ def _tune_worker(settings: dict[str, Any], worker: int) -> None:
         # Only in the second half of a run, where the objective is measured: earlier
         # evaluations swing too much (a DT trial pruned at 6.1 after 1k steps had a twin, the
         # same parameters and seed, that went on to 57.3 after 3k steps).
-        steps = settings["budget"] or load_budget(ALGOS[algo][1], dataset)["total_steps"]
+        steps = settings["budget"] or load_budget(ALGOS[algo].config_name, dataset)["total_steps"]
         pruner = (optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=steps // 2)
                   if pruner == "median" else optuna.pruners.NopPruner())
     study = optuna.load_study(study_name=settings["study_name"], storage=storage,
@@ -275,7 +275,7 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
                          f"got {sampler!r}, {pruner!r}")
     if not (isinstance(trials, int) and trials >= 1 and isinstance(n_jobs, int) and n_jobs >= 1):
         raise ValueError(f"trials and n_jobs must be integers >= 1, got {trials!r}, {n_jobs!r}")
-    space = load_search_space(ALGOS[algo][1], dataset)
+    space = load_search_space(ALGOS[algo].config_name, dataset)
     study_name = study_name or f"{algo}_{dataset.replace('/', '_')}"
     storage = storage or str(Path(root) / f"{study_name}.db")
     attrs = {"algo": algo, "dataset": dataset, "budget": budget, "seed": seed,
@@ -283,10 +283,11 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     study = _study(open_storage(storage, heartbeat), study_name, attrs,
                    "algorithm, dataset, budget or search space")
     if not study.trials:
-        agent_class, config_name, overrides = ALGOS[algo]
-        defaults = dataclasses.asdict(agent_class.config_class())
-        table = merge_hyperparameters(defaults, load_hyperparameters(config_name, dataset),
-                                      overrides)
+        variant = ALGOS[algo]
+        defaults = dataclasses.asdict(variant.agent_class.config_class())
+        table = merge_hyperparameters(defaults, load_hyperparameters(variant.config_name,
+                                                                     dataset),
+                                      variant.overrides)
         study.enqueue_trial(config_values(space, table), user_attrs={"source": "config"},
                             skip_if_exists=True)
     settings = {"algo": algo, "dataset": dataset, "space": space, "trials": trials,

@@ -1,0 +1,89 @@
+"""configs/variants.yml: every variant builds its config, bad entries fail clearly, and the move
+from Python literals to YAML changed no configuration."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+from hdt_agent.zoo.__main__ import main as zoo_main
+from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_identity
+from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.variants import VARIANTS_FILE, load_variants
+
+from hdt_agent.config import make_config
+
+DATASET = "test/pointmaze/umaze-v0"
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("name", sorted(ALGOS))
+def test_every_variant_builds_its_config_on_every_entry(name):
+    variant = ALGOS[name]
+    config_class = variant.agent_class.config_class
+    entries = yaml.safe_load((config_dir() / f"{variant.config_name}.yml").read_text())
+    fields = set(config_class.__dataclass_fields__)  # the rest are agent options (precision)
+    # Every dataset entry; `default` alone (a dataset without one) keeps the paper's 10k-step
+    # warm-up, which the 5k-step decay variants cannot follow, and says so (ValueError).
+    for dataset_id in set(entries) - {"default"}:
+        table = merge_hyperparameters(load_hyperparameters(variant.config_name, dataset_id),
+                                      variant.overrides)
+        config = make_config(config_class, {k: v for k, v in table.items() if k in fields})
+        for key, value in variant.overrides.items():
+            option, _, field = key.partition(".")
+            if option in fields:
+                got = getattr(config, option)
+                assert (got[field] if field else got) == value, (name, dataset_id, key)
+    assert variant.why
+    if variant.results is not None:
+        assert (REPO / variant.results).is_dir(), f"{name}: no results folder {variant.results}"
+
+
+def _write(tmp_path, entries):
+    path = tmp_path / "variants.yml"
+    path.write_text(yaml.safe_dump(entries))
+    return path
+
+
+@pytest.mark.parametrize(("entry", "message"), [
+    ({"base": "hdt", "why": "x", "overides": {}}, r"entry 'bad': unknown key\(s\) \['overides'\]"),
+    ({"base": "hdt"}, r"entry 'bad': missing \['why'\]"),
+    ({"base": "hdx", "why": "x"}, r"entry 'bad': unknown base 'hdx'; choose from \['bc', 'dt'"),
+    ({"base": "bc", "why": "x", "overrides": {"subgoal_method": "final"}},
+     r"entry 'bad': BCAgent has no option\(s\) \['subgoal_method'\]"),
+    ({"base": "hdt", "why": "x", "overrides": {"subgoal_optionz.fallback": 25}},
+     r"entry 'bad': HDTAgent has no option\(s\) \['subgoal_optionz.fallback'\]"),
+    ("hdt", r"entry 'bad' must be a mapping"),
+])
+def test_a_bad_entry_is_a_clear_error_naming_it(tmp_path, entry, message):
+    path = _write(tmp_path, {"fine": {"base": "dt", "why": "ok"}, "bad": entry})
+    with pytest.raises(ValueError, match=message):
+        load_variants(path)
+
+
+def test_the_file_is_the_one_place_variants_are_defined():
+    assert load_variants(VARIANTS_FILE) == ALGOS
+    assert list(ALGOS)[:2] == ["hdt", "hdt-paper"] and {"dt", "bc"} <= set(ALGOS)
+
+
+def test_hdt_and_the_papers_hdt_keep_their_configs_on_the_tests_data(umaze_dataset):
+    """The merged hyper-parameters of a benchmark run, as the Python literals gave them."""
+    defaults = {"batch_size": 64, "context_length": 20, "dropout": 0.1, "embed_dim": 128,
+                "grad_clip": 0.25, "learning_rate": 0.0001, "n_heads": 1, "n_layers": 3,
+                "subgoal_method": "reward_rate", "warmup_steps": 10000, "weight_decay": 0.0001}
+    paper = {**defaults, "action_dropout": 0.0, "high_level_steps": "all",
+             "past_actions": "keep", "relative_subgoal": False, "subgoal_dims": None,
+             "subgoal_options": {}, "timestep_mode": "episode"}
+    for algo, expected in (("hdt", defaults), ("hdt-paper", paper)):
+        assert run_identity(RunSpec(algo, DATASET))["hyperparameters"] == expected
+
+
+def test_algos_lists_every_variant_and_algos_checks_names(capsys):
+    zoo_main(["algos"])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == list(ALGOS)
+    assert lines[1].split()[1] == "hdt" and "paper" in lines[1]
+    with pytest.raises(SystemExit):
+        zoo_main(["benchmark", "--algos", "hdt-slid25", "--datasets", DATASET])
+    error = capsys.readouterr().err
+    assert "unknown algorithm 'hdt-slid25' (did you mean hdt-slide25" in error
+    assert "hdt-zoo algos" in error

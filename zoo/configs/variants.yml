@@ -1,0 +1,180 @@
+# Every algorithm the zoo runs (`hdt-zoo algos` lists them). Each entry names
+#   base:      the agent family, hdt, dt or bc: its class and its config file <base>.yml,
+#              whose entry for the dataset the run starts from;
+#   overrides: hyper-parameters put over that entry (a dotted key sets one field of a dict
+#              option: `subgoal_options.fallback: 25` keeps the other subgoal_options);
+#   why:       one line;
+#   results:   the folder whose table measured it (none for the three bases).
+# Read with yaml.safe_load by hdt_agent.zoo.variants, which checks every key and option.
+# Overrides are relative to the entry of today: a variant measured against an older entry pins
+# what has changed since (POSITIONS below). Retired variants are in git history.
+
+hdt:
+  base: hdt
+  why: the zoo's entry for the dataset (zoo/configs/hdt.yml)
+hdt-paper:
+  base: hdt
+  why: the paper's HDT as its authors describe it, on the entry's budget and model
+  results: zoo/results/hierarchy/paper
+  overrides: {subgoal_method: reward_rate, subgoal_options: {}, high_level_steps: all,
+              past_actions: keep, action_dropout: 0.0, relative_subgoal: false,
+              subgoal_dims: null, timestep_mode: episode}
+
+# The steps from the paper's HDT to the maze entry, with the episode's final state as the
+# label where no reward lies ahead: hindsight labels, a reward-only high level and window
+# timesteps, sub-goals whole and absolute; then with the past actions kept.
+hdt-hindsight:
+  base: hdt
+  why: hindsight labels and a reward-only high level, sub-goals whole and absolute
+  results: zoo/results/hierarchy/ladder
+  overrides: &final {subgoal_method: reward_rate_hindsight, subgoal_options: {fallback: final},
+                     relative_subgoal: false, subgoal_dims: null}
+hdt-hindsight-keep:
+  base: hdt
+  why: hdt-hindsight with the past actions kept in the context
+  results: zoo/results/hierarchy/ladder
+  overrides: {<<: *final, past_actions: keep}
+hdt-final-label:
+  base: hdt
+  why: the episode's final state as the label where no reward lies ahead (Medium's own)
+  results: zoo/results/hierarchy/final-rest
+  overrides: {subgoal_method: reward_rate_hindsight, subgoal_options: {fallback: final}}
+
+# Learning-rate schedules and weight averages.
+hdt-decay:
+  base: hdt
+  why: the learning rate decayed to a tenth over 20k steps
+  results: zoo/results/hierarchy/decay
+  overrides: {decay_steps: 20000}
+hdt-decay-5k:
+  base: hdt
+  why: the same decay over the mazes' 5k-step budget (Large's trained weights end low)
+  results: zoo/results/hierarchy/large
+  overrides: {decay_steps: 5000}
+hdt-ema:
+  base: hdt
+  why: acting with a moving average of the weights over about 1,000 steps
+  results: zoo/results/hierarchy/h25
+  overrides: {ema_decay: 0.999}
+
+# The low level's labels where no reward lies ahead, and how far ahead any label may lie.
+hdt-future:
+  base: hdt
+  why: a random later state (hindsight "future") where no reward lies ahead
+  results: zoo/results/hierarchy/labels
+  overrides: {subgoal_options: {fallback: future}}
+hdt-h25:
+  base: hdt
+  why: the state 25 steps ahead where no reward lies ahead (UMaze's and Large's)
+  results: zoo/results/hierarchy/h25
+  overrides: {subgoal_options: {fallback: 25}}
+hdt-cap50:
+  base: hdt
+  why: every sub-goal at most 50 steps ahead (about a cell and a half)
+  results: zoo/results/hierarchy/labels
+  overrides: {subgoal_options: {max_steps: 50}}
+hdt-future-cap50:
+  base: hdt
+  why: hdt-future and hdt-cap50 together
+  results: zoo/results/hierarchy/labels
+  overrides: {subgoal_options: {fallback: future, max_steps: 50}}
+hdt-cap25:
+  base: hdt
+  why: labels where reward lies ahead capped at 25 steps, as those where none does (Large)
+  results: zoo/results/hierarchy/large
+  overrides: {subgoal_options.max_steps: 25}
+hdt-slide25:
+  base: hdt
+  why: hdt-cap25 not held, so every label is the state 25 steps on or the reward if nearer
+  results: zoo/results/hierarchy/large
+  overrides: &slide25 {subgoal_options.max_steps: 25, subgoal_options.hold: false}
+hdt-slide25-decay:
+  base: hdt
+  why: hdt-slide25 with the learning rate decayed over the 5k budget
+  results: zoo/results/hierarchy/large
+  overrides: {<<: *slide25, decay_steps: 5000}
+
+# The tuned maze entry against what it replaced: positions as sub-goals 25 steps on (the maze
+# entry before whole-state sub-goals at rest), the hand-picked values (the Medium study's
+# trial 0), and the tuned entry with one value put back.
+hdt-positions:
+  base: hdt
+  why: the position alone as the sub-goal, labels 25 steps ahead where no reward lies ahead
+  results: zoo/results/tuning
+  overrides: &positions {subgoal_dims: [0, 1], rest_dims: null, subgoal_options.fallback: 25}
+hdt-hand-picked:
+  base: hdt
+  why: the maze entry's hand-picked values, before the Medium study's best trial
+  results: zoo/results/hierarchy/mazes
+  overrides: {<<: *positions, learning_rate: 1.0e-3, warmup_steps: 200, embed_dim: 64,
+              n_layers: 2, context_length: 20, dropout: 0.1, batch_size: 32, ema_decay: 0.0}
+hdt-context20:
+  base: hdt
+  why: hdt-positions with a 20-step context
+  results: zoo/results/tuning/ablations-5k
+  overrides: {<<: *positions, context_length: 20}
+hdt-no-ema:
+  base: hdt
+  why: hdt-positions acting with the trained weights
+  results: zoo/results/tuning/ablations-5k
+  overrides: {<<: *positions, ema_decay: 0.0}
+hdt-bf16:
+  base: hdt
+  why: hdt-positions trained and acting under bfloat16 autocast
+  results: zoo/results/tuning/bf16-5k
+  overrides: {<<: *positions, precision: bf16}
+hdt-velocity:
+  base: hdt
+  why: the whole state as the sub-goal's offset, labels 25 steps ahead
+  results: zoo/results/hierarchy
+  overrides: {subgoal_dims: null, rest_dims: null, subgoal_options.fallback: 25}
+hdt-velocity-rest:
+  base: hdt
+  why: hdt-velocity asked to arrive at the high level's positions at rest
+  results: zoo/results/hierarchy/velocity-rest
+  overrides: {subgoal_dims: null, rest_dims: [2, 3], subgoal_options.fallback: 25}
+
+# The paper's labels, Table 2 and the sub-goal selector ablation.
+hdt-reward-rate:
+  base: hdt
+  why: the paper's reward-rate labels on an entry that labels otherwise (locomotion)
+  results: zoo/results/locomotion
+  overrides: {subgoal_method: reward_rate, subgoal_options: {}}
+hdt-rtg:
+  base: hdt
+  why: "Table 2: HDT with desired returns"
+  results: zoo/results/locomotion/hopper
+  overrides: {use_returns: true}
+hdt-fixed:
+  base: hdt
+  why: the selector ablation, labels a fixed horizon ahead
+  overrides: {subgoal_method: fixed_horizon, subgoal_options: {}}
+hdt-final:
+  base: hdt
+  why: the selector ablation, the episode's final state as every label
+  overrides: {subgoal_method: final, subgoal_options: {}}
+
+# Table 1: DT's desired return.
+dt:
+  base: dt
+  why: "the zoo's entry, desired return the dataset's best (Table 1's first column)"
+  overrides: {target_return: max}
+dt-half:
+  base: dt
+  why: "Table 1: half of the dataset's best return as desired return"
+  results: zoo/results/locomotion/hopper
+  overrides: {target_return: half}
+dt-10000:
+  base: dt
+  why: "Table 1: 10000 as desired return"
+  results: zoo/results/locomotion/hopper
+  overrides: {target_return: 10000}
+dt-noreturn:
+  base: dt
+  why: "Table 1: DT without returns"
+  results: zoo/results/locomotion/hopper
+  overrides: {use_returns: false}
+
+bc:
+  base: bc
+  why: the zoo's entry for the dataset (zoo/configs/bc.yml)

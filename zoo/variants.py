@@ -1,0 +1,94 @@
+"""The zoo's algorithms and their variants, read from ``configs/variants.yml``.
+
+Each entry names a base agent family (``hdt``, ``dt``, ``bc``: the agent class and its config
+file), the hyper-parameters it puts over that file's entry for a dataset, one line of why, and
+the results folder that measured it. :func:`load_variants` reads the file with
+``yaml.safe_load`` and checks it: an unknown key, base or option is a :class:`ValueError`
+naming the entry.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from pathlib import Path
+from typing import Any
+
+import yaml
+from hdt_agent.zoo.agents import BCAgent, DTAgent
+
+from hdt_agent import HDTAgent, OfflineAgent
+
+__all__ = ["BASES", "VARIANTS_FILE", "Variant", "load_variants", "agent_options"]
+
+#: base name -> (agent class, config file stem under ``configs/``).
+BASES: dict[str, tuple[type[OfflineAgent], str]] = {
+    "hdt": (HDTAgent, "hdt"), "dt": (DTAgent, "dt"), "bc": (BCAgent, "bc")}
+VARIANTS_FILE = Path(__file__).parent / "configs" / "variants.yml"
+_ENTRY_KEYS = {"base", "overrides", "why", "results"}
+_REQUIRED_KEYS = {"base", "why"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """One algorithm of the zoo.
+
+    :param agent_class: the agent family's class.
+    :param config_name: its config file's stem (``configs/<config_name>.yml``).
+    :param overrides: hyper-parameters put over that file's entry for a dataset.
+    :param why: one line on what it is for.
+    :param results: the results folder that measured it (``None`` for a base).
+    """
+
+    agent_class: type[OfflineAgent]
+    config_name: str
+    overrides: dict[str, Any] = dataclasses.field(default_factory=dict)
+    why: str = ""
+    results: str | None = None
+
+
+def agent_options(agent_class: type[OfflineAgent]) -> set[str]:
+    """What an agent class takes besides its dataset: its config's fields and its keyword-only
+    constructor options (``precision``, ``context_keep``, ...)."""
+    fields = {field.name for field in dataclasses.fields(agent_class.config_class)}
+    parameters = inspect.signature(agent_class.__init__).parameters.values()
+    return fields | {p.name for p in parameters if p.kind is inspect.Parameter.KEYWORD_ONLY}
+
+
+def _variant(name: str, entry: Any, source: Path) -> Variant:
+    where = f"{source.name}: entry {name!r}"
+    if not isinstance(entry, dict):
+        raise ValueError(f"{where} must be a mapping with keys {sorted(_ENTRY_KEYS)}, "
+                         f"not {entry!r}")
+    unknown, missing = set(entry) - _ENTRY_KEYS, _REQUIRED_KEYS - set(entry)
+    if unknown or missing:
+        raise ValueError(f"{where}: " + "; ".join(
+            ([f"unknown key(s) {sorted(unknown)}"] if unknown else []) +
+            ([f"missing {sorted(missing)}"] if missing else [])) +
+            f" (keys: {sorted(_ENTRY_KEYS)})")
+    if entry["base"] not in BASES:
+        raise ValueError(f"{where}: unknown base {entry['base']!r}; choose from {sorted(BASES)}")
+    agent_class, config_name = BASES[entry["base"]]
+    overrides = entry.get("overrides") or {}
+    if not isinstance(overrides, dict):
+        raise ValueError(f"{where}: overrides must be a mapping, not {overrides!r}")
+    options = agent_options(agent_class)
+    bad = sorted(key for key in overrides if key.partition(".")[0] not in options)
+    if bad:
+        raise ValueError(f"{where}: {agent_class.__name__} has no option(s) {bad}; it takes "
+                         f"{sorted(options)}")
+    return Variant(agent_class, config_name, dict(overrides), str(entry["why"]),
+                   entry.get("results"))
+
+
+def load_variants(path: str | Path = VARIANTS_FILE) -> dict[str, Variant]:
+    """Every algorithm of a variants file, checked, in the file's order.
+
+    :param path: the YAML file (default: the zoo's ``configs/variants.yml``).
+    :raises ValueError: for a malformed entry, naming it and what is wrong.
+    """
+    path = Path(path)
+    table = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(table, dict):
+        raise ValueError(f"{path.name} must map algorithm names to entries")
+    return {str(name): _variant(str(name), entry, path) for name, entry in table.items()}
