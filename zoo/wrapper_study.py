@@ -1,158 +1,336 @@
-"""Does HDT's sub-goal help another agent? PPO on the raw env vs PPO on the wrapped env.
+"""Do HDT's sub-goals help an online learner? PPO on a dataset's eval env, raw and wrapped.
 
-``python -m hdt_agent.zoo.wrapper_study [--timesteps N] ...`` trains (or loads) an HDT agent on a
-local goal-observed PointMaze dataset, then trains PPO (``MultiInputPolicy``, same seed, same
-budget) three times: on the raw env, on the env wrapped with
-:class:`hdt_agent.wrappers.SubGoalVecEnvWrapper`
-(bonus off), and wrapped with the sub-goal reaching bonus on. Each PPO is evaluated on the
-unshaped task (sparse reward, episodes end at the goal, so an episode's return is its success)
-and the success rates are printed side by side, with HDT's own as a reference.
+``python -m hdt_agent.zoo wrapper-study --dataset pointmaze-medium --high-levels hdt --seeds 0 1
+2 --out zoo/results/wrapper/medium`` trains PPO, same seed and budget, under these conditions:
+
+- ``raw``: the dataset's eval env as it is (``recover_environment(eval_env=True)``);
+- ``ALGO``: the sub-goal of ALGO's trained high level in the observation
+  (:class:`~hdt_agent.wrappers.SubGoalVecEnvWrapper`, ``"dict"`` mode);
+- ``ALGO + bonus``: the same, and the sub-goal reaching bonus in the reward;
+- ``untrained + bonus``: the first ALGO's network before any training, so that a gain which
+  is not there without training is the learned sub-goals', not the extra input's.
+
+Each ALGO is a zoo algorithm; its agent is the benchmark's run of it (seed ``--agent-seed``)
+under ``--agents-root``, trained there by :func:`~hdt_agent.zoo.benchmark.train_run` unless
+it has finished already. Every PPO is evaluated every ``--eval-freq`` env steps on the unshaped
+env (Monitor sits inside the wrapper, so the bonus never counts) and writes
+``OUT/CONDITION/seedN.json``; finished ones are skipped, so a rerun resumes and two processes
+with different ``--seeds`` share the work. Every call then rewrites ``OUT/RESULTS.md`` and
+``OUT/wrapper.png`` from all the runs in OUT.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
+import contextlib
 import json
+import os
+import re
+import shlex
+import sys
+import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from hdt_agent.wrappers import SubGoalVecEnvWrapper
-from hdt_agent.zoo.datasets.pointmaze import make_env
+from hdt_agent.zoo.benchmark import ALGOS, RunSpec, dataset_facts, run_dir, run_identity, train_run
+from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent import HDTAgent
 
-__all__ = ["main", "build_parser", "run_study"]
+__all__ = ["main", "build_parser", "conditions", "run_condition", "study_command",
+           "write_summary"]
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never reuse a training reset seed
+UNTRAINED = "untrained + bonus"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command's arguments (``python -m hdt_agent.zoo.wrapper_study --help``)."""
     parser = argparse.ArgumentParser(prog="python -m hdt_agent.zoo.wrapper_study",
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("--timesteps", type=int, default=50_000,
+    parser.add_argument("--dataset", default="pointmaze-medium",
+                        help="a zoo dataset id or alias: its eval env is the task")
+    parser.add_argument("--high-levels", nargs="+", default=["hdt"], metavar="ALGO",
+                        help="zoo HDT algorithms whose trained high levels give the sub-goals")
+    parser.add_argument("--agents-root", default="logs/wrapper-agents",
+                        help="benchmark root holding (or receiving) the HDT runs")
+    parser.add_argument("--agent-seed", type=int, default=0, help="seed of the HDT runs")
+    parser.add_argument("--no-untrained", action="store_true",
+                        help="skip the untrained high level's condition")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="PPO seeds")
+    parser.add_argument("--timesteps", type=int, default=300_000,
                         help="PPO env steps per run (the fixed budget)")
-    parser.add_argument("--maze", default="umaze", choices=["umaze", "medium", "large"])
-    parser.add_argument("--agent", default=None,
-                        help="a saved HDTAgent to use (default: train one on the dataset)")
-    parser.add_argument("--hdt-steps", type=int, default=2_000,
-                        help="HDT gradient steps when training one")
-    parser.add_argument("--dataset-steps", type=int, default=20_000,
-                        help="transitions of the dataset if it has to be made")
+    parser.add_argument("--eval-freq", type=int, default=25_000,
+                        help="evaluate every this many env steps")
+    parser.add_argument("--eval-episodes", type=int, default=16,
+                        help="deterministic evaluation episodes per evaluation")
     parser.add_argument("--n-envs", type=int, default=8, help="parallel envs for PPO")
-    parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per run")
-    parser.add_argument("--bonus-scale", type=float, default=0.01,
-                        help="sub-goal reaching bonus of the bonus run")
+    parser.add_argument("--bonus-scale", type=float, default=0.1,
+                        help="the bonus per step near the sub-goal (the goal pays 1 per step)")
     parser.add_argument("--bonus-threshold", type=float, default=0.5,
-                        help="distance (achieved_goal to the sub-goal's) that counts as reached")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="logs/wrapper_study",
-                        help="folder for the HDT agent and results.json")
+                        help="distance to the sub-goal that counts as reached")
+    parser.add_argument("--distance-dims", type=int, nargs="+", default=None,
+                        help="observation entries the bonus's distance compares (PointMaze: "
+                             "0 1, the position; default: all)")
+    parser.add_argument("--out", default="logs/wrapper-study", help="results folder")
     return parser
 
 
-def _hdt_agent(args: argparse.Namespace, out: Path) -> HDTAgent:
-    """The saved agent given, or one trained on the maze's goal-observed zoo dataset."""
-    if args.agent:
-        return HDTAgent.load(args.agent, device="cpu")
-    from hdt_agent.zoo.config import load_hyperparameters
-    from hdt_agent.zoo.datasets import dataset_exists, make_dataset
-
-    dataset_id = f"hdt/pointmaze/{args.maze}-goal-v0"
-    if not dataset_exists(dataset_id):
-        print(f"making {dataset_id} ({args.dataset_steps:,} steps) ...")
-        make_dataset(dataset_id, steps=args.dataset_steps, seed=args.seed)
-    agent = HDTAgent.from_minari(dataset_id, seed=args.seed,
-                                 **load_hyperparameters("hdt", dataset_id))
-    print(f"training HDT for {args.hdt_steps:,} gradient steps on {dataset_id}")
-    agent.learn(args.hdt_steps, progress_bar=True)
-    path = agent.save(out / f"hdt_{args.maze}_goal.zip")
-    print(f"saved HDT to {path}")
-    return agent
+def _slug(condition: str) -> str:
+    """A folder name for a condition: ``hdt + bonus`` becomes ``hdt-bonus``."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", condition).strip("-")
 
 
-def _success(policy: Any, env: VecEnv, episodes: int, seed: int) -> dict[str, float]:
-    """Success rate and mean length over ``episodes`` deterministic episodes (Monitor's
-    returns: the env's own sparse reward, never the bonus)."""
-    env.seed(seed)
-    returns, lengths = evaluate_policy(policy, env, n_eval_episodes=episodes,
-                                       deterministic=True, return_episode_rewards=True)
-    return {"success_rate": float(np.mean(np.asarray(returns) > 0)),
-            "mean_length": float(np.mean(lengths))}
+def conditions(args: argparse.Namespace) -> list[str]:
+    """The study's condition names, in the order they run and plot."""
+    names = ["raw"]
+    for algo in args.high_levels:
+        names += [algo, f"{algo} + bonus"]
+    return names if args.no_untrained else [*names, UNTRAINED]
 
 
-def run_study(args: argparse.Namespace) -> dict[str, dict[str, float]]:
-    """Train and evaluate the three PPO runs (and HDT itself); return their results by name.
+def _high_level(condition: str, args: argparse.Namespace, dataset: Any) -> HDTAgent | None:
+    """The HDT agent whose high level a condition's wrapper uses (``None``: the raw env)."""
+    if condition == "raw":
+        return None
+    algo = args.high_levels[0] if condition == UNTRAINED else condition.removesuffix(" + bonus")
+    if algo not in ALGOS or ALGOS[algo].agent_class is not HDTAgent:
+        raise ValueError(f"--high-levels takes HDT algorithms of the zoo, not {algo!r}")
+    spec = RunSpec(algo, args.dataset, seed=args.agent_seed)
+    if condition == UNTRAINED:
+        return HDTAgent(dataset, seed=args.agent_seed,
+                        **run_identity(spec, dataset)["hyperparameters"])
+    train_run(spec, root=args.agents_root)
+    folder = run_dir(args.agents_root, algo, args.dataset, args.agent_seed)
+    return HDTAgent.load(folder / "final_model.zip", dataset=dataset, device="cpu")
+
+
+def _envs(dataset: Any, agent: HDTAgent | None, bonus_scale: float,
+          args: argparse.Namespace, n_envs: int, seed: int) -> VecEnv:
+    """``n_envs`` Monitor-ed eval envs, wrapped with ``agent``'s high level unless ``None``."""
+    venv = make_vec_env(lambda: dataset.recover_environment(eval_env=True), n_envs=n_envs,
+                        seed=seed)
+    if agent is None:
+        return venv
+    return SubGoalVecEnvWrapper(venv, agent, bonus_scale=bonus_scale,
+                                bonus_threshold=args.bonus_threshold,
+                                distance_indices=args.distance_dims)
+
+
+def run_condition(condition: str, seed: int, args: argparse.Namespace,
+                  dataset: Any) -> dict[str, Any]:
+    """Train one PPO run and return (and write) its evaluation curve.
+
+    :param condition: one of :func:`conditions`.
+    :param seed: PPO's seed (and its envs').
+    :param args: parsed :func:`build_parser` arguments.
+    :param dataset: the loaded Minari dataset.
+    :return: ``{"condition", "seed", "curve": [[env_steps, mean_return, success], ...],
+        "train_seconds"}``.
+    """
+    agent = _high_level(condition, args, dataset)
+    bonus = args.bonus_scale if condition.endswith("+ bonus") else 0.0
+    env = _envs(dataset, agent, bonus, args, args.n_envs, seed)
+    eval_env = _envs(dataset, agent, 0.0, args, args.n_envs, seed + EVAL_SEED_OFFSET)
+    policy = "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy"
+    model = PPO(policy, env, n_steps=256, batch_size=256, seed=seed, verbose=0)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as scratch:  # EvalCallback keeps results with a log_path
+        evaluation = EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
+                                  eval_freq=max(1, args.eval_freq // args.n_envs),
+                                  log_path=scratch, verbose=0)
+        model.learn(args.timesteps, callback=evaluation, progress_bar=True)
+    results = [np.asarray(r, float) for r in evaluation.evaluations_results]
+    curve = [[int(t), float(r.mean()), float((r > 0).mean())]
+             for t, r in zip(evaluation.evaluations_timesteps, results, strict=True)]
+    record = {"condition": condition, "seed": seed, "curve": curve,
+              "train_seconds": round(time.perf_counter() - start, 1),
+              "options": _options(args)}
+    path = _record_path(condition, seed, args)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=2))
+    return record
+
+
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    """What makes a run of a condition and seed comparable: a changed option reruns it."""
+    keys = ("dataset", "agents_root", "agent_seed", "high_levels", "timesteps", "eval_freq",
+            "eval_episodes", "n_envs", "bonus_scale", "bonus_threshold", "distance_dims")
+    return {key: getattr(args, key) for key in keys}
+
+
+def _record_path(condition: str, seed: int, args: argparse.Namespace) -> Path:
+    return Path(args.out) / _slug(condition) / f"seed{seed}.json"
+
+
+def _finished(condition: str, seed: int, args: argparse.Namespace) -> bool:
+    path = _record_path(condition, seed, args)
+    return path.exists() and json.loads(path.read_text())["options"] == _options(args)
+
+
+@contextlib.contextmanager
+def _claim(record: Path) -> Iterator[bool]:
+    """Whether this process may run ``record``'s run: a ``.claim`` file holding its pid, so
+    that two processes of one study never run the same one (a dead process's claim lapses)."""
+    claim = record.with_suffix(".claim")
+    claim.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(2):
+        try:
+            descriptor = os.open(claim, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            if _alive(claim.read_text().strip()):
+                yield False
+                return
+            claim.unlink(missing_ok=True)
+            continue
+        os.write(descriptor, str(os.getpid()).encode())
+        os.close(descriptor)
+        try:
+            yield True
+        finally:
+            claim.unlink(missing_ok=True)
+        return
+    yield False
+
+
+def _alive(pid: str) -> bool:
+    """Whether the process ``pid`` (text, as a claim holds it) still runs."""
+    try:
+        os.kill(int(pid), 0)
+    except (ValueError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _runs(out: Path) -> dict[str, list[dict[str, Any]]]:
+    """Every finished run under ``out``, by condition."""
+    runs: dict[str, list[dict[str, Any]]] = {}
+    for path in sorted(out.glob("*/seed*.json")):
+        record = json.loads(path.read_text())
+        runs.setdefault(record["condition"], []).append(record)
+    return runs
+
+
+def _mean_std(values: list[float]) -> str:
+    return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
+
+
+def study_command(args: argparse.Namespace, seeds: list[int]) -> str:
+    """The command that makes a study of ``seeds``: every option away from its default."""
+    defaults = vars(build_parser().parse_args([]))
+    words = ["python -m hdt_agent.zoo wrapper-study"]
+    for key, value in vars(args).items():
+        if key == "seeds" or value == defaults[key] or (key == "dataset" and value ==
+                                                        resolve_dataset_id(defaults[key])):
+            continue
+        flag = "--" + key.replace("_", "-")
+        if value is True:
+            words.append(flag)
+        else:
+            values = value if isinstance(value, list) else [value]
+            words.append(" ".join([flag, *(shlex.quote(str(v)) for v in values)]))
+    return " ".join([*words, "--seeds", *map(str, seeds)])
+
+
+def write_summary(args: argparse.Namespace, dataset: Any) -> str:
+    """``OUT/RESULTS.md`` (final and best evaluation per condition, mean ± std over seeds) and
+    ``OUT/wrapper.png`` (mean evaluation return against env steps, ± std shaded).
 
     :param args: parsed :func:`build_parser` arguments.
+    :param dataset: the loaded Minari dataset (its reference scores).
+    :return: the table's markdown.
     """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    agent = _hdt_agent(args, out)
-    env_fn = functools.partial(make_env, args.maze, continuing_task=False)
+    runs = _runs(out)
+    seeds = sorted({r["seed"] for records in runs.values() for r in records})
+    order = [c for c in conditions(args) if c in runs] + sorted(set(runs) - set(conditions(args)))
+    lines = [f"# PPO with and without HDT's sub-goals on `{args.dataset}`", "",
+             f"`{study_command(args, seeds)}`", "",
+             f"PPO (SB3 defaults, n_steps 256, batch 256, {args.n_envs} envs), "
+             f"{args.timesteps:,} env steps; every {args.eval_freq:,} steps "
+             f"{args.eval_episodes} deterministic episodes of the unshaped eval env. "
+             "Return: mean ± std over seeds; success: share of episodes with any reward.", "",
+             "| condition | seeds | final return | best return | final success |",
+             "|---|---:|---:|---:|---:|"]
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for condition in order:
+        curves = [np.asarray(r["curve"]) for r in runs[condition]]
+        lines.append(f"| {condition} | {len(curves)} | {_mean_std([c[-1, 1] for c in curves])} "
+                     f"| {_mean_std([c[:, 1].max() for c in curves])} "
+                     f"| {_mean_std([c[-1, 2] for c in curves])} |")
+        length = min(len(c) for c in curves)
+        steps = curves[0][:length, 0]
+        returns = np.stack([c[:length, 1] for c in curves])
+        ax.plot(steps, returns.mean(0), label=f"{condition} ({len(curves)} seeds)")
+        ax.fill_between(steps, returns.mean(0) - returns.std(0),
+                        returns.mean(0) + returns.std(0), alpha=0.2)
+    for value, name in zip(dataset_facts(dataset)["reference_scores"] or [],
+                           ("random", "expert"), strict=False):
+        ax.axhline(value, color="grey", linestyle=":", linewidth=1)
+        ax.annotate(name, (0.01, value), xycoords=("axes fraction", "data"), fontsize=8,
+                    color="grey", va="bottom")
+    for algo in args.high_levels:
+        result = run_dir(args.agents_root, algo, args.dataset, args.agent_seed) / "result.json"
+        if result.exists():
+            own = json.loads(result.read_text())["final_return"]
+            ax.axhline(own, color="black", linestyle="--", linewidth=1)
+            ax.annotate(f"{algo} itself (offline)", (0.01, own),
+                        xycoords=("axes fraction", "data"), fontsize=8, va="bottom")
+            lines += ["", f"`{algo}` itself (the high levels' agent, offline, seed "
+                          f"{args.agent_seed}): final return {own:.1f}."]
+    ax.set_xlabel("PPO env steps")
+    ax.set_ylabel("evaluation return")
+    ax.set_title(f"PPO on {args.dataset}: raw env against HDT's sub-goals")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    fig.savefig(out / "wrapper.png", dpi=120)
+    plt.close(fig)
+    table = "\n".join(lines) + "\n"
+    (out / "RESULTS.md").write_text(table)
+    return table
 
-    def raw(n_envs: int, seed: int) -> VecEnv:
-        # Monitor sits inside any sub-goal wrapper, so it records the unshaped reward.
-        return make_vec_env(env_fn, n_envs=n_envs, seed=seed)
 
-    def wrapped(bonus_scale: float) -> Callable[[int, int], VecEnv]:
-        return lambda n_envs, seed: SubGoalVecEnvWrapper(
-            raw(n_envs, seed), agent, bonus_scale=bonus_scale,
-            bonus_threshold=args.bonus_threshold)
-
-    runs = {"PPO raw env": raw, "PPO + sub-goal": wrapped(0.0),
-            f"PPO + sub-goal + bonus {args.bonus_scale:g}": wrapped(args.bonus_scale)}
-    eval_seed = args.seed + EVAL_SEED_OFFSET
-    results = {}
-    for name, make in runs.items():
-        print(f"training {name} for {args.timesteps:,} env steps ...", flush=True)
-        start = time.perf_counter()
-        model = PPO("MultiInputPolicy", make(args.n_envs, args.seed), n_steps=256,
-                    batch_size=256, seed=args.seed, verbose=0)
-        model.learn(args.timesteps)
-        seconds = time.perf_counter() - start
-        results[name] = {**_success(model, make(args.n_envs, eval_seed), args.episodes,
-                                    eval_seed), "train_seconds": seconds}
-    results["HDT itself (reference)"] = {
-        **_success(agent, raw(args.n_envs, eval_seed), args.episodes, eval_seed),
-        "train_seconds": float("nan")}
-    (out / "results.json").write_text(json.dumps({"args": vars(args), "results": results},
-                                                 indent=2))
-    return results
-
-
-def _print_table(args: argparse.Namespace, results: dict[str, dict[str, float]]) -> None:
-    print(f"\nPointMaze {args.maze}, PPO MultiInputPolicy, {args.timesteps:,} env steps per run, "
-          f"{args.n_envs} envs, seed {args.seed}; {args.episodes} deterministic evaluation "
-          "episodes each (sparse reward, ends at the goal)")
-    width = max(len(name) for name in results)
-    print(f"  {'run':{width}s}  success  mean length  train time")
-    for name, r in results.items():
-        seconds = "-" if np.isnan(r["train_seconds"]) else f"{r['train_seconds']:.0f} s"
-        print(f"  {name:{width}s}  {r['success_rate']:7.2f}  {r['mean_length']:11.1f}  "
-              f"{seconds:>10s}")
-
-
-def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
-    """Entry point of ``python -m hdt_agent.zoo.wrapper_study``; returns the results it prints.
+def main(argv: list[str] | None = None) -> str:
+    """Entry point of ``python -m hdt_agent.zoo.wrapper_study``: run what is not finished, then
+    write and return the summary.
 
     :param argv: command-line arguments (``None``: ``sys.argv[1:]``).
     """
     import torch
 
+    argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
+    args.dataset = resolve_dataset_id(args.dataset)
     torch.set_num_threads(1)  # small networks: one thread is as fast, and leaves cores free
-    results = run_study(args)
-    _print_table(args, results)
-    return results
+    dataset = load_dataset(args.dataset)
+    for condition in conditions(args):
+        for seed in args.seeds:
+            if _finished(condition, seed, args):
+                continue
+            with _claim(_record_path(condition, seed, args)) as claimed:
+                if claimed:
+                    print(f"PPO, {condition}, seed {seed}: {args.timesteps:,} env steps",
+                          flush=True)
+                    run_condition(condition, seed, args, dataset)
+    table = write_summary(args, dataset)
+    print(table)
+    return table
 
 
 if __name__ == "__main__":
