@@ -31,7 +31,8 @@ from hdt_agent.models import masked_mse
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent
 
-__all__ = ["OracleSubgoalPolicy", "input_reliance", "label_statistics", "timestep_coverage"]
+__all__ = ["OracleSubgoalPolicy", "input_reliance", "label_statistics", "reward_ahead",
+           "timestep_coverage"]
 
 ACTION_TARGETS = ("low_level", "policy")  # networks whose target is the action
 
@@ -131,6 +132,31 @@ def label_statistics(agent: SequenceAgent,
             "next_state": float(np.mean(ahead == 1)),
             "changes": float(changed.sum() / max(1, len(data) - data.num_episodes)),
             "mean_segment": len(data) / segments}
+
+
+def reward_ahead(dataset: TrajectoryDataset,
+                 horizons: tuple[int, ...] = (100, 300, 1000)) -> dict[str, float]:
+    """How many steps of the data have reward still ahead: what a high level trained only there
+    (``high_level_steps="rewarded"``) learns from.
+
+    :param dataset: the data.
+    :param horizons: also count reward within this many steps of the stream of all episodes in
+        their stored order (data cut from one continuing run, as maze2d's, continues across the
+        cuts), whatever the episode.
+    :return: ``rewarded`` (share of steps with a positive reward), ``in_episode`` (share with a
+        positive reward at or after them in their episode) and ``within_H`` per horizon.
+    """
+    positive = np.asarray(dataset.rewards) > 0
+    steps = np.arange(len(positive))
+    rewarded = np.flatnonzero(positive)
+    following = np.searchsorted(rewarded, steps)
+    distance = np.full(len(positive), np.inf)
+    has_next = following < len(rewarded)
+    distance[has_next] = rewarded[following[has_next]] - steps[has_next]
+    episode_end = np.repeat(dataset.step_starts[1:], dataset.episode_lengths)
+    result = {"rewarded": float(positive.mean()),
+              "in_episode": float(np.mean(steps + distance < episode_end))}
+    return {**result, **{f"within_{h}": float(np.mean(distance < h)) for h in horizons}}
 
 
 def timestep_coverage(agent: SequenceAgent, episode_length: int) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from hdt_agent.diagnostics import (
     OracleSubgoalPolicy,
     input_reliance,
     label_statistics,
+    reward_ahead,
     timestep_coverage,
 )
 
@@ -134,3 +135,13 @@ def test_label_statistics_by_hand():
     assert stats["next_state"] == pytest.approx(4 / 8)
     assert stats["changes"] == pytest.approx(2 / 6)  # 2 changes in 6 steps with a previous one
     assert stats["mean_segment"] == pytest.approx(8 / 4)
+
+
+def test_reward_ahead_by_hand():
+    """Two episodes, rewards [0 1 0 0 | 0 0 1]: by hand, 5 of 7 steps have reward ahead in their
+    episode; in the stream the next reward lies 1, 0, 4, 3, 2, 1, 0 steps on."""
+    rewards = np.array([0, 1, 0, 0, 0, 0, 1.0])
+    data = TrajectoryDataset.from_arrays(np.zeros((7, 2)), np.zeros((7, 1)), rewards,
+                                         terminations=[0, 0, 0, 1, 0, 0, 1])
+    assert reward_ahead(data, horizons=(2, 4)) == pytest.approx(
+        {"rewarded": 2 / 7, "in_episode": 5 / 7, "within_2": 4 / 7, "within_4": 6 / 7})

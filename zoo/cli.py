@@ -68,13 +68,19 @@ def _datasets_info(args: argparse.Namespace) -> None:
     from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
 
     from hdt_agent.data import TrajectoryDataset
+    from hdt_agent.diagnostics import reward_ahead
 
     dataset_id = resolve_dataset_id(args.name)
     dataset = load_dataset(dataset_id)
-    returns = TrajectoryDataset.from_minari(dataset).episode_returns()  # cached after once
+    data = TrajectoryDataset.from_minari(dataset)  # cached after once
+    returns = data.episode_returns()
     meta = dataset.storage.metadata
     print(f"{dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps, "
           f"mean return {returns.mean():.3f}, max {returns.max():.3f}")
+    ahead = reward_ahead(data)
+    print(f"  steps rewarded {ahead['rewarded']:.1%}; with reward ahead in their episode "
+          f"{ahead['in_episode']:.1%}; within 100 / 300 / 1000 steps of the stored stream "
+          f"{ahead['within_100']:.1%} / {ahead['within_300']:.1%} / {ahead['within_1000']:.1%}")
     for key in ("ref_min_score", "ref_max_score", "algorithm_name", "zoo_command",
                 "description"):
         if key in meta:
