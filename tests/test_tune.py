@@ -176,8 +176,10 @@ def grid_trials(storage):
 
 def test_two_workers_share_a_grid_and_run_each_run_once(umaze_dataset, tmp_path, new_storage):
     storage, root = new_storage(), tmp_path / "logs"
+    # A long heartbeat: nobody is killed here, and on a loaded machine a 2-second one (a stale
+    # trial after 4 s without a beat) could have a live worker's run queued again.
     common = [*GRID, "--storage", str(storage), "--root", str(root), "--results",
-              str(tmp_path / "results"), "--heartbeat", "2"]
+              str(tmp_path / "results"), "--heartbeat", "60"]
     workers = [zoo("benchmark", *common, "--worker") for _ in range(2)]
     outputs = [finish(w) for w in workers]
     trials = grid_trials(storage)
