@@ -28,7 +28,7 @@ from hdt_agent.spaces import (
 )
 
 __all__ = ["ActFunction", "RolloutContext", "as_vec_env", "check_spaces", "choose_context",
-           "env_actions", "episode_starts", "flatten_observation", "nested_dict",
+           "env_actions", "episode_starts", "flatten_nested", "flatten_observation", "nested_dict",
            "normalised_states", "same_spaces", "start_episodes"]
 
 
@@ -246,11 +246,15 @@ def as_vec_env(env: gym.Env | VecEnv) -> VecEnv:
                                                    if isinstance(env, str) else ""))
     if isinstance(env, VecEnv):
         return env
-    if nested_dict(env.observation_space):
-        # SB3's VecEnvs take one level of Dict only (Kitchen nests two): act on the flat
-        # vector, which is what the networks see anyway.
-        env = gym.wrappers.FlattenObservation(env)
+    env = flatten_nested(env)
     return DummyVecEnv([lambda: Monitor(env)])
+
+
+def flatten_nested(env: gym.Env) -> gym.Env:
+    """``env``, in a ``FlattenObservation`` wrapper when its observations are Dicts within a
+    Dict: SB3's VecEnvs take one level of Dict only (Kitchen nests two), and the networks see
+    the flat vector anyway."""
+    return gym.wrappers.FlattenObservation(env) if nested_dict(env.observation_space) else env
 
 
 def same_spaces(observation_space: spaces.Space, action_space: spaces.Space,

@@ -7,6 +7,7 @@ then train an HDTAgent on each for two steps and evaluate it on the recovered en
 
 import dataclasses
 import io
+import json
 import os
 import subprocess
 import sys
@@ -408,6 +409,22 @@ def test_official_kitchen_id_loads_trains_and_evaluates_in_a_plain_loop():
         if terminated or truncated:
             break
     assert truncated
+
+
+def test_the_benchmark_runs_the_official_kitchen_id_through_its_config_entries(tmp_path):
+    dataset_id = write_kitchen_dataset()
+    zoo_main(["benchmark", "--algos", "hdt", "dt", "bc", "--datasets", dataset_id, "--steps", "2",
+              "--eval-freq", "2", "--eval-episodes", "1", "--root", str(tmp_path / "runs"),
+              "--results", str(tmp_path / "results")])
+    table = (tmp_path / "results" / "RESULTS.md").read_text()
+    for algo in ("hdt", "dt", "bc"):
+        assert f"| {dataset_id} | {algo} | 1 | 2 |" in table
+        config = json.loads((tmp_path / "runs" / algo / "D4RL_kitchen_complete-v2_seed0" /
+                             "config.json").read_text())
+        assert config["hyperparameters"]["learning_rate"] == 3.0e-4  # the Kitchen entry's
+    assert json.loads((tmp_path / "runs" / "hdt" / "D4RL_kitchen_complete-v2_seed0" /
+                       "config.json").read_text())["hyperparameters"]["subgoal_method"] == \
+        "fixed_horizon"
 
 
 def test_official_kitchen_id_through_from_minari():

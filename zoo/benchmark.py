@@ -54,6 +54,7 @@ from hdt_agent import OfflineAgent
 from hdt_agent.config import check_context_keep
 from hdt_agent.data import TrajectoryDataset
 from hdt_agent.data.cache import dataset_fingerprint
+from hdt_agent.rollout import flatten_nested
 
 __all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run", "evaluate_run",
            "summarize", "collect_results", "export_records", "record_command",
@@ -249,7 +250,10 @@ def identity_key(identity: dict[str, Any]) -> str:
 def evaluation_env(dataset: Any, n_envs: int, agent: OfflineAgent) -> VecEnv:
     """``n_envs`` copies of ``dataset``'s (a ``MinariDataset``) eval env, each in a
     ``Monitor``, as one ``DummyVecEnv`` wrapped as ``agent`` acts on it."""
-    env = DummyVecEnv([lambda: Monitor(dataset.recover_environment(eval_env=True))] * n_envs)
+    def make() -> Monitor:
+        return Monitor(flatten_nested(dataset.recover_environment(eval_env=True)))
+
+    env = DummyVecEnv([make] * n_envs)
     return agent.wrap_env(env)
 
 

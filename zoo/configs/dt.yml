@@ -74,3 +74,8 @@ hdt/walker2d/medium-v0:
   # budget.
   total_steps: 6000
 hdt/ant/medium-v0: *dt_locomotion
+
+# FrankaKitchen complete (zoo/configs/hdt.yml says why): the locomotion entry, not tuned here.
+hdt/kitchen/complete-v0: &dt_kitchen
+  <<: *dt_locomotion
+D4RL/kitchen/complete-v2: *dt_kitchen

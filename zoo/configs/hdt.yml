@@ -140,3 +140,12 @@ hdt/walker2d/medium-v0:
   # budget.
   total_steps: 6000
 hdt/ant/medium-v0: *hdt_locomotion
+
+# FrankaKitchen complete, the zoo's scripted demonstrations (zoo/datasets/kitchen.py) and the
+# official human ones: the locomotion entry, not tuned here. The data's reward counts the tasks
+# holding at each step (D4RL's layout), so the paper's reward-rate labels would lie at the
+# episode's end (Hopper's failure): labels 10 steps ahead. The eval env pays each task once
+# (return: tasks completed, 0-4), 280-step episodes.
+hdt/kitchen/complete-v0: &hdt_kitchen
+  <<: *hdt_locomotion
+D4RL/kitchen/complete-v2: *hdt_kitchen
