@@ -441,6 +441,32 @@ def test_official_adroit_pen_id_loads_and_evaluates():
     train_and_evaluate(dataset_id)
 
 
+# The paper's Adroit human ids: their envs and time limits, as Minari lists them.
+ADROIT = {"D4RL/door/human-v2": ("AdroitHandDoor-v1", 200),
+          "D4RL/hammer/human-v2": ("AdroitHandHammer-v1", 200),
+          "D4RL/pen/human-v2": ("AdroitHandPen-v1", 100),
+          "D4RL/relocate/human-v2": ("AdroitHandRelocate-v1", 200)}
+
+
+@pytest.mark.parametrize("dataset_id", sorted(ADROIT))
+def test_the_benchmark_runs_each_adroit_human_id_through_its_config_entries(dataset_id,
+                                                                            tmp_path):
+    env_id, steps = ADROIT[dataset_id]
+    if dataset_id not in minari.list_local_datasets():
+        env = gym.make(env_id, max_episode_steps=steps)
+        write_official_like_dataset(dataset_id, env, env, n_episodes=2, steps=10)
+    zoo_main(["benchmark", "--algos", "hdt", "dt", "bc", "--datasets", dataset_id, "--steps",
+              "2", "--eval-freq", "2", "--eval-episodes", "1", "--root", str(tmp_path / "runs"),
+              "--results", str(tmp_path / "results")])
+    table = (tmp_path / "results" / "RESULTS.md").read_text()
+    for algo in ("hdt", "dt", "bc"):
+        assert f"| {dataset_id} | {algo} | 1 | 2 |" in table
+        folder = tmp_path / "runs" / algo / f"{dataset_id.replace('/', '_')}_seed0"
+        config = json.loads((folder / "config.json").read_text())
+        assert config["hyperparameters"]["learning_rate"] == 3.0e-4  # the Adroit entry's
+        assert json.loads((folder / "result.json").read_text())["steps"] == 2
+
+
 @pytest.mark.parametrize("joint,width", [("robot:panda0_joint1", 1),  # hinge
                                          ("robot:panda0_finger_joint1", 1),  # slide
                                          ("kettle", 7)])  # free

@@ -54,3 +54,12 @@ hdt/ant/medium-v0: *bc_locomotion
 hdt/kitchen/complete-v0: &bc_kitchen
   <<: *bc_locomotion
 D4RL/kitchen/complete-v2: *bc_kitchen
+
+# The paper's Adroit human rows (25 people's demonstrations each; `minari download
+# D4RL/door/human-v2` on a machine with internet, into MINARI_DATASETS_PATH): the files cannot
+# be made here, so these entries are the locomotion entry (dense shaped rewards), never
+# measured on the real data; only tested end to end on stand-ins in their spaces.
+D4RL/door/human-v2: *bc_locomotion
+D4RL/hammer/human-v2: *bc_locomotion
+D4RL/pen/human-v2: *bc_locomotion
+D4RL/relocate/human-v2: *bc_locomotion
