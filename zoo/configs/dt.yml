@@ -78,6 +78,9 @@ hdt/ant/medium-v0: *dt_locomotion
 # FrankaKitchen complete (zoo/configs/hdt.yml says why): the locomotion entry, not tuned here.
 hdt/kitchen/complete-v0: &dt_kitchen
   <<: *dt_locomotion
+  # HDT's evaluations still climbed at 3k steps (tasks completed 1.1, 1.5, 1.85 at 1k, 2k,
+  # 3k; seed 0): twice the budget.
+  total_steps: 6000
 D4RL/kitchen/complete-v2: *dt_kitchen
 
 # The paper's Adroit human rows (25 people's demonstrations each; `minari download

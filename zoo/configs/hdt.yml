@@ -148,6 +148,9 @@ hdt/ant/medium-v0: *hdt_locomotion
 # (return: tasks completed, 0-4), 280-step episodes.
 hdt/kitchen/complete-v0: &hdt_kitchen
   <<: *hdt_locomotion
+  # HDT's evaluations still climbed at 3k steps (tasks completed 1.1, 1.5, 1.85 at 1k, 2k,
+  # 3k; seed 0): twice the budget.
+  total_steps: 6000
 D4RL/kitchen/complete-v2: *hdt_kitchen
 
 # The paper's Adroit human rows (25 people's demonstrations each; `minari download
