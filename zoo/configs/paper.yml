@@ -9,12 +9,15 @@ tasks:
   hdt/halfcheetah/medium-v0: Half-Cheetah medium
   hdt/walker2d/medium-v0: Walker 2D medium
   hdt/ant/medium-v0: Ant medium
+  hdt/kitchen/complete-v0: Kitchen complete
+  D4RL/kitchen/complete-v2: Kitchen complete
 data:
   Maze 2D medium: [168, 4]
   Hopper medium: [457, 1422]
   Half-Cheetah medium: [1000, 4770]
   Walker 2D medium: [840, 2852]
   Ant medium: [832, 3051]
+  Kitchen complete: [194, 325]
 tables:
   - title: "Table 3: HDT against DT and BC"
     columns: {hdt: HDT, dt: DT, bc: BC}
@@ -24,6 +27,7 @@ tables:
       Half-Cheetah medium: {hdt: 5205, dt: 5095, bc: 5198}
       Walker 2D medium: {hdt: 3879, dt: 3711, bc: 3723}
       Ant medium: {hdt: 3993, dt: 3943, bc: 3952}
+      Kitchen complete: {hdt: 2.6, dt: 2.5, bc: 0.8}
   - title: "Table 1: does DT rely on desired returns?"
     columns: {dt: "DT, best return", dt-half: "DT, half", dt-10000: "DT, 10000",
               dt-noreturn: DT w/o returns}
@@ -31,12 +35,15 @@ tables:
       Hopper medium: {dt: 2557, dt-half: 2303, dt-10000: 2036, dt-noreturn: 300}
       Half-Cheetah medium: {dt: 5092, dt-half: 5095, dt-10000: 4953, dt-noreturn: 47}
       Walker 2D medium: {dt: 3711, dt-half: 3619, dt-10000: 3100, dt-noreturn: 149}
+      # Kitchen's desired returns were 4 and 2 (tasks), not the data's best and half.
+      Kitchen complete: {dt: 2.5, dt-half: 2.4, dt-10000: 2.1, dt-noreturn: 1.0}
   - title: "Table 2: does HDT replace desired returns?"
     columns: {hdt: HDT, hdt-rtg: HDT with desired returns (best)}
     paper:
       Hopper medium: {hdt: 3071, hdt-rtg: 1198}
       Half-Cheetah medium: {hdt: 5205, hdt-rtg: 5002}
       Walker 2D medium: {hdt: 3879, hdt-rtg: 3516}
+      Kitchen complete: {hdt: 2.6, hdt-rtg: 1.4}
   - title: Sub-goal selector ablation (not in the paper)
     columns: {hdt: reward rate (paper), hdt-fixed: fixed horizon, hdt-final: final state}
     paper: {}
