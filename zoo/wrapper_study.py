@@ -42,6 +42,7 @@ from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent import HDTAgent
@@ -143,6 +144,9 @@ def run_condition(condition: str, seed: int, args: argparse.Namespace,
     eval_env = _envs(dataset, agent, 0.0, args, args.n_envs, seed + EVAL_SEED_OFFSET)
     policy = "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy"
     model = PPO(policy, env, n_steps=256, batch_size=256, seed=seed, verbose=0)
+    # A logger that drops the records: SB3's default makes an empty SB3-<time> folder in the
+    # temp root for every learn.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:  # EvalCallback keeps results with a log_path
         evaluation = EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
