@@ -10,6 +10,7 @@ naming the entry.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 from pathlib import Path
 from typing import Any
@@ -47,12 +48,14 @@ class Variant:
     results: str | None = None
 
 
-def agent_options(agent_class: type[OfflineAgent]) -> set[str]:
+@functools.cache
+def agent_options(agent_class: type[OfflineAgent]) -> frozenset[str]:
     """What an agent class takes besides its dataset: its config's fields and its keyword-only
     constructor options (``precision``, ``context_keep``, ...)."""
     fields = {field.name for field in dataclasses.fields(agent_class.config_class)}
     parameters = inspect.signature(agent_class.__init__).parameters.values()
-    return fields | {p.name for p in parameters if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    return frozenset(fields | {p.name for p in parameters
+                               if p.kind is inspect.Parameter.KEYWORD_ONLY})
 
 
 def _variant(name: str, entry: Any, source: Path) -> Variant:

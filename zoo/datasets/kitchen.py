@@ -34,7 +34,14 @@ import minari
 import mujoco
 import numpy as np
 from gymnasium_robotics.envs.franka_kitchen.kitchen_env import BONUS_THRESH, OBS_ELEMENT_GOALS
-from hdt_agent.zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
+from hdt_agent.zoo.datasets.recipe import (
+    AUTHOR,
+    DatasetRecipe,
+    make_command,
+    play_episodes,
+    record_command,
+    take_steps,
+)
 from minari.data_collector import EpisodeBuffer
 
 __all__ = ["KITCHEN_DATASETS", "KITCHEN_KWARGS", "KITCHEN_TASKS", "KitchenExpert", "Stage",
@@ -313,6 +320,11 @@ class KitchenExpert:
 # Each plan returns (work stages, retreat stages) of callables over the live simulation.
 
 
+def _constant(value: np.ndarray) -> Callable[[], np.ndarray]:
+    """A stage target that does not move (a fixed point, a fixed frame)."""
+    return lambda: value
+
+
 def _microwave(expert: KitchenExpert) -> tuple[list[Stage], list[Stage]]:
     """Grasp the door's vertical handle, swing it open along its arc, let go, back off."""
 
@@ -357,27 +369,22 @@ def _kettle(expert: KitchenExpert) -> tuple[list[Stage], list[Stage]]:
     goal = OBS_ELEMENT_GOALS["kettle"][:3] + np.array([0.0, 0.0, 0.259])
     lift = np.array([0.0, 0.0, 0.10])
 
-    def fixed(point: np.ndarray) -> Callable[[], np.ndarray]:
-        return lambda: point
-
     def bar() -> np.ndarray:
         return expert.site("kettle_site")
 
-    def rolled() -> np.ndarray:
-        return FORWARD_ROLLED
-
+    rolled = _constant(FORWARD_ROLLED)
     back = np.array([0.0, -0.12, 0.0])
     return (
         [Stage("before bar", lambda: bar() + back, rolled, OPEN, tolerance=0.03),
          Stage("at bar", bar, rolled, OPEN, tolerance=0.01, max_steps=30),
          Stage("close", bar, rolled, CLOSED, min_steps=5, max_steps=5, finishes=False),
-         Stage("lift", fixed(start + lift), rolled, CLOSED, tolerance=0.03, finishes=False),
-         Stage("carry", fixed(goal + lift), rolled, CLOSED, tolerance=0.03, finishes=False),
-         Stage("lower", fixed(goal + np.array([0.0, 0.0, 0.01])), rolled, CLOSED,
+         Stage("lift", _constant(start + lift), rolled, CLOSED, tolerance=0.03, finishes=False),
+         Stage("carry", _constant(goal + lift), rolled, CLOSED, tolerance=0.03, finishes=False),
+         Stage("lower", _constant(goal + np.array([0.0, 0.0, 0.01])), rolled, CLOSED,
                tolerance=0.015, max_steps=30, finishes=False)],
         [Stage("release", bar, rolled, OPEN, min_steps=4, max_steps=4),
-         Stage("back off", fixed(goal + back), rolled, OPEN, tolerance=0.04, max_steps=20),
-         Stage("up", fixed(goal + back + np.array([0.0, 0.0, 0.15])), rolled, OPEN,
+         Stage("back off", _constant(goal + back), rolled, OPEN, tolerance=0.04, max_steps=20),
+         Stage("up", _constant(goal + back + np.array([0.0, 0.0, 0.15])), rolled, OPEN,
                tolerance=0.05, max_steps=20)],
     )
 
@@ -388,9 +395,7 @@ def _light_switch(expert: KitchenExpert) -> tuple[list[Stage], list[Stage]]:
     def lever() -> np.ndarray:  # the lever's tip
         return expert.site("light_site")
 
-    def forward() -> np.ndarray:
-        return FORWARD
-
+    forward = _constant(FORWARD)
     return (
         [Stage("before lever", lambda: lever() + np.array([0.07, -0.12, 0.0]), forward, CLOSED,
                tolerance=0.03),
@@ -409,9 +414,7 @@ def _slide_cabinet(expert: KitchenExpert) -> tuple[list[Stage], list[Stage]]:
     def grasp() -> np.ndarray:  # the lower part of the handle: easier to reach than its middle
         return expert.site("slide_site") + np.array([0.0, 0.0, -0.08])
 
-    def forward() -> np.ndarray:
-        return FORWARD
-
+    forward = _constant(FORWARD)
     back = np.array([0.0, -0.12, 0.0])
     return (
         [Stage("before handle", lambda: grasp() + back, forward, OPEN, tolerance=0.03),
@@ -445,37 +448,7 @@ def kitchen_episodes(env: gym.Env, noise: float = 0.0, seed: int = 0,
     :param expert_kwargs: passed to :class:`KitchenExpert`.
     """
     expert = KitchenExpert(env, noise=noise, seed=seed, **expert_kwargs)
-    for index in itertools.count():
-        obs, _ = env.reset(seed=seed + index)
-        expert.reset()
-        observations, actions, rewards, terminations, truncations = [obs], [], [], [], []
-        done = False
-        while not done:
-            action = expert(obs)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            observations.append(obs)
-            actions.append(action)
-            rewards.append(float(reward))
-            terminations.append(bool(terminated))
-            truncations.append(bool(truncated))
-            done = terminated or truncated
-        yield EpisodeBuffer(
-            id=index,
-            seed=seed + index,
-            observations=_stack(observations),
-            actions=np.stack(actions),
-            rewards=rewards,
-            terminations=terminations,
-            truncations=truncations,
-            infos={},
-        )
-
-
-def _stack(observations: list) -> dict | np.ndarray:
-    """Nested Dict observations stacked leaf by leaf along a new first axis."""
-    if isinstance(observations[0], dict):
-        return {key: _stack([o[key] for o in observations]) for key in observations[0]}
-    return np.stack(observations)
+    return play_episodes(env, expert, seed, on_reset=expert.reset)
 
 
 def completion_steps(episode: EpisodeBuffer, tasks: Sequence[str] = KITCHEN_TASKS
@@ -513,36 +486,18 @@ def reference_scores(n_episodes: int = REFERENCE_EPISODES) -> tuple[float, float
     env = eval_env()
     rng = np.random.default_rng(REFERENCE_SEED)
     expert = KitchenExpert(env)
-    returns: dict[str, list[float]] = {"random": [], "expert": []}
-    for name in returns:
-        for k in range(n_episodes):
-            obs, _ = env.reset(seed=REFERENCE_SEED + k)
-            expert.reset()
-            total, done = 0.0, False
-            while not done:
-                action = (rng.uniform(-1.0, 1.0, 9) if name == "random" else expert(obs))
-                obs, reward, terminated, truncated, _ = env.step(action)
-                total += float(reward)
-                done = terminated or truncated
-            returns[name].append(total)
+    policies = {"random": (lambda _: rng.uniform(-1.0, 1.0, 9), None),
+                "expert": (expert, expert.reset)}
+    returns = {name: [sum(episode.rewards) for episode in itertools.islice(
+        play_episodes(env, act, REFERENCE_SEED, on_reset), n_episodes)]
+        for name, (act, on_reset) in policies.items()}
     env.close()
     return float(np.mean(returns["random"])), float(np.mean(returns["expert"]))
 
 
-def _collect(env: gym.Env, steps: int, seed: int) -> list[EpisodeBuffer]:
-    """Whole demonstrations until at least ``steps`` transitions."""
-    buffers, total = [], 0
-    for episode in kitchen_episodes(env, noise=DEMO_NOISE, seed=seed):
-        buffers.append(episode)
-        total += len(episode.rewards)
-        if total >= steps:
-            return buffers
-    raise AssertionError("unreachable")  # kitchen_episodes never ends
-
-
 def _make_complete(dataset_id: str, steps: int, seed: int) -> minari.MinariDataset:
     env = make_env(terminate_on_tasks_completed=True)
-    buffers = _collect(env, steps, seed)
+    buffers = take_steps(kitchen_episodes(env, noise=DEMO_NOISE, seed=seed), steps)
     ref_min, ref_max = reference_scores(REFERENCE_EPISODES)
     dataset = minari.create_dataset_from_buffers(
         dataset_id, buffers, env=env.spec, eval_env=eval_env().spec,

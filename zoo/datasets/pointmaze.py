@@ -27,6 +27,7 @@ from collections.abc import Iterator
 import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
+from hdt_agent.zoo.datasets.recipe import play_episodes, take_steps
 from hdt_agent.zoo.envs import d4rl_env_id, maze2d_reward
 from hdt_agent.zoo.progress import progress
 from minari.data_collector import EpisodeBuffer
@@ -153,30 +154,7 @@ def expert_episodes(env: gym.Env, noise: float = 0.0, seed: int = 0) -> Iterator
     :param noise: action noise of the expert.
     :param seed: episode ``k`` resets with ``seed + k``; the noise generator is seeded once.
     """
-    expert = MazeExpert(env, noise=noise, seed=seed)
-    for index in itertools.count():
-        obs, _ = env.reset(seed=seed + index)
-        observations, actions, rewards, terminations, truncations = [obs], [], [], [], []
-        done = False
-        while not done:
-            action = expert(obs)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            observations.append(obs)
-            actions.append(action)
-            rewards.append(float(reward))
-            terminations.append(bool(terminated))
-            truncations.append(bool(truncated))
-            done = terminated or truncated
-        yield EpisodeBuffer(
-            id=index,
-            seed=seed + index,
-            observations={k: np.stack([o[k] for o in observations]) for k in obs},
-            actions=np.stack(actions),
-            rewards=rewards,
-            terminations=terminations,
-            truncations=truncations,
-            infos={},
-        )
+    return play_episodes(env, MazeExpert(env, noise=noise, seed=seed), seed)
 
 
 def collect_expert_episodes(
@@ -190,16 +168,7 @@ def collect_expert_steps(
     env: gym.Env, n_steps: int, noise: float = 0.0, seed: int = 0
 ) -> list[EpisodeBuffer]:
     """Whole expert episodes until at least ``n_steps`` transitions, with a progress bar."""
-    buffers: list[EpisodeBuffer] = []
-    total = 0
-    with progress(total=n_steps, desc="collecting", unit="step") as bar:
-        for episode in expert_episodes(env, noise, seed):
-            buffers.append(episode)
-            total += len(episode.rewards)
-            bar.update(len(episode.rewards))
-            if total >= n_steps:
-                break
-    return buffers
+    return take_steps(expert_episodes(env, noise, seed), n_steps)
 
 
 class WaypointPlanner:
