@@ -214,10 +214,15 @@ class OfflineAgent(abc.ABC):
         """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
         return None
 
+    def _goal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
+        """Each step's goal row in ``data.observations`` (``None``: no goals)."""
+        return None
+
     def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
         # Returns-to-go are scaled by the data statistics' rtg_scale where an agent has one.
         return WindowSampler(data, self.config.context_length,
                              subgoal_indices=self._subgoal_labels(data),
+                             goal_indices=self._goal_labels(data),
                              rtg_scale=self.data_stats.rtg_scale or 1.0,
                              sampling=self.config.sampling, seed=self.seed, device=self.device)
 

@@ -144,6 +144,7 @@ class DataStats:
     max_return: float  # the best episode return
     target_return: float | None = None  # return-conditioned agents: the first return-to-go
     rtg_scale: float | None = None  # return-conditioned agents: returns-to-go are divided by it
+    goal: tuple[float, ...] | None = None  # goal-conditioned agents: the goal they act toward
 
 
 @dataclasses.dataclass(frozen=True)

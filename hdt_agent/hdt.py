@@ -24,6 +24,21 @@ The options that make the hierarchy work there, each measured in ``zoo/results/h
 - ``subgoal_dims=None`` with ``rest_dims`` (a maze's velocity): the low level learns to reach
   whole labelled states, velocity included, and when acting is asked to arrive at the high
   level's proposals at rest.
+
+**A goal-conditioned high level** (``goal_dims``, e.g. a maze's position): where the reward
+lies in few episodes (Large: 6% of the steps), a high level trained only there cannot learn the
+way from everywhere. With ``goal_dims`` it also sees a goal, as its offset from the state, and
+learns from every step with its episode's final state as the goal (hindsight: where the episode
+went, the planner's target in maze data), so all episodes teach it the way between places.
+Acting, its goal is where the data earned reward (the mean state reached by the rewarded steps),
+or ``goal`` when given. The rewards then only say where the goal is. With labels that slide
+(the state 25 steps on) a high level that sees its own past sub-goals extrapolates them
+instead of reading the goal (Large: loss 96x with them shuffled, 1.2x with the goal shuffled
+where labels change), and its errors compound when acting on its own proposals:
+``past_subgoals="remove"`` leaves it the states and the goal. No label lies beyond its
+episode's goal, but a proposal can: near the goal the high level, which never saw the data stay
+at one, proposes states around it and the point circles the goal. ``snap_to_goal=True`` makes
+the goal itself the proposal wherever it is nearer than the high level's, as the labels are.
 """
 
 from __future__ import annotations
@@ -34,13 +49,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from hdt_agent.config import DataStats
 from hdt_agent.data import Batch, TrajectoryDataset
 from hdt_agent.models import TokenSequenceModel
 from hdt_agent.rollout import RolloutContext
-from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
+from hdt_agent.sequence import PAST_ACTIONS, LevelBatch, SequenceAgent, SequenceConfig
 from hdt_agent.spaces import action_bounds
 
-__all__ = ["HDTConfig", "HDTAgent"]
+__all__ = ["HDTConfig", "HDTAgent", "rewarded_goal"]
 
 
 HIGH_LEVEL_STEPS = ("all", "rewarded")
@@ -66,9 +82,20 @@ class HDTConfig(SequenceConfig):
     # subgoal_dims=None: trained on the labels' real velocities, the low level then arrives at
     # the proposed positions at rest (the data never shows the high level how to hold still).
     rest_dims: list[int] | None = None
+    # State dimensions of a goal the high level is conditioned on (None: no goal), e.g. [0, 1]
+    # for PointMaze's position; trained on each episode's final state (see the module's notes).
+    goal_dims: list[int] | None = None
+    # With goal_dims: the goal to act toward, in the data's units (None: where the data's
+    # reward was earned).
+    goal: list[float] | None = None
+    # With goal_dims, acting: the goal is the sub-goal wherever it is nearer than the high
+    # level's proposal (in goal_dims; the labels never lie beyond their episode's goal).
+    snap_to_goal: bool = False
+    # "keep" (the paper) or "remove" the high level's own past sub-goals from its context.
+    past_subgoals: str = "keep"
 
     def __post_init__(self) -> None:
-        for name in ("subgoal_dims", "rest_dims"):
+        for name in ("subgoal_dims", "rest_dims", "goal_dims"):
             dims = getattr(self, name)
             if dims is not None and (not dims or len(set(dims)) != len(dims) or not all(
                     isinstance(d, int) and d >= 0 for d in dims)):
@@ -78,10 +105,45 @@ class HDTConfig(SequenceConfig):
                 self.rest_dims) <= set(self.subgoal_dims):
             raise ValueError(f"bad hyper-parameters for HDTConfig: rest_dims {self.rest_dims} "
                              f"must be sub-goal dimensions (subgoal_dims {self.subgoal_dims})")
+        if self.goal is not None and (self.goal_dims is None or len(self.goal) != len(
+                self.goal_dims) or not all(np.isfinite(v) for v in self.goal)):
+            raise ValueError(f"bad hyper-parameters for HDTConfig: goal {self.goal!r} needs "
+                             f"goal_dims of its length (goal_dims {self.goal_dims})")
+        if self.snap_to_goal and (self.goal_dims is None or (
+                self.subgoal_dims is not None and not set(self.goal_dims) <= set(
+                    self.subgoal_dims))):
+            raise ValueError("bad hyper-parameters for HDTConfig: snap_to_goal needs goal_dims "
+                             "within the sub-goal's dimensions")
+        if self.past_subgoals not in PAST_ACTIONS:
+            raise ValueError(f"bad hyper-parameters for HDTConfig: past_subgoals must be one "
+                             f"of {PAST_ACTIONS}, got {self.past_subgoals!r}")
         if self.high_level_steps not in HIGH_LEVEL_STEPS:
             raise ValueError(f"bad hyper-parameters for HDTConfig: high_level_steps must be one "
                              f"of {HIGH_LEVEL_STEPS}, got {self.high_level_steps!r}")
         super().__post_init__()
+
+
+def check_dims(config: HDTConfig, obs_dim: int) -> None:
+    """Refuse state dimensions in ``config`` beyond an ``obs_dim``-wide flat observation."""
+    for name in ("subgoal_dims", "rest_dims", "goal_dims"):
+        named = getattr(config, name)
+        if named is not None and max(named) >= obs_dim:
+            raise ValueError(f"{name} {named} name a dimension beyond the {obs_dim}-wide "
+                             "flat observation")
+
+
+def rewarded_goal(data: TrajectoryDataset, dims: list[int]) -> list[float]:
+    """Where ``data`` earned its reward: the mean of the states its rewarded steps reached,
+    in ``dims`` (the goal of sparse goal-reaching data such as maze2d's).
+
+    :raises ValueError: if no step earns a positive reward.
+    """
+    steps = np.flatnonzero(data.rewards > 0)
+    if not len(steps):
+        raise ValueError("no step of the dataset earns a positive reward, so it does not say "
+                         "where the goal is: pass goal=[...] with goal_dims")
+    reached = data.observations[data.observation_rows()[steps] + 1]
+    return reached[:, dims].mean(axis=0).tolist()
 
 
 class HDTAgent(SequenceAgent):
@@ -120,20 +182,21 @@ class HDTAgent(SequenceAgent):
 
     def _build_networks(self) -> dict[str, torch.nn.Module]:
         obs_dim = int(self.state_mean.shape[0])
-        for name in ("subgoal_dims", "rest_dims"):
-            named = getattr(self.config, name)
-            if named is not None and max(named) >= obs_dim:
-                raise ValueError(f"{name} {named} name a dimension beyond the {obs_dim}-wide "
-                                 "flat observation")
+        check_dims(self.config, obs_dim)
         goal_dim = self.subgoal_dim
         act_dim = int(np.prod(self.action_space.shape))
         trunk = self._trunk_config()
         low_tokens = self._policy_tokens(self._context_widths())
+        low_tokens.pop("goal", None)  # the goal is the high level's alone
         if not self.uses_returns:
             del low_tokens["rtg"]
+        high_tokens = {"state": obs_dim, "subgoal": goal_dim}
+        if self.config.past_subgoals == "remove":
+            del high_tokens["subgoal"]
+        if self.config.goal_dims is not None:
+            high_tokens = {"goal": len(self.config.goal_dims), **high_tokens}
         return {
-            "high_level": TokenSequenceModel(
-                {"state": obs_dim, "subgoal": goal_dim}, "state", goal_dim, trunk),
+            "high_level": TokenSequenceModel(high_tokens, "state", goal_dim, trunk),
             "low_level": TokenSequenceModel(low_tokens, "state", act_dim, trunk,
                                             **action_bounds(self.action_space)),
         }
@@ -141,19 +204,40 @@ class HDTAgent(SequenceAgent):
     def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray:
         return data.subgoal_indices(self.config.subgoal_method, **self.config.subgoal_options)
 
+    def _goal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
+        return None if self.config.goal_dims is None else data.subgoal_indices("final")
+
+    def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> DataStats:
+        stats = super()._data_stats(data, config, env)
+        check_dims(config, data.obs_dim)
+        if config.goal_dims is None:
+            return stats
+        goal = config.goal if config.goal is not None else rewarded_goal(data, config.goal_dims)
+        return dataclasses.replace(stats, goal=tuple(float(v) for v in goal))
+
+    def _goal_offset(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """The high level's goal token: the normalised goal's offset from the states, in
+        ``goal_dims`` (zero on padded steps, where both are zero)."""
+        return goals - states[..., self.config.goal_dims]
+
     def _level_batches(self, batch: Batch, training: bool = True) -> dict[str, LevelBatch]:
         timesteps = self._model_timesteps(batch.timesteps, batch.mask)
         high_mask = batch.mask
         if self.config.high_level_steps == "rewarded":
             high_mask = batch.mask & (batch.returns_to_go[..., 0] > 0)
         subgoals = self._subgoal_part(batch.subgoals)
+        high_inputs = {"state": batch.states, "subgoal": subgoals}
+        if self.config.goal_dims is not None:
+            high_inputs["goal"] = self._goal_offset(
+                batch.states, batch.goals[..., self.config.goal_dims])
         # Teacher forcing: the low level learns from the labelled sub-goals, not predictions.
         low_inputs = self._low_level_inputs(
             {"rtg": batch.returns_to_go, "subgoal": subgoals, "state": batch.states,
              "action": batch.actions}, training)
         return {
-            "high_level": LevelBatch({"state": batch.states, "subgoal": subgoals},
-                                     timesteps, subgoals, high_mask, batch.mask),
+            "high_level": LevelBatch(
+                {k: high_inputs[k] for k in self.networks["high_level"].token_names},
+                timesteps, subgoals, high_mask, batch.mask),
             "low_level": LevelBatch(low_inputs, timesteps, batch.actions, batch.mask,
                                     batch.mask),
         }
@@ -169,6 +253,21 @@ class HDTAgent(SequenceAgent):
             inputs["subgoal"] = fields["subgoal"] - self._subgoal_part(fields["state"])
         return {k: inputs[k] for k in self.networks["low_level"].token_names}
 
+    def _snapped(self, states: torch.Tensor, subgoal: torch.Tensor,
+                 goal_offset: torch.Tensor) -> torch.Tensor:
+        """``subgoal`` (n, subgoal_dim) with its ``goal_dims`` set to the goal's where the goal
+        lies nearer the state than the proposal does (distances in the data's units)."""
+        dims = self.config.goal_dims
+        where = dims if self.config.subgoal_dims is None else [
+            self.config.subgoal_dims.index(d) for d in dims]
+        std = self.state_std[dims]
+        proposal_offset = subgoal[:, where] - states[:, dims]
+        nearer = (goal_offset * std).norm(dim=1) < (proposal_offset * std).norm(dim=1)
+        snapped = subgoal.clone()
+        snapped[:, where] = torch.where(nearer[:, None], states[:, dims] + goal_offset,
+                                        subgoal[:, where])
+        return snapped
+
     def _at_rest(self, fields: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``fields`` with the sub-goals' ``rest_dims`` set to zero (in the dataset's units,
         so ``-mean / std`` normalised); the context itself keeps the high level's proposals."""
@@ -183,18 +282,28 @@ class HDTAgent(SequenceAgent):
 
     def _context_widths(self) -> dict[str, int]:
         obs_dim = int(self.state_mean.shape[0])
-        return {"rtg": 1, "subgoal": self.subgoal_dim, "state": obs_dim,
-                "action": int(np.prod(self.action_space.shape))}
+        widths = {"rtg": 1, "subgoal": self.subgoal_dim, "state": obs_dim,
+                  "action": int(np.prod(self.action_space.shape))}
+        if self.config.goal_dims is not None:
+            widths["goal"] = len(self.config.goal_dims)
+        return widths
 
     def _propose_subgoal(self, context: RolloutContext, states: torch.Tensor,
                          returns_to_go: torch.Tensor | None = None) -> torch.Tensor:
         """Push the new states (with their returns-to-go when the low level is to read them)
         and let the high level, which never reads returns, fill in their sub-goals."""
-        if returns_to_go is None:
-            context.push(state=states)
-        else:
-            context.push(state=states, rtg=returns_to_go)
+        fields = {"state": states}
+        if returns_to_go is not None:
+            fields["rtg"] = returns_to_go
+        if self.config.goal_dims is not None:
+            dims = self.config.goal_dims
+            goal = torch.as_tensor(self.data_stats.goal, device=states.device)
+            goal = (goal - self.state_mean[dims]) / self.state_std[dims]
+            fields["goal"] = self._goal_offset(states, goal.expand(len(states), -1))
+        context.push(**fields)
         subgoal = self._predict_current("high_level", context, context.fields)
+        if self.config.snap_to_goal:
+            subgoal = self._snapped(states, subgoal, fields["goal"])
         context.set_last("subgoal", subgoal)
         return subgoal
 

@@ -217,4 +217,11 @@ def _data_stats(path: str | Path, stats: Any) -> DataStats:
                                             and np.isfinite(value)):
             continue
         raise _metadata_error(path, f"data_stats.{key}", "a finite number", value)
+    goal = stats.get("goal")
+    if goal is not None:
+        if not isinstance(goal, list) or not goal or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+                for v in goal):
+            raise _metadata_error(path, "data_stats.goal", "a list of finite numbers", goal)
+        stats = {**stats, "goal": tuple(float(v) for v in goal)}
     return DataStats(**stats)

@@ -28,6 +28,7 @@ class Batch(NamedTuple):
     returns_to_go: torch.Tensor  # (B, K, 1) float32, divided by rtg_scale
     timesteps: torch.Tensor  # (B, K) int64, step index within the episode
     mask: torch.Tensor  # (B, K) bool, True on real steps
+    goals: torch.Tensor  # (B, K, obs_dim) float32, normalised like states (zeros if unlabelled)
 
 
 class WindowSampler:
@@ -50,6 +51,7 @@ class WindowSampler:
         dataset: TrajectoryDataset,
         context_length: int = 20,
         subgoal_indices: np.ndarray | None = None,
+        goal_indices: np.ndarray | None = None,
         rtg_scale: float = 1.0,
         sampling: Literal["length", "uniform"] = "length",
         seed: int | None = None,
@@ -59,10 +61,9 @@ class WindowSampler:
             raise ValueError(f"context_length must be >= 1, got {context_length}")
         if sampling not in ("length", "uniform"):
             raise ValueError(f"sampling must be 'length' or 'uniform', got {sampling!r}")
-        if subgoal_indices is not None and np.shape(subgoal_indices) != (len(dataset),):
-            raise ValueError(
-                f"subgoal_indices has shape {np.shape(subgoal_indices)}, want ({len(dataset)},)"
-            )
+        for name, rows in (("subgoal_indices", subgoal_indices), ("goal_indices", goal_indices)):
+            if rows is not None and np.shape(rows) != (len(dataset),):
+                raise ValueError(f"{name} has shape {np.shape(rows)}, want ({len(dataset)},)")
         self.dataset = dataset
         self.sampling = sampling
         self.device = torch.device(device)
@@ -71,6 +72,7 @@ class WindowSampler:
         self._state_rows = dataset.observation_rows()
         self._timesteps = np.arange(len(dataset)) - dataset.step_starts[self._episode_of_step]
         self._subgoal_rows = subgoal_indices
+        self._goal_rows = goal_indices
         self._rtg = dataset.returns_to_go() / rtg_scale
         self._offsets = np.arange(-context_length + 1, 1)
 
@@ -91,10 +93,13 @@ class WindowSampler:
         real = mask[..., None]
 
         states = data.normalize(data.observations[self._state_rows[steps]]) * real
-        if self._subgoal_rows is None:
-            subgoals = np.zeros_like(states)
-        else:
-            subgoals = data.normalize(data.observations[self._subgoal_rows[steps]]) * real
+
+        def gather(rows: np.ndarray | None) -> np.ndarray:
+            if rows is None:
+                return np.zeros_like(states)
+            return data.normalize(data.observations[rows[steps]]) * real
+
+        subgoals, goals = gather(self._subgoal_rows), gather(self._goal_rows)
         actions = data.actions[steps] * real
         rtg = (self._rtg[steps] * mask)[..., None]
         timesteps = self._timesteps[steps] * mask
@@ -109,6 +114,7 @@ class WindowSampler:
             returns_to_go=tensor(rtg, torch.float32),
             timesteps=tensor(timesteps, torch.int64),
             mask=tensor(mask, torch.bool),
+            goals=tensor(goals, torch.float32),
         )
 
     def sample(self, batch_size: int = 64) -> Batch:

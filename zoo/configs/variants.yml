@@ -94,6 +94,26 @@ hdt-slide25-decay:
   results: zoo/results/hierarchy/large
   overrides: {<<: *slide25, decay_steps: 5000}
 
+# A goal-conditioned high level (hdt_agent.hdt's notes): it sees a goal, its episode's final
+# state in training and where the data's reward lies when acting, and learns from every step,
+# so every episode teaches it the way; every label the state 25 steps on.
+hdt-goal:
+  base: hdt
+  why: a high level conditioned on a goal (the episode's final state) that learns from every step
+  results: zoo/results/hierarchy/goal
+  overrides: &goal {goal_dims: [0, 1], subgoal_method: fixed_horizon,
+                    subgoal_options: {horizon: 25}, high_level_steps: all}
+hdt-goal-alone:
+  base: hdt
+  why: hdt-goal without its own past sub-goals in its context (states and goal only)
+  results: zoo/results/hierarchy/goal
+  overrides: &goal_alone {<<: *goal, past_subgoals: remove}
+hdt-goal-snap:
+  base: hdt
+  why: hdt-goal-alone proposing the goal itself wherever it is nearer than its own proposal
+  results: zoo/results/hierarchy/goal
+  overrides: {<<: *goal_alone, snap_to_goal: true}
+
 # The tuned maze entry against what it replaced: positions as sub-goals 25 steps on (the maze
 # entry before whole-state sub-goals at rest), the hand-picked values (the Medium study's
 # trial 0), and the tuned entry with one value put back.
