@@ -253,19 +253,24 @@ def test_the_zoos_maze_entry_is_the_studys_best_trial_and_hand_picked_its_first(
     best = max((t for t in trials if t["state"] == "COMPLETE"), key=lambda t: t["objective"])
     assert trials[0]["source"] == "config" and best["number"] == 3
 
-    def config(algo, dataset="hdt/pointmaze/medium-v0"):
-        variant = ALGOS[algo]
-        return HDTConfig(**merge_hyperparameters(
-            load_hyperparameters(variant.config_name, dataset), variant.overrides))
+    medium, large = "hdt/pointmaze/medium-v0", "hdt/pointmaze/large-v0"
+
+    def config(algo, dataset=medium):
+        return HDTConfig(**ALGOS[algo].hyperparameters(dataset))
+
+    def before(dataset=medium):  # the mazes' entry the study ran on, as the variants pin it
+        return merge_hyperparameters(load_hyperparameters("hdt", dataset),
+                                     ALGOS["hdt-positions"].datasets[dataset])
 
     def as_trial(trial):
-        return HDTConfig(**merge_hyperparameters(load_hyperparameters(
-            "hdt", "hdt/pointmaze/medium-v0"), {"subgoal_dims": [0, 1], "rest_dims": None},
-            trial["params"]))
+        return HDTConfig(**merge_hyperparameters(
+            before(), {"subgoal_dims": [0, 1], "rest_dims": None}, trial["params"]))
 
     assert config("hdt-hand-picked") == as_trial(trials[0])
     assert config("hdt-positions") == as_trial(best) != config("hdt")
     assert config("hdt").rest_dims == [2, 3] and config("hdt").subgoal_dims is None
-    # Large and UMaze label 25 steps ahead where no reward lies ahead, Medium the final state.
-    assert config("hdt").subgoal_options == {"fallback": "final"}
-    assert config("hdt", "hdt/pointmaze/large-v0") == config("hdt-h25") != config("hdt")
+    # The entry of before: Large and UMaze label 25 steps ahead where no reward lies ahead,
+    # Medium the final state; today Medium and Large share the goal-conditioned entry.
+    assert before()["subgoal_options"] == {"fallback": "final"}
+    assert HDTConfig(**before(large)) == config("hdt-h25") != HDTConfig(**before())
+    assert config("hdt", large) == config("hdt") and config("hdt").goal_dims == [0, 1]

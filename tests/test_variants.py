@@ -25,8 +25,7 @@ def test_every_variant_builds_its_config_on_every_entry(name):
     # Every dataset entry; `default` alone (a dataset without one) keeps the paper's 10k-step
     # warm-up, which the 5k-step decay variants cannot follow, and says so (ValueError).
     for dataset_id in set(entries) - {"default"}:
-        table = merge_hyperparameters(load_hyperparameters(variant.config_name, dataset_id),
-                                      variant.overrides)
+        table = variant.hyperparameters(dataset_id)
         config = make_config(config_class, {k: v for k, v in table.items() if k in fields})
         for key, value in variant.overrides.items():
             option, _, field = key.partition(".")
@@ -52,12 +51,32 @@ def _write(tmp_path, entries):
      r"entry 'bad': BCAgent has no option\(s\) \['subgoal_method'\]"),
     ({"base": "hdt", "why": "x", "overrides": {"subgoal_optionz.fallback": 25}},
      r"entry 'bad': HDTAgent has no option\(s\) \['subgoal_optionz.fallback'\]"),
+    ({"base": "hdt", "why": "x", "datasets": {"d": {"goal_dimz": [0]}}},
+     r"entry 'bad': HDTAgent has no option\(s\) \['goal_dimz'\]"),
+    ({"base": "hdt", "why": "x", "datasets": [1]},
+     r"entry 'bad': datasets must map dataset ids to hyper-parameters"),
     ("hdt", r"entry 'bad' must be a mapping"),
 ])
 def test_a_bad_entry_is_a_clear_error_naming_it(tmp_path, entry, message):
     path = _write(tmp_path, {"fine": {"base": "dt", "why": "ok"}, "bad": entry})
     with pytest.raises(ValueError, match=message):
         load_variants(path)
+
+
+def test_a_dataset_pin_goes_over_the_entry_and_under_the_overrides(tmp_path):
+    path = _write(tmp_path, {"pinned": {
+        "base": "hdt", "why": "x", "overrides": {"subgoal_options.max_steps": 25},
+        "datasets": {"hdt/pointmaze/medium-v0": {"subgoal_method": "reward_rate_hindsight",
+                                                 "subgoal_options": {"fallback": "final"},
+                                                 "embed_dim": 32}}}})
+    variant = load_variants(path)["pinned"]
+    entry = load_hyperparameters("hdt", "hdt/pointmaze/medium-v0")
+    assert variant.hyperparameters("hdt/pointmaze/medium-v0") == {
+        **entry, "subgoal_method": "reward_rate_hindsight", "embed_dim": 32,
+        "subgoal_options": {"fallback": "final", "max_steps": 25}}
+    umaze = load_hyperparameters("hdt", "hdt/pointmaze/umaze-v0")
+    assert variant.hyperparameters("hdt/pointmaze/umaze-v0") == merge_hyperparameters(
+        umaze, {"subgoal_options.max_steps": 25})
 
 
 def test_the_file_is_the_one_place_variants_are_defined():
@@ -72,7 +91,9 @@ def test_hdt_and_the_papers_hdt_keep_their_configs_on_the_tests_data(umaze_datas
                 "subgoal_method": "reward_rate", "warmup_steps": 10000, "weight_decay": 0.0001}
     paper = {**defaults, "action_dropout": 0.0, "high_level_steps": "all",
              "past_actions": "keep", "relative_subgoal": False, "subgoal_dims": None,
-             "subgoal_options": {}, "timestep_mode": "episode"}
+             "subgoal_options": {}, "timestep_mode": "episode",
+             # The goal-conditioned options, pinned off since the mazes' entry took them.
+             "goal_dims": None, "past_subgoals": "keep", "snap_to_goal": False}
     for algo, expected in (("hdt", defaults), ("hdt-paper", paper)):
         assert run_identity(RunSpec(algo, DATASET))["hyperparameters"] == expected
 

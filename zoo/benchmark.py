@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from hdt_agent.zoo.config import load_budget, load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.config import load_budget, merge_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
 from hdt_agent.zoo.variants import Variant, load_variants
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
@@ -179,8 +179,8 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
     if spec.algo not in ALGOS:
         raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
     variant = ALGOS[spec.algo]
-    table = merge_hyperparameters(load_hyperparameters(variant.config_name, spec.dataset),
-                                  variant.overrides, spec.hyperparameters or {})
+    table = merge_hyperparameters(variant.hyperparameters(spec.dataset),
+                                  spec.hyperparameters or {})
     budget = load_budget(variant.config_name, spec.dataset)
     total = spec.total_steps or budget.get("total_steps", 10_000)
     episodes = spec.eval_episodes or budget.get("eval_episodes", 10)

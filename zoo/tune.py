@@ -42,7 +42,6 @@ from hdt_agent.zoo.benchmark import ALGOS, RunSpec, finished_result, run_dir, tr
 from hdt_agent.zoo.config import (
     config_dir,
     load_budget,
-    load_hyperparameters,
     merge_hyperparameters,
 )
 
@@ -285,9 +284,7 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     if not study.trials:
         variant = ALGOS[algo]
         defaults = dataclasses.asdict(variant.agent_class.config_class())
-        table = merge_hyperparameters(defaults, load_hyperparameters(variant.config_name,
-                                                                     dataset),
-                                      variant.overrides)
+        table = merge_hyperparameters(defaults, variant.hyperparameters(dataset))
         study.enqueue_trial(config_values(space, table), user_attrs={"source": "config"},
                             skip_if_exists=True)
     settings = {"algo": algo, "dataset": dataset, "space": space, "trials": trials,

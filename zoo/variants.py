@@ -2,9 +2,10 @@
 
 Each entry names a base agent family (``hdt``, ``dt``, ``bc``: the agent class and its config
 file), the hyper-parameters it puts over that file's entry for a dataset, one line of why, and
-the results folder that measured it. :func:`load_variants` reads the file with
-``yaml.safe_load`` and checks it: an unknown key, base or option is a :class:`ValueError`
-naming the entry.
+the results folder that measured it; ``datasets`` pins, per dataset, what that dataset's entry
+said when the variant was measured, where the entry has changed since.
+:func:`load_variants` reads the file with ``yaml.safe_load`` and checks it: an unknown key,
+base or option is a :class:`ValueError` naming the entry.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 
 import yaml
 from hdt_agent.zoo.agents import BCAgent, DTAgent
+from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
 
 from hdt_agent import HDTAgent, OfflineAgent
 
@@ -26,7 +28,7 @@ __all__ = ["BASES", "VARIANTS_FILE", "Variant", "load_variants", "agent_options"
 BASES: dict[str, tuple[type[OfflineAgent], str]] = {
     "hdt": (HDTAgent, "hdt"), "dt": (DTAgent, "dt"), "bc": (BCAgent, "bc")}
 VARIANTS_FILE = Path(__file__).parent / "configs" / "variants.yml"
-_ENTRY_KEYS = {"base", "overrides", "why", "results"}
+_ENTRY_KEYS = {"base", "overrides", "datasets", "why", "results"}
 _REQUIRED_KEYS = {"base", "why"}
 
 
@@ -39,6 +41,8 @@ class Variant:
     :param overrides: hyper-parameters put over that file's entry for a dataset.
     :param why: one line on what it is for.
     :param results: the results folder that measured it (``None`` for a base).
+    :param datasets: per dataset id, hyper-parameters put over its entry before
+        ``overrides``: the entry as it was when the variant was measured.
     """
 
     agent_class: type[OfflineAgent]
@@ -46,6 +50,13 @@ class Variant:
     overrides: dict[str, Any] = dataclasses.field(default_factory=dict)
     why: str = ""
     results: str | None = None
+    datasets: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+
+    def hyperparameters(self, dataset_id: str) -> dict[str, Any]:
+        """The variant's hyper-parameters on ``dataset_id``: the config file's entry, then
+        what ``datasets`` pins for it, then ``overrides`` (no budget keys)."""
+        return merge_hyperparameters(load_hyperparameters(self.config_name, dataset_id),
+                                     self.datasets.get(dataset_id, {}), self.overrides)
 
 
 @functools.cache
@@ -72,16 +83,25 @@ def _variant(name: str, entry: Any, source: Path) -> Variant:
     if entry["base"] not in BASES:
         raise ValueError(f"{where}: unknown base {entry['base']!r}; choose from {sorted(BASES)}")
     agent_class, config_name = BASES[entry["base"]]
-    overrides = entry.get("overrides") or {}
-    if not isinstance(overrides, dict):
-        raise ValueError(f"{where}: overrides must be a mapping, not {overrides!r}")
     options = agent_options(agent_class)
-    bad = sorted(key for key in overrides if key.partition(".")[0] not in options)
-    if bad:
-        raise ValueError(f"{where}: {agent_class.__name__} has no option(s) {bad}; it takes "
-                         f"{sorted(options)}")
-    return Variant(agent_class, config_name, dict(overrides), str(entry["why"]),
-                   entry.get("results"))
+
+    def checked(table: Any, what: str) -> dict[str, Any]:
+        if not isinstance(table, dict):
+            raise ValueError(f"{where}: {what} must be a mapping, not {table!r}")
+        bad = sorted(key for key in table if key.partition(".")[0] not in options)
+        if bad:
+            raise ValueError(f"{where}: {agent_class.__name__} has no option(s) {bad}; it "
+                             f"takes {sorted(options)}")
+        return dict(table)
+
+    overrides = checked(entry.get("overrides") or {}, "overrides")
+    datasets = entry.get("datasets") or {}
+    if not isinstance(datasets, dict):
+        raise ValueError(f"{where}: datasets must map dataset ids to hyper-parameters, not "
+                         f"{datasets!r}")
+    pinned = {str(ds): checked(table, f"datasets[{ds!r}]") for ds, table in datasets.items()}
+    return Variant(agent_class, config_name, overrides, str(entry["why"]),
+                   entry.get("results"), pinned)
 
 
 def load_variants(path: str | Path = VARIANTS_FILE) -> dict[str, Variant]:

@@ -87,22 +87,30 @@ hdt/pointmaze/umaze-v0: &hdt_maze
   total_steps: 5000
   eval_freq: 1000
   eval_episodes: 50
-hdt/pointmaze/medium-v0:
+# Medium and Large: a goal-conditioned high level (zoo/results/hierarchy/goal/; 3 seeds, 5k
+# steps, final return Medium 459.0 +- 2.4 against 382.4 +- 8.3, Large 565.7 +- 37.4 against
+# 238.9 +- 89.9). The maze entry's high level learns only from the steps with reward ahead
+# (Large 6%, Medium 12%), labelled with the goal there, and on Large proposes the goal from
+# across the maze. Here it also sees a goal, as its offset from the position: in training its
+# episode's final state (the planner's target, where an episode of this data ends), acting
+# where the data earned its reward; so it learns the way from every step. Every label is the
+# state 25 steps on, capped at the episode's end. The variants measured against the entry of
+# before pin it (maze_entry_1218 in variants.yml). On UMaze the entry above stays: there the
+# goal-conditioned low level stops at the rim of the reward region (finals 103.0, 223.9,
+# 135.0 against 214.5 +- 1.5).
+hdt/pointmaze/medium-v0: &hdt_goal_maze
   <<: *hdt_maze
-  # The episode's final state as the label where no reward lies ahead (in this data the
-  # planner's own target, often cells away): the low level learns to reach far targets round
-  # the walls. 3 seeds, 5k: final return 382.4 +- 8.3 against 315.7 +- 54.4 with labels 25
-  # steps on, best 384.1 +- 5.9 against 392.0 +- 5.9 (within noise), and driven by the maze's
-  # goal alone 386.1 against 359.0 (zoo/results/hierarchy/, fifth pass). With position
-  # sub-goals 25 steps on was better (hierarchy/h25/); the study searched only those.
-  subgoal_options: {fallback: final}
-# Large: the entry swings (3 seeds, 5k: best 298.6 +- 34.2, final 238.9 +- 89.9, 2026-12-18).
-# Its high level, trained on the 6% of steps with reward ahead, is labelled with the goal
-# there and proposes the goal from across the maze; the low level follows the next cell of
-# the shortest path to 97% of the expert. Labels 25 steps ahead on those steps too, not held
-# (`hdt-slide25`), route the point round the maze: final 327.6 +- 145.0, a higher mean with a
-# larger std, so the entry is unchanged (zoo/results/hierarchy/large/).
-hdt/pointmaze/large-v0: *hdt_maze
+  goal_dims: [0, 1]
+  subgoal_method: fixed_horizon
+  subgoal_options: {horizon: 25}
+  high_level_steps: all
+  # Its own past sub-goals in its context, the high level extrapolates them (Large: loss 96x
+  # with them shuffled, 1.2x with the goal shuffled where the label changes; final 72.3).
+  past_subgoals: remove
+  # The data never holds still at a target, so near the goal the high level proposes states
+  # around it and the point circles it: the goal is the proposal wherever it is nearer.
+  snap_to_goal: true
+hdt/pointmaze/large-v0: *hdt_goal_maze
 
 # MuJoCo locomotion medium data (dense reward, 1000-step episodes; zoo/results/locomotion/).
 # On Hopper the paper's reward-rate labels are one state per episode, 183 steps ahead on

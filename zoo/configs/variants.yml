@@ -6,6 +6,9 @@
 #   why:       one line;
 #   results:   the folder whose table measured it (none for the three bases).
 # Read with yaml.safe_load by hdt_agent.zoo.variants, which checks every key and option.
+#   datasets:  per dataset id, what its entry said when the variant was measured, put over
+#              today's entry before the overrides (the Medium and Large entry before the goal-conditioned
+#              high level: maze_entry_1218 below).
 # Overrides are relative to the entry of today: a variant measured against an older entry pins
 # what has changed since (POSITIONS below). Retired variants are in git history.
 
@@ -18,7 +21,8 @@ hdt-paper:
   results: zoo/results/hierarchy/paper
   overrides: {subgoal_method: reward_rate, subgoal_options: {}, high_level_steps: all,
               past_actions: keep, action_dropout: 0.0, relative_subgoal: false,
-              subgoal_dims: null, timestep_mode: episode}
+              subgoal_dims: null, timestep_mode: episode, goal_dims: null,
+              past_subgoals: keep, snap_to_goal: false}
 
 # The steps from the paper's HDT to the maze entry, with the episode's final state as the
 # label where no reward lies ahead: hindsight labels, a reward-only high level and window
@@ -29,16 +33,24 @@ hdt-hindsight:
   results: zoo/results/hierarchy/ladder
   overrides: &final {subgoal_method: reward_rate_hindsight, subgoal_options: {fallback: final},
                      relative_subgoal: false, subgoal_dims: null}
+  datasets: &maze_entry_1218
+    hdt/pointmaze/large-v0: &reward_maze
+      {subgoal_method: reward_rate_hindsight, subgoal_options: {fallback: 25},
+       high_level_steps: rewarded, goal_dims: null, past_subgoals: keep,
+       snap_to_goal: false}
+    hdt/pointmaze/medium-v0: {<<: *reward_maze, subgoal_options: {fallback: final}}
 hdt-hindsight-keep:
   base: hdt
   why: hdt-hindsight with the past actions kept in the context
   results: zoo/results/hierarchy/ladder
   overrides: {<<: *final, past_actions: keep}
+  datasets: *maze_entry_1218
 hdt-final-label:
   base: hdt
   why: the episode's final state as the label where no reward lies ahead (Medium's own)
   results: zoo/results/hierarchy/final-rest
   overrides: {subgoal_method: reward_rate_hindsight, subgoal_options: {fallback: final}}
+  datasets: *maze_entry_1218
 
 # Learning-rate schedules and weight averages.
 hdt-decay:
@@ -46,16 +58,19 @@ hdt-decay:
   why: the learning rate decayed to a tenth over 20k steps
   results: zoo/results/hierarchy/decay
   overrides: {decay_steps: 20000}
+  datasets: *maze_entry_1218
 hdt-decay-5k:
   base: hdt
   why: the same decay over the mazes' 5k-step budget (Large's trained weights end low)
   results: zoo/results/hierarchy/large
   overrides: {decay_steps: 5000}
+  datasets: *maze_entry_1218
 hdt-ema:
   base: hdt
   why: acting with a moving average of the weights over about 1,000 steps
   results: zoo/results/hierarchy/h25
   overrides: {ema_decay: 0.999}
+  datasets: *maze_entry_1218
 
 # The low level's labels where no reward lies ahead, and how far ahead any label may lie.
 hdt-future:
@@ -63,36 +78,43 @@ hdt-future:
   why: a random later state (hindsight "future") where no reward lies ahead
   results: zoo/results/hierarchy/labels
   overrides: {subgoal_options: {fallback: future}}
+  datasets: *maze_entry_1218
 hdt-h25:
   base: hdt
   why: the state 25 steps ahead where no reward lies ahead (UMaze's and Large's)
   results: zoo/results/hierarchy/h25
   overrides: {subgoal_options: {fallback: 25}}
+  datasets: *maze_entry_1218
 hdt-cap50:
   base: hdt
   why: every sub-goal at most 50 steps ahead (about a cell and a half)
   results: zoo/results/hierarchy/labels
   overrides: {subgoal_options: {max_steps: 50}}
+  datasets: *maze_entry_1218
 hdt-future-cap50:
   base: hdt
   why: hdt-future and hdt-cap50 together
   results: zoo/results/hierarchy/labels
   overrides: {subgoal_options: {fallback: future, max_steps: 50}}
+  datasets: *maze_entry_1218
 hdt-cap25:
   base: hdt
   why: labels where reward lies ahead capped at 25 steps, as those where none does (Large)
   results: zoo/results/hierarchy/large
   overrides: {subgoal_options.max_steps: 25}
+  datasets: *maze_entry_1218
 hdt-slide25:
   base: hdt
   why: hdt-cap25 not held, so every label is the state 25 steps on or the reward if nearer
   results: zoo/results/hierarchy/large
   overrides: &slide25 {subgoal_options.max_steps: 25, subgoal_options.hold: false}
+  datasets: *maze_entry_1218
 hdt-slide25-decay:
   base: hdt
   why: hdt-slide25 with the learning rate decayed over the 5k budget
   results: zoo/results/hierarchy/large
   overrides: {<<: *slide25, decay_steps: 5000}
+  datasets: *maze_entry_1218
 
 # A goal-conditioned high level (hdt_agent.hdt's notes): it sees a goal, its episode's final
 # state in training and where the data's reward lies when acting, and learns from every step,
@@ -101,18 +123,19 @@ hdt-goal:
   base: hdt
   why: a high level conditioned on a goal (the episode's final state) that learns from every step
   results: zoo/results/hierarchy/goal
-  overrides: &goal {goal_dims: [0, 1], subgoal_method: fixed_horizon,
-                    subgoal_options: {horizon: 25}, high_level_steps: all}
+  overrides: {<<: &goal {goal_dims: [0, 1], subgoal_method: fixed_horizon,
+                         subgoal_options: {horizon: 25}, high_level_steps: all},
+              past_subgoals: keep, snap_to_goal: false}
 hdt-goal-alone:
   base: hdt
   why: hdt-goal without its own past sub-goals in its context (states and goal only)
   results: zoo/results/hierarchy/goal
-  overrides: &goal_alone {<<: *goal, past_subgoals: remove}
+  overrides: {<<: *goal, past_subgoals: remove, snap_to_goal: false}
 hdt-goal-snap:
   base: hdt
   why: hdt-goal-alone proposing the goal itself wherever it is nearer than its own proposal
   results: zoo/results/hierarchy/goal
-  overrides: {<<: *goal_alone, snap_to_goal: true}
+  overrides: {<<: *goal, past_subgoals: remove, snap_to_goal: true}
 
 # The tuned maze entry against what it replaced: positions as sub-goals 25 steps on (the maze
 # entry before whole-state sub-goals at rest), the hand-picked values (the Medium study's
@@ -122,37 +145,44 @@ hdt-positions:
   why: the position alone as the sub-goal, labels 25 steps ahead where no reward lies ahead
   results: zoo/results/tuning
   overrides: &positions {subgoal_dims: [0, 1], rest_dims: null, subgoal_options.fallback: 25}
+  datasets: *maze_entry_1218
 hdt-hand-picked:
   base: hdt
   why: the maze entry's hand-picked values, before the Medium study's best trial
   results: zoo/results/hierarchy/mazes
   overrides: {<<: *positions, learning_rate: 1.0e-3, warmup_steps: 200, embed_dim: 64,
               n_layers: 2, context_length: 20, dropout: 0.1, batch_size: 32, ema_decay: 0.0}
+  datasets: *maze_entry_1218
 hdt-context20:
   base: hdt
   why: hdt-positions with a 20-step context
   results: zoo/results/tuning/ablations-5k
   overrides: {<<: *positions, context_length: 20}
+  datasets: *maze_entry_1218
 hdt-no-ema:
   base: hdt
   why: hdt-positions acting with the trained weights
   results: zoo/results/tuning/ablations-5k
   overrides: {<<: *positions, ema_decay: 0.0}
+  datasets: *maze_entry_1218
 hdt-bf16:
   base: hdt
   why: hdt-positions trained and acting under bfloat16 autocast
   results: zoo/results/tuning/bf16-5k
   overrides: {<<: *positions, precision: bf16}
+  datasets: *maze_entry_1218
 hdt-velocity:
   base: hdt
   why: the whole state as the sub-goal's offset, labels 25 steps ahead
   results: zoo/results/hierarchy
   overrides: {subgoal_dims: null, rest_dims: null, subgoal_options.fallback: 25}
+  datasets: *maze_entry_1218
 hdt-velocity-rest:
   base: hdt
   why: hdt-velocity asked to arrive at the high level's positions at rest
   results: zoo/results/hierarchy/velocity-rest
   overrides: {subgoal_dims: null, rest_dims: [2, 3], subgoal_options.fallback: 25}
+  datasets: *maze_entry_1218
 
 # The paper's labels, Table 2 and the sub-goal selector ablation.
 hdt-reward-rate:

@@ -7,3 +7,9 @@ context_length: {type: categorical, choices: [5, 10, 20]}
 dropout: {type: float, low: 0.0, high: 0.2}
 batch_size: {type: categorical, choices: [32, 64, 128]}
 ema_decay: {type: categorical, choices: [0.0, 0.99, 0.999]}
+# Options that exist for one dataset only.
+datasets:
+  hdt/hopper/medium-v0:
+    # The desired return (issue 25): the data's best (1,876), half of it, and returns between
+    # the data's mean (1,119) and the paper's HDT (3,071).
+    target_return: {type: categorical, choices: [max, half, 1500, 2500, 3500]}

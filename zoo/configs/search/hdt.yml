@@ -15,3 +15,6 @@ datasets:
   hdt/pointmaze/medium-v0:
     # Steps ahead of the hindsight label where no reward lies ahead (the hand-picked 25).
     subgoal_options.fallback: {type: categorical, choices: [10, 25, 50, 100]}
+  hdt/hopper/medium-v0:
+    # Steps ahead of the fixed-horizon label (the entry's 10).
+    subgoal_options.horizon: {type: categorical, choices: [5, 10, 25, 50]}
