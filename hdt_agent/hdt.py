@@ -253,13 +253,17 @@ class HDTAgent(SequenceAgent):
             inputs["subgoal"] = fields["subgoal"] - self._subgoal_part(fields["state"])
         return {k: inputs[k] for k in self.networks["low_level"].token_names}
 
+    def _in_subgoal(self, state_dims: list[int]) -> list[int]:
+        """Where the state dimensions ``state_dims`` lie in a sub-goal vector."""
+        dims = self.config.subgoal_dims
+        return list(state_dims) if dims is None else [dims.index(d) for d in state_dims]
+
     def _snapped(self, states: torch.Tensor, subgoal: torch.Tensor,
                  goal_offset: torch.Tensor) -> torch.Tensor:
         """``subgoal`` (n, subgoal_dim) with its ``goal_dims`` set to the goal's where the goal
         lies nearer the state than the proposal does (distances in the data's units)."""
         dims = self.config.goal_dims
-        where = dims if self.config.subgoal_dims is None else [
-            self.config.subgoal_dims.index(d) for d in dims]
+        where = self._in_subgoal(dims)
         std = self.state_std[dims]
         proposal_offset = subgoal[:, where] - states[:, dims]
         nearer = (goal_offset * std).norm(dim=1) < (proposal_offset * std).norm(dim=1)
@@ -274,10 +278,8 @@ class HDTAgent(SequenceAgent):
         rest = self.config.rest_dims
         if rest is None:
             return fields
-        dims = self.config.subgoal_dims or list(range(int(self.state_mean.shape[0])))
-        where = [dims.index(d) for d in rest]
         subgoal = fields["subgoal"].clone()
-        subgoal[..., where] = -self.state_mean[rest] / self.state_std[rest]
+        subgoal[..., self._in_subgoal(rest)] = -self.state_mean[rest] / self.state_std[rest]
         return {**fields, "subgoal": subgoal}
 
     def _context_widths(self) -> dict[str, int]:
