@@ -17,7 +17,14 @@ import pytest
 import yaml
 from hdt_agent.zoo.benchmark import ALGOS, run_dir
 from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
-from hdt_agent.zoo.tune import load_search_space, objective_value, open_storage, tune, write_tuned
+from hdt_agent.zoo.tune import (
+    export_study,
+    load_search_space,
+    objective_value,
+    open_storage,
+    tune,
+    write_tuned,
+)
 
 from hdt_agent import HDTAgent, HDTConfig
 
@@ -108,6 +115,14 @@ def test_a_study_finishes_continues_and_its_best_config_loads(umaze_dataset, tmp
     with pytest.raises(ValueError, match="not complete"):
         write_tuned(study, "hdt", DATASET, "...", trial=99)
 
+    exported = json.loads(export_study(study, tmp_path / "study.json").read_text())
+    assert exported["user_attrs"]["budget"] == 4
+    assert [t["number"] for t in exported["trials"]] == [t.number for t in study.trials]
+    for record, trial in zip(exported["trials"], study.trials, strict=True):
+        assert record["objective"] == trial.value and record["params"] == trial.params
+        assert record["evaluations"] == {str(k): v for k, v in trial.intermediate_values.items()}
+    assert exported["trials"][0]["source"] == "config"
+
 
 def test_a_command_joining_a_study_does_not_replay_its_draws(umaze_dataset, tmp_path,
                                                             tiny_configs, new_storage):
@@ -132,6 +147,8 @@ def test_a_pruned_trial_is_recorded_as_pruned_and_stops_its_run(umaze_dataset, t
     folder = tmp_path / trial.user_attrs["run"].split(str(tmp_path) + "/")[1]
     assert [json.loads(line)["step"] for line in (folder / "evaluations.jsonl").open()] == [2]
     assert not (folder / "result.json").exists()
+    (record,) = json.loads(export_study(study, tmp_path / "s.json").read_text())["trials"]
+    assert (record["state"], record["objective"]) == ("PRUNED", trial.intermediate_values[2])
 
 
 def test_clear_errors_for_a_changed_study_and_a_storage_that_cannot_open(umaze_dataset,
@@ -274,3 +291,4 @@ def test_the_zoos_maze_entry_is_the_studys_best_trial_and_hand_picked_its_first(
     assert before()["subgoal_options"] == {"fallback": "final"}
     assert HDTConfig(**before(large)) == config("hdt-h25") != HDTConfig(**before())
     assert config("hdt", large) == config("hdt") and config("hdt").goal_dims == [0, 1]
+

@@ -269,7 +269,7 @@ def _summarize(args: argparse.Namespace) -> None:
 
 def _tune(args: argparse.Namespace) -> None:
     from hdt_agent.zoo.benchmark import ALGOS
-    from hdt_agent.zoo.tune import tune, write_tuned
+    from hdt_agent.zoo.tune import export_study, tune, write_tuned
 
     dataset_id = _ensure_dataset(args.dataset, None, 0)
     try:
@@ -287,6 +287,8 @@ def _tune(args: argparse.Namespace) -> None:
     if counts.get("complete"):
         best = study.best_trial
         print(f"best trial {best.number}: objective {best.value:.2f} with {best.params}")
+    if args.export:
+        print(f"trials written to {export_study(study, args.export)}")
     if args.write_config:
         try:
             path = write_tuned(study, ALGOS[args.algo].config_name, dataset_id,
@@ -499,6 +501,8 @@ def main(argv: list[str] | None = None) -> None:
                       help="write the best trial to zoo/configs/tuned/ALGO.yml")
     tune.add_argument("--trial", type=int, default=None,
                       help="with --write-config: write this complete trial instead of the best")
+    tune.add_argument("--export", default=None, metavar="FILE",
+                      help="write every trial (values, evaluations, state) to FILE as JSON")
     tune.set_defaults(func=_tune)
 
     check = commands.add_parser("bc-check", help="our BC against imitation's BC, same data")

@@ -346,6 +346,30 @@ def write_tuned(study: Any, config_name: str, dataset: str, command: str,
     return path
 
 
+def export_study(study: Any, path: str | Path) -> Path:
+    """Write every trial of ``study`` as JSON, for a results folder: the study's name and
+    attributes (algorithm, dataset, budget, search space), and per trial its number, state,
+    objective (a pruned trial's last evaluation), values, evaluations by step and whether it
+    was the config's own entry.
+
+    :return: the file written.
+    """
+    trials = []
+    for trial in study.get_trials(deepcopy=False):
+        evaluations = {str(step): value
+                       for step, value in sorted(trial.intermediate_values.items())}
+        objective = trial.value if trial.value is not None else (
+            list(evaluations.values())[-1] if evaluations else None)
+        trials.append({"number": trial.number, "state": trial.state.name,
+                       "objective": objective, "params": trial.params,
+                       "evaluations": evaluations, "source": trial.user_attrs.get("source")})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"study": study.study_name, "user_attrs": study.user_attrs,
+                                "trials": trials}, indent=1) + "\n")
+    return path
+
+
 # ---------------------------------------------------------------- shared benchmark queues
 
 
