@@ -292,3 +292,26 @@ def test_the_zoos_maze_entry_is_the_studys_best_trial_and_hand_picked_its_first(
     assert HDTConfig(**before(large)) == config("hdt-h25") != HDTConfig(**before())
     assert config("hdt", large) == config("hdt") and config("hdt").goal_dims == [0, 1]
 
+
+def test_the_zoos_hopper_entry_is_its_studys_best_trial_and_the_old_entry_its_first(
+        monkeypatch):
+    """Hopper's HDT entry holds the values of the best trial of the Hopper study committed in
+    zoo/results/tuning/hopper/hdt-study.json, and the entry the study ran on (its trial 0) is
+    what the variants measured against it pin."""
+    monkeypatch.delenv("HDT_ZOO_CONFIGS")
+    trials = json.loads((Path(__file__).parents[1] / "zoo" / "results" / "tuning" / "hopper"
+                         / "hdt-study.json").read_text())["trials"]
+    best = max((t for t in trials if t["state"] == "COMPLETE"), key=lambda t: t["objective"])
+    assert trials[0]["source"] == "config" and best["number"] == 3
+    hopper = "hdt/hopper/medium-v0"
+    pinned = merge_hyperparameters(load_hyperparameters("hdt", hopper),
+                                   ALGOS["hdt-h5"].datasets[hopper])
+
+    def as_trial(trial):
+        return HDTConfig(**merge_hyperparameters(pinned, trial["params"]))
+
+    assert HDTConfig(**ALGOS["hdt"].hyperparameters(hopper)) == as_trial(best)
+    assert HDTConfig(**ALGOS["hdt-trial3"].hyperparameters(hopper)) == as_trial(best)
+    assert HDTConfig(**pinned) == as_trial(trials[0]) != as_trial(best)
+    assert HDTConfig(**ALGOS["hdt-h5"].hyperparameters(hopper)) == as_trial(
+        {"params": {"subgoal_options.horizon": 5}})

@@ -33,15 +33,23 @@ hdt/pointmaze/umaze-v0: &bc_maze
 hdt/pointmaze/medium-v0: *bc_maze
 hdt/pointmaze/large-v0: *bc_maze
 
-hdt/hopper/medium-v0: &bc_locomotion
+hdt/halfcheetah/medium-v0: &bc_locomotion
   # The transformers' locomotion budget, learning rate and evaluation.
   learning_rate: 3.0e-4
   batch_size: 32
   total_steps: 3000
   eval_freq: 1000
   eval_episodes: 20
-# The Hopper entry's values, not tuned on these tasks.
-hdt/halfcheetah/medium-v0: *bc_locomotion
+# Hopper: the best trial of an Optuna study there (zoo/results/tuning/hopper/, trial 6; 3 seeds,
+# 3k steps, 20 episodes: best 1177.2 +- 51.3 against 1100.1 +- 15.7 for the values above).
+hdt/hopper/medium-v0:
+  <<: *bc_locomotion
+  learning_rate: 1.505145935574016e-3
+  hidden_size: 128
+  dropout: 0.03802514656971636
+  batch_size: 256
+  ema_decay: 0.99
+# The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *bc_locomotion
   # Every algorithm's return still climbs at 3k steps on Walker2d (3 seeds each, to about the

@@ -48,7 +48,7 @@ hdt/pointmaze/umaze-v0: &dt_maze
 hdt/pointmaze/medium-v0: *dt_maze
 hdt/pointmaze/large-v0: *dt_maze
 
-hdt/hopper/medium-v0: &dt_locomotion
+hdt/halfcheetah/medium-v0: &dt_locomotion
   # Locomotion on a 3k-step budget: the maze entries' small model, a gentler learning rate
   # (dense rewards, 1000-step episodes), and 20 evaluation episodes of up to 1000 steps, as
   # HDT's entry.
@@ -65,8 +65,23 @@ hdt/hopper/medium-v0: &dt_locomotion
   # cost HDT 1103.7 against 1290.3 (the seed-0 final model, the same 20 start states;
   # `python -m benchmarks.bench_eval`, zoo/results/locomotion/README.md).
   eval_context_keep: null
-# The Hopper entry's values, not tuned on these tasks.
-hdt/halfcheetah/medium-v0: *dt_locomotion
+# Hopper: the best trial of an Optuna study there (zoo/results/tuning/hopper/, trial 6; 3 seeds,
+# 3k steps, 20 episodes: best 1350.5 +- 3.4 against 1299.1 +- 40.3 for the values above),
+# asking for 3500, far above the data's best 1876 (the study searched max, half, 1500, 2500
+# and 3500). Not measured on the other tasks, where HDT's study values fell behind their
+# entry (tuning/hopper/): Hopper's alone.
+hdt/hopper/medium-v0:
+  <<: *dt_locomotion
+  learning_rate: 1.1108403632850382e-3
+  warmup_steps: 500
+  embed_dim: 32
+  n_layers: 1
+  context_length: 10
+  dropout: 0.09745915757143722
+  batch_size: 128
+  ema_decay: 0.99
+  target_return: 3500
+# The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *dt_locomotion
   # Every algorithm's return still climbs at 3k steps on Walker2d (3 seeds each, to about the

@@ -116,11 +116,10 @@ hdt/pointmaze/large-v0: *hdt_goal_maze
 # On Hopper the paper's reward-rate labels are one state per episode, 183 steps ahead on
 # average (the reward per step grows as the hopper speeds up, so the best rate lies near the
 # episode's end): the low level ignored its sub-goal (loss 1.00x with it shuffled) and the
-# high level copied its last one. Labels the state 10 steps ahead (fixed_horizon, the paper's
-# ablation selector) make both levels use their inputs (low level 1.66x with the sub-goal
-# shuffled, high level 7.94x with the state shuffled on label-change steps; seed 0, 3k
-# steps). `hdt-reward-rate` keeps the paper's labels on this entry.
-hdt/hopper/medium-v0: &hdt_locomotion
+# high level copied its last one. Labels a fixed number of steps ahead (fixed_horizon, the
+# paper's ablation selector) make both levels use their inputs. `hdt-reward-rate` keeps the
+# paper's labels on Hopper's entry of before.
+hdt/halfcheetah/medium-v0: &hdt_locomotion
   # A 3k-step budget: the maze entries' small model, a gentler learning rate; evaluation
   # returns are flat from 1k steps on (Hopper, every algorithm, seed 0).
   embed_dim: 64
@@ -128,6 +127,8 @@ hdt/hopper/medium-v0: &hdt_locomotion
   batch_size: 32
   learning_rate: 3.0e-4
   warmup_steps: 200
+  # Labels 10 steps ahead: on Hopper the low level's loss rises 1.66x with the sub-goal
+  # shuffled, the high level's 7.94x with the state shuffled on label-change steps.
   subgoal_method: fixed_horizon
   subgoal_options: {horizon: 10}
   total_steps: 3000
@@ -139,8 +140,20 @@ hdt/hopper/medium-v0: &hdt_locomotion
   # cost HDT 1103.7 against 1290.3 (the seed-0 final model, the same 20 start states;
   # `python -m benchmarks.bench_eval`, zoo/results/locomotion/README.md).
   eval_context_keep: null
-# The Hopper entry's values, not tuned on these tasks.
-hdt/halfcheetah/medium-v0: *hdt_locomotion
+# Hopper: the best trial of an Optuna study there (zoo/results/tuning/hopper/, trial 3; 3 seeds,
+# 3k steps, 20 episodes: best 1786.7 +- 169.0, final 1514.5 +- 83.6, against 1320.9 +- 113.2
+# and 1157.4 +- 97.8 for the values above). Both changes are needed: labels 5 steps ahead on
+# the model above 1316.6 +- 30.0 (`hdt-h5`), this model labelling 10 ahead 1385.3 +- 83.9
+# (`hdt-trial3-h10`); DT with this model 1310.5 +- 12.6 (`dt-trial3-model`).
+hdt/hopper/medium-v0:
+  <<: *hdt_locomotion
+  n_layers: 1
+  context_length: 10
+  batch_size: 64
+  learning_rate: 2.5418685022113297e-4
+  dropout: 0.14464640302317863
+  subgoal_options: {horizon: 5}
+# The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *hdt_locomotion
   # Every algorithm's return still climbs at 3k steps on Walker2d (3 seeds each, to about the

@@ -190,11 +190,35 @@ hdt-reward-rate:
   why: the paper's reward-rate labels on an entry that labels otherwise (locomotion)
   results: zoo/results/locomotion
   overrides: {subgoal_method: reward_rate, subgoal_options: {}}
+  # Hopper's entry before its study (measured against it).
+  datasets: &hopper_entry_1218
+    hdt/hopper/medium-v0: {n_layers: 2, context_length: 20, batch_size: 32,
+                           learning_rate: 3.0e-4, dropout: 0.1, subgoal_options: {horizon: 10}}
 hdt-rtg:
   base: hdt
   why: "Table 2: HDT with desired returns"
   results: zoo/results/locomotion/hopper
   overrides: {use_returns: true}
+# The Hopper Optuna study's leads (zoo/results/tuning/hopper/): its two best trials label 5
+# steps ahead; trial 3 also has a 1-layer model, a 10-step context and batches of 64.
+hdt-h5:
+  base: hdt
+  why: labels 5 steps ahead, not 10 (the locomotion entry's)
+  results: zoo/results/tuning/hopper
+  overrides: {subgoal_options.horizon: 5}
+  datasets: *hopper_entry_1218
+hdt-trial3:
+  base: hdt
+  why: the Hopper study's best trial (trial 3), Hopper's entry since, on any entry
+  results: zoo/results/tuning/hopper
+  overrides: {subgoal_options.horizon: 5, n_layers: 1, context_length: 10, batch_size: 64,
+              learning_rate: 2.5418685022113297e-4, dropout: 0.14464640302317863}
+hdt-trial3-h10:
+  base: hdt
+  why: the Hopper study's trial 3 labelling 10 steps ahead (its model alone)
+  results: zoo/results/tuning/hopper
+  overrides: {subgoal_options.horizon: 10, n_layers: 1, context_length: 10, batch_size: 64,
+              learning_rate: 2.5418685022113297e-4, dropout: 0.14464640302317863}
 hdt-fixed:
   base: hdt
   why: the selector ablation, labels a fixed horizon ahead
@@ -209,6 +233,24 @@ dt:
   base: dt
   why: "the zoo's entry, desired return the dataset's best (Table 1's first column)"
   overrides: {target_return: max}
+dt-trial3-model:
+  base: dt
+  why: DT with the model of HDT's best Hopper trial (the hierarchy's control)
+  results: zoo/results/tuning/hopper
+  overrides: {n_layers: 1, context_length: 10, batch_size: 64,
+              learning_rate: 2.5418685022113297e-4, dropout: 0.14464640302317863}
+  # DT's Hopper entry before its study (measured against it); ema_decay and target_return
+  # at their defaults, which its records (tuning/hopper/runs/) do not name.
+  datasets:
+    hdt/hopper/medium-v0: {warmup_steps: 200, embed_dim: 64, ema_decay: 0.0,
+                           target_return: max}
+dt-trial6:
+  base: dt
+  why: the Hopper study's best trial (trial 6), Hopper's entry since, on any entry
+  results: zoo/results/tuning/hopper
+  overrides: {learning_rate: 1.1108403632850382e-3, warmup_steps: 500, embed_dim: 32,
+              n_layers: 1, context_length: 10, dropout: 0.09745915757143722, batch_size: 128,
+              ema_decay: 0.99, target_return: 3500}
 dt-half:
   base: dt
   why: "Table 1: half of the dataset's best return as desired return"
@@ -228,3 +270,9 @@ dt-noreturn:
 bc:
   base: bc
   why: the zoo's entry for the dataset (zoo/configs/bc.yml)
+bc-trial6:
+  base: bc
+  why: the Hopper study's best trial (trial 6), Hopper's entry since, on any entry
+  results: zoo/results/tuning/hopper
+  overrides: {learning_rate: 1.505145935574016e-3, hidden_size: 128,
+              dropout: 0.03802514656971636, batch_size: 256, ema_decay: 0.99}
