@@ -122,6 +122,27 @@ class HDTConfig(SequenceConfig):
                              f"of {HIGH_LEVEL_STEPS}, got {self.high_level_steps!r}")
         super().__post_init__()
 
+    @classmethod
+    def paper(cls, **overrides: Any) -> HDTConfig:
+        """The paper's HDT, every value written out so that it stays the paper's whatever the
+        defaults become: batches of 64, learning rate 1e-4 and 20-token sequences (the HDT
+        paper, section 5), the original DT's model and schedule for the rest, the paper's
+        reward-rate sub-goals, absolute and whole, and every later option off. Use it as
+        ``HDTAgent(dataset, **dataclasses.asdict(HDTConfig.paper()))``.
+
+        :param overrides: fields to change, e.g. ``warmup_steps`` for a short budget.
+        """
+        paper = dict(batch_size=64, learning_rate=1e-4, context_length=20,
+                     weight_decay=1e-4, warmup_steps=10_000, decay_steps=None, grad_clip=0.25,
+                     sampling="length", max_timestep=None, ema_decay=0.0, embed_dim=128,
+                     n_layers=3, n_heads=1, dropout=0.1, past_actions="keep",
+                     action_dropout=0.0, timestep_mode="episode", use_returns=False,
+                     target_return="max", rtg_scale=None, subgoal_method="reward_rate",
+                     subgoal_options={}, high_level_steps="all", relative_subgoal=False,
+                     subgoal_dims=None, rest_dims=None, goal_dims=None, goal=None,
+                     snap_to_goal=False, past_subgoals="keep")
+        return cls(**{**paper, **overrides})
+
 
 def check_dims(config: HDTConfig, obs_dim: int) -> None:
     """Refuse state dimensions in ``config`` beyond an ``obs_dim``-wide flat observation."""

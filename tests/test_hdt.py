@@ -15,7 +15,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from hdt_agent import AgentFileError, HDTAgent, TrajectoryDataset
+from hdt_agent import AgentFileError, HDTAgent, HDTConfig, TrajectoryDataset
 from hdt_agent.diagnostics import OracleSubgoalPolicy
 
 # Small and fast: the learning test must finish in well under a minute on 2 cores.
@@ -514,3 +514,27 @@ def test_rest_dims_ask_the_low_level_to_arrive_at_the_proposal_at_rest(umaze_dat
     assert np.abs(agent.predict(obs)[0] - action).max() > 1e-4
     with pytest.raises(ValueError, match="rest_dims"):
         HDTAgent(umaze_dataset, **dict(options, subgoal_dims=[0, 1]))
+
+
+def test_the_papers_config_is_one_call_and_todays_defaults(umaze_dataset):
+    """``HDTConfig.paper()`` writes every value out: the HDT paper's batch size, learning rate
+    and sequence length, DT's model and schedule, the paper's sub-goals and every later option
+    off, equal to the defaults of this release (so a change of defaults leaves it the paper's).
+    Before the defaults change: a zoo run's identity names only what the config files say, so
+    it must first name every field, or a rerun would take a run of the old defaults as its own."""
+    paper = HDTConfig.paper()
+    assert paper == HDTConfig()
+    assert (paper.batch_size, paper.learning_rate, paper.context_length) == (64, 1e-4, 20)
+    assert (paper.embed_dim, paper.n_layers, paper.n_heads, paper.warmup_steps) == (
+        128, 3, 1, 10_000)
+    assert (paper.subgoal_method, paper.relative_subgoal, paper.past_actions,
+            paper.timestep_mode, paper.goal_dims) == ("reward_rate", False, "keep", "episode",
+                                                      None)
+    short = HDTConfig.paper(warmup_steps=5)
+    assert short.warmup_steps == 5 and dataclasses.replace(short, warmup_steps=10_000) == paper
+    agent = HDTAgent(umaze_dataset, seed=0, **dataclasses.asdict(short))
+    assert agent.config == short
+    agent.learn(2)
+    assert agent.num_timesteps == 2
+    with pytest.raises(TypeError):
+        HDTConfig.paper(subgoal_horizon=5)

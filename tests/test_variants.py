@@ -10,6 +10,7 @@ from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_identity
 from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
 from hdt_agent.zoo.variants import VARIANTS_FILE, load_variants
 
+from hdt_agent import HDTConfig
 from hdt_agent.config import make_config
 
 DATASET = "test/pointmaze/umaze-v0"
@@ -56,6 +57,7 @@ def _write(tmp_path, entries):
     ({"base": "hdt", "why": "x", "datasets": [1]},
      r"entry 'bad': datasets must map dataset ids to hyper-parameters"),
     ("hdt", r"entry 'bad' must be a mapping"),
+    ({"base": "hdt", "why": "x", "entry": "no"}, r"entry 'bad': entry must be true or false"),
 ])
 def test_a_bad_entry_is_a_clear_error_naming_it(tmp_path, entry, message):
     path = _write(tmp_path, {"fine": {"base": "dt", "why": "ok"}, "bad": entry})
@@ -77,6 +79,26 @@ def test_a_dataset_pin_goes_over_the_entry_and_under_the_overrides(tmp_path):
     umaze = load_hyperparameters("hdt", "hdt/pointmaze/umaze-v0")
     assert variant.hyperparameters("hdt/pointmaze/umaze-v0") == merge_hyperparameters(
         umaze, {"subgoal_options.max_steps": 25})
+
+
+def test_a_variant_off_the_entry_is_the_agents_defaults_with_its_overrides(
+        tmp_path, umaze_dataset, monkeypatch):
+    """``entry: false`` gives what ``HDTAgent(dataset, **overrides)`` builds, every field named
+    (so a run's identity says what it ran with), on any dataset; the budget stays the entry's."""
+    path = _write(tmp_path, {"bare": {"base": "hdt", "why": "x", "entry": False,
+                                      "overrides": {"embed_dim": 32,
+                                                    "subgoal_options.horizon": 5}}})
+    variant = load_variants(path)["bare"]
+    expected = HDTConfig(embed_dim=32, subgoal_options={"horizon": 5})
+    for dataset_id in ("hdt/pointmaze/medium-v0", "hdt/hopper/medium-v0"):
+        table = variant.hyperparameters(dataset_id)
+        assert set(table) == set(HDTConfig.__dataclass_fields__)
+        assert HDTConfig(**table) == expected
+    assert HDTConfig(**ALGOS["hdt"].hyperparameters("hdt/pointmaze/medium-v0")) != expected
+    monkeypatch.setitem(ALGOS, "bare", variant)
+    identity = run_identity(RunSpec("bare", DATASET))
+    assert identity["total_steps"] == run_identity(RunSpec("hdt", DATASET))["total_steps"]
+    assert HDTConfig(**identity["hyperparameters"]) == expected
 
 
 def test_the_file_is_the_one_place_variants_are_defined():

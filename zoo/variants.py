@@ -28,7 +28,7 @@ __all__ = ["BASES", "VARIANTS_FILE", "Variant", "load_variants", "agent_options"
 BASES: dict[str, tuple[type[OfflineAgent], str]] = {
     "hdt": (HDTAgent, "hdt"), "dt": (DTAgent, "dt"), "bc": (BCAgent, "bc")}
 VARIANTS_FILE = Path(__file__).parent / "configs" / "variants.yml"
-_ENTRY_KEYS = {"base", "overrides", "datasets", "why", "results"}
+_ENTRY_KEYS = {"base", "overrides", "datasets", "why", "results", "entry"}
 _REQUIRED_KEYS = {"base", "why"}
 
 
@@ -43,6 +43,8 @@ class Variant:
     :param results: the results folder that measured it (``None`` for a base).
     :param datasets: per dataset id, hyper-parameters put over its entry before
         ``overrides``: the entry as it was when the variant was measured.
+    :param entry: start from the config file's entry for the dataset (``False``: from the
+        agent's own defaults, what ``Agent(dataset)`` gets; the budget stays the entry's).
     """
 
     agent_class: type[OfflineAgent]
@@ -51,12 +53,16 @@ class Variant:
     why: str = ""
     results: str | None = None
     datasets: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    entry: bool = True
 
     def hyperparameters(self, dataset_id: str) -> dict[str, Any]:
-        """The variant's hyper-parameters on ``dataset_id``: the config file's entry, then
-        what ``datasets`` pins for it, then ``overrides`` (no budget keys)."""
-        return merge_hyperparameters(load_hyperparameters(self.config_name, dataset_id),
-                                     self.datasets.get(dataset_id, {}), self.overrides)
+        """The variant's hyper-parameters on ``dataset_id``: the config file's entry (or,
+        with ``entry=False``, every field of the agent's default config, named so that a run's
+        identity says what it ran with), then what ``datasets`` pins for it, then
+        ``overrides`` (no budget keys)."""
+        start = (load_hyperparameters(self.config_name, dataset_id) if self.entry
+                 else dataclasses.asdict(self.agent_class.config_class()))
+        return merge_hyperparameters(start, self.datasets.get(dataset_id, {}), self.overrides)
 
 
 @functools.cache
@@ -100,8 +106,10 @@ def _variant(name: str, entry: Any, source: Path) -> Variant:
         raise ValueError(f"{where}: datasets must map dataset ids to hyper-parameters, not "
                          f"{datasets!r}")
     pinned = {str(ds): checked(table, f"datasets[{ds!r}]") for ds, table in datasets.items()}
+    if not isinstance(entry.get("entry", True), bool):
+        raise ValueError(f"{where}: entry must be true or false, not {entry['entry']!r}")
     return Variant(agent_class, config_name, overrides, str(entry["why"]),
-                   entry.get("results"), pinned)
+                   entry.get("results"), pinned, entry.get("entry", True))
 
 
 def load_variants(path: str | Path = VARIANTS_FILE) -> dict[str, Variant]:

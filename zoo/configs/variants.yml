@@ -5,6 +5,8 @@
 #              option: `subgoal_options.fallback: 25` keeps the other subgoal_options);
 #   why:       one line;
 #   results:   the folder whose table measured it (none for the three bases).
+#   entry:     false to start from the agent's own defaults, not the dataset's entry (the
+#              budget stays the entry's): what `HDTAgent(dataset)` gives.
 # Read with yaml.safe_load by hdt_agent.zoo.variants, which checks every key and option.
 #   datasets:  per dataset id, what its entry said when the variant was measured, put over
 #              today's entry before the overrides (the Medium and Large entry before the goal-conditioned
@@ -276,3 +278,23 @@ bc-trial6:
   results: zoo/results/tuning/hopper
   overrides: {learning_rate: 1.505145935574016e-3, hidden_size: 128,
               dropout: 0.03802514656971636, batch_size: 256, ema_decay: 0.99}
+
+# Toward defaults that work without a config (issue 31): one task family's recipe on the
+# agent's own defaults, tried on the others (zoo/results/defaults/).
+hdt-loco-recipe:
+  base: hdt
+  why: the locomotion entry's values on the agent's defaults, on any task
+  results: zoo/results/defaults
+  entry: false
+  overrides: {embed_dim: 64, n_layers: 2, batch_size: 32, learning_rate: 3.0e-4,
+              warmup_steps: 200, subgoal_method: fixed_horizon, subgoal_options: {horizon: 10}}
+hdt-maze-recipe:
+  base: hdt
+  why: UMaze's entry without its state layout (rest_dims) on the agent's defaults, on any task
+  results: zoo/results/defaults
+  entry: false
+  overrides: {embed_dim: 64, n_layers: 2, batch_size: 64, learning_rate: 1.0535240415908067e-3,
+              warmup_steps: 200, dropout: 0.0631031262012126, context_length: 5,
+              ema_decay: 0.99, subgoal_method: reward_rate_hindsight,
+              high_level_steps: rewarded, subgoal_options: {fallback: 25},
+              past_actions: remove, relative_subgoal: true, timestep_mode: window}
