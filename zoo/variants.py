@@ -106,10 +106,11 @@ def _variant(name: str, entry: Any, source: Path) -> Variant:
         raise ValueError(f"{where}: datasets must map dataset ids to hyper-parameters, not "
                          f"{datasets!r}")
     pinned = {str(ds): checked(table, f"datasets[{ds!r}]") for ds, table in datasets.items()}
-    if not isinstance(entry.get("entry", True), bool):
-        raise ValueError(f"{where}: entry must be true or false, not {entry['entry']!r}")
+    from_entry = entry.get("entry", True)
+    if not isinstance(from_entry, bool):
+        raise ValueError(f"{where}: entry must be true or false, not {from_entry!r}")
     return Variant(agent_class, config_name, overrides, str(entry["why"]),
-                   entry.get("results"), pinned, entry.get("entry", True))
+                   entry.get("results"), pinned, from_entry)
 
 
 def load_variants(path: str | Path = VARIANTS_FILE) -> dict[str, Variant]:

@@ -68,8 +68,9 @@ hdt/halfcheetah/medium-v0: &dt_locomotion
 # Hopper: the best trial of an Optuna study there (zoo/results/tuning/hopper/, trial 6; 3 seeds,
 # 3k steps, 20 episodes: best 1350.5 +- 3.4 against 1299.1 +- 40.3 for the values above),
 # asking for 3500, far above the data's best 1876 (the study searched max, half, 1500, 2500
-# and 3500). Not measured on the other tasks, where HDT's study values fell behind their
-# entry (tuning/hopper/): Hopper's alone.
+# and 3500). The zoo's `dt` asks for the data's best instead (Table 1's first column; 1349.3
+# +- 1.8 with these values), and Table 1's variants set their own. Not measured on the other
+# tasks, where HDT's study values fell behind their entry (tuning/hopper/): Hopper's alone.
 hdt/hopper/medium-v0:
   <<: *dt_locomotion
   learning_rate: 1.1108403632850382e-3
