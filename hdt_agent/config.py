@@ -145,6 +145,11 @@ class DataStats:
     target_return: float | None = None  # return-conditioned agents: the first return-to-go
     rtg_scale: float | None = None  # return-conditioned agents: returns-to-go are divided by it
     goal: tuple[float, ...] | None = None  # goal-conditioned agents: the goal they act toward
+    # HDT: the shares of steps whose reward is not the data's most common one and whose
+    # reward is positive, from which "auto" sub-goal labels are chosen
+    # (hdt_agent.subgoals.auto_labels)
+    varied_reward_share: float | None = None
+    positive_reward_share: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,10 +6,15 @@ level (predict the action from sub-goals and states so far), each with its own A
 time the high level predicts a sub-goal every step from its own past predictions, and the low
 level acts on them; no reward or target return is needed.
 
-The defaults are the paper's. On sparse data such as D4RL's maze2d that HDT learns nothing
+The paper's HDT (:meth:`HDTConfig.paper`) learns nothing on sparse data such as D4RL's maze2d
 (issue 13, measured with :mod:`hdt_agent.diagnostics`): the labels of reward-free episodes are
 "the next state", and the low level copies its past actions instead of following sub-goals.
-The options that make the hierarchy work there, each measured in ``zoo/results/hierarchy/``:
+The defaults are instead the values that work across the zoo's tasks at budgets of a few
+thousand steps (``zoo/results/defaults/``): a small model with a short warm-up and a weight
+average, a 5-step context without past actions, sub-goals as offsets, window timesteps, and
+sub-goal labels chosen from the data's rewards (``subgoal_method="auto"``, see
+:func:`~hdt_agent.subgoals.auto_labels`). The options, each measured in
+``zoo/results/hierarchy/``:
 
 - ``subgoal_method="reward_rate_hindsight"``: the paper's label where reward lies ahead, a
   state the episode really reached elsewhere (``subgoal_options={"fallback": 25}``: the state
@@ -44,6 +49,7 @@ the goal itself the proposal wherever it is nearer than the high level's, as the
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from typing import Any
 
 import numpy as np
@@ -55,25 +61,43 @@ from hdt_agent.models import TokenSequenceModel
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import PAST_ACTIONS, LevelBatch, SequenceAgent, SequenceConfig
 from hdt_agent.spaces import action_bounds
+from hdt_agent.subgoals import SELECTORS, auto_labels, varied_reward_share
 
 __all__ = ["HDTConfig", "HDTAgent", "rewarded_goal"]
 
 
-HIGH_LEVEL_STEPS = ("all", "rewarded")
+HIGH_LEVEL_STEPS = ("all", "rewarded", "auto")
 
 
 @dataclasses.dataclass
 class HDTConfig(SequenceConfig):
-    """HDT's hyper-parameters; defaults are the original DT's and the HDT authors'."""
+    """HDT's hyper-parameters. The defaults work across the zoo's tasks at budgets of a few
+    thousand gradient steps (``zoo/results/defaults/``); :meth:`paper` gives the paper's."""
 
-    subgoal_method: str = "reward_rate"  # selector name, see hdt_agent.subgoals.SELECTORS
+    # The maze entries' model and schedule (zoo/configs/hdt.yml): a 10k-step warm-up at 1e-4
+    # would never end in a short run.
+    batch_size: int = 64
+    context_length: int = 5
+    learning_rate: float = 1e-3
+    warmup_steps: int = 200
+    ema_decay: float = 0.99
+    embed_dim: int = 64
+    n_layers: int = 2
+    # Past action tokens let the low level copy them instead of following its sub-goal.
+    past_actions: str = "remove"
+    # Steps since the context's start: evaluation episodes may outlast every training episode.
+    timestep_mode: str = "window"
+    # A selector name (see hdt_agent.subgoals.SELECTORS), or "auto": chosen from the data's
+    # rewards (hdt_agent.subgoals.auto_labels), with subgoal_options updating its options.
+    subgoal_method: str = "auto"
     subgoal_options: dict[str, Any] = dataclasses.field(default_factory=dict)  # e.g. hold=False
     # "rewarded": the high level learns only from steps with reward still to come, the low
-    # level from every step (with "reward_rate_hindsight" labels: reach any labelled state).
-    high_level_steps: str = "all"
+    # level from every step (with "reward_rate_hindsight" labels: reach any labelled state);
+    # "auto": "rewarded" on sparse rewards, "all" on dense ones.
+    high_level_steps: str = "auto"
     # The low level sees the sub-goal as its offset from the current state (g - s): reaching
     # a state then looks the same wherever it is, e.g. braking onto a sub-goal from any side.
-    relative_subgoal: bool = False
+    relative_subgoal: bool = True
     # The state dimensions a sub-goal holds (None: all), e.g. [0, 1] for PointMaze's position:
     # the velocity a planner happened to pass a state with is no part of where to go.
     subgoal_dims: list[int] | None = None
@@ -222,14 +246,53 @@ class HDTAgent(SequenceAgent):
                                             **action_bounds(self.action_space)),
         }
 
+    @property
+    def subgoal_rule(self) -> tuple[str, dict[str, Any], str]:
+        """How this agent labels its training data: ``(subgoal_method, subgoal_options,
+        high_level_steps)``, the config's, with ``"auto"`` chosen from the training data's
+        rewards (:func:`~hdt_agent.subgoals.auto_labels` of ``data_stats``' reward shares).
+
+        :raises ValueError: for ``subgoal_options`` the chosen method does not take.
+        """
+        method, options = self.config.subgoal_method, dict(self.config.subgoal_options)
+        steps = self.config.high_level_steps
+        if "auto" not in (method, steps):
+            return method, options, steps
+        share = self.data_stats.varied_reward_share
+        positive = self.data_stats.positive_reward_share
+        if share is None or positive is None:  # only a hand-made file says "auto" without
+            raise ValueError("'auto' sub-goal labels need the data's reward shares "
+                             "(data_stats.varied_reward_share, positive_reward_share)")
+        auto_method, auto_options, auto_steps = auto_labels(share, positive)
+        if method == "auto":
+            accepted = inspect.signature(SELECTORS[auto_method]).parameters
+            unknown = sorted(set(options) - set(accepted))
+            if unknown:
+                raise ValueError(
+                    f"subgoal_options {unknown} do not apply to {auto_method!r}, the 'auto' "
+                    f"labels of this data ({share:.0%} of its steps earn a varied reward); "
+                    f"name a subgoal_method to use them")
+            method, options = auto_method, {**auto_options, **options}
+        return method, options, auto_steps if steps == "auto" else steps
+
     def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray:
-        return data.subgoal_indices(self.config.subgoal_method, **self.config.subgoal_options)
+        method, options, steps = self.subgoal_rule
+        if self.verbose >= 1 and "auto" in (self.config.subgoal_method,
+                                            self.config.high_level_steps):
+            stats = self.data_stats
+            print(f"Sub-goal labels: {method} {options}, the high level learning from {steps} "
+                  f"steps (auto: {stats.varied_reward_share:.1%} of the steps earn another "
+                  f"reward than most, {stats.positive_reward_share:.1%} a positive one)")
+        return data.subgoal_indices(method, **options)
 
     def _goal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
         return None if self.config.goal_dims is None else data.subgoal_indices("final")
 
     def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> DataStats:
-        stats = super()._data_stats(data, config, env)
+        stats = dataclasses.replace(
+            super()._data_stats(data, config, env),
+            varied_reward_share=varied_reward_share(data.rewards),
+            positive_reward_share=float(np.mean(np.asarray(data.rewards) > 0)))
         check_dims(config, data.obs_dim)
         if config.goal_dims is None:
             return stats
@@ -244,7 +307,7 @@ class HDTAgent(SequenceAgent):
     def _level_batches(self, batch: Batch, training: bool = True) -> dict[str, LevelBatch]:
         timesteps = self._model_timesteps(batch.timesteps, batch.mask)
         high_mask = batch.mask
-        if self.config.high_level_steps == "rewarded":
+        if self.subgoal_rule[2] == "rewarded":
             high_mask = batch.mask & (batch.returns_to_go[..., 0] > 0)
         subgoals = self._subgoal_part(batch.subgoals)
         high_inputs = {"state": batch.states, "subgoal": subgoals}

@@ -217,6 +217,11 @@ def _data_stats(path: str | Path, stats: Any) -> DataStats:
                                             and np.isfinite(value)):
             continue
         raise _metadata_error(path, f"data_stats.{key}", "a finite number", value)
+    for key in ("varied_reward_share", "positive_reward_share"):
+        share = stats.get(key)
+        if share is not None and not (isinstance(share, (int, float))
+                                      and not isinstance(share, bool) and 0 <= share <= 1):
+            raise _metadata_error(path, f"data_stats.{key}", "a number in [0, 1]", share)
     goal = stats.get("goal")
     if goal is not None:
         if not isinstance(goal, list) or not goal or not all(

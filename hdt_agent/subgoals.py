@@ -32,6 +32,10 @@ __all__ = [
     "reward_rate_hindsight",
     "fixed_horizon",
     "final_state",
+    "SPARSE_SHARE",
+    "AUTO_LABELS",
+    "varied_reward_share",
+    "auto_labels",
 ]
 
 
@@ -228,3 +232,47 @@ def label_subgoals(
             f"indices with labels[i] in (i, {T}]"
         )
     return labels
+
+
+# "auto" labels (HDTConfig's default) read the data's rewards: sparse rewards, where most steps
+# earn the same (a maze's 0 away from the goal) and some earn more, get the maze recipe's
+# labels; dense ones (a locomotion task's, a kitchen's count of tasks done) and data without a
+# positive reward (demonstrations without rewards, penalties until the goal) labels a fixed
+# number of steps ahead. Measured in zoo/results/defaults/: the paper's reward-rate labels on
+# dense rewards lie near the episode's end, where the reward per step is highest (Hopper: 183
+# steps ahead on average, and the low level ignores them), and fixed-horizon labels on a maze
+# point nowhere.
+SPARSE_SHARE = 0.5  # below this share of varied steps, the rewards are sparse
+AUTO_LABELS: dict[str, tuple[str, dict[str, int], str]] = {
+    # (subgoal_method, subgoal_options, high_level_steps)
+    "sparse": ("reward_rate_hindsight", {"fallback": 25}, "rewarded"),
+    "dense": ("fixed_horizon", {"horizon": 10}, "all"),
+}
+
+
+def varied_reward_share(rewards: np.ndarray) -> float:
+    """The share of steps whose reward is not the data's most common reward: near 0 for sparse
+    rewards (a goal's 1 among 0s, or 0 among -1s), near 1 for dense ones.
+
+    >>> varied_reward_share(np.array([0.0, 0.0, 0.0, 1.0]))
+    0.25
+    """
+    rewards = np.asarray(rewards, dtype=np.float64).ravel()
+    if not len(rewards):
+        raise ValueError("no rewards to read")
+    _, counts = np.unique(rewards, return_counts=True)
+    return float(1.0 - counts.max() / len(rewards))
+
+
+def auto_labels(varied_share: float, positive_share: float) -> tuple[str, dict[str, int], str]:
+    """``(subgoal_method, subgoal_options, high_level_steps)`` (see :data:`AUTO_LABELS`) for
+    data whose :func:`varied_reward_share` is ``varied_share`` and whose share of steps with a
+    positive reward is ``positive_share``: sparse labels below :data:`SPARSE_SHARE` where some
+    step earns a positive reward, dense ones otherwise.
+
+    >>> auto_labels(0.08, 0.08)[0], auto_labels(1.0, 1.0)[0], auto_labels(0.0, 0.0)[0]
+    ('reward_rate_hindsight', 'fixed_horizon', 'fixed_horizon')
+    """
+    sparse = varied_share < SPARSE_SHARE and positive_share > 0
+    method, options, steps = AUTO_LABELS["sparse" if sparse else "dense"]
+    return method, dict(options), steps

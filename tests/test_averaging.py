@@ -10,8 +10,9 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from hdt_agent import HDTAgent
 from hdt_agent.averaging import average_rate
 
+# ema_decay 0: the plain agent (HDT's default averages over ~100 steps).
 TINY = dict(batch_size=16, context_length=5, embed_dim=32, n_layers=1, dropout=0.1,
-            learning_rate=1e-3, warmup_steps=5)
+            learning_rate=1e-3, warmup_steps=5, ema_decay=0.0)
 N = 8
 
 
@@ -55,7 +56,7 @@ def test_average_follows_the_recurrence_and_training_is_unchanged(random_dataset
     initial = {name: {k: v.double().clone() for k, v in net.state_dict().items()}
                for name, net in plain.networks.items()}
     plain.learn(N)
-    averaged = HDTAgent(random_dataset(), seed=0, ema_decay=0.9, **TINY)
+    averaged = HDTAgent(random_dataset(), seed=0, **{**TINY, "ema_decay": 0.9})
     record = RecordWeights()
     averaged.learn(N, callback=record)
 
@@ -108,4 +109,4 @@ def test_a_file_without_averages_has_none_and_bad_decays_are_refused(tmp_path, r
                                                                           "low_level"}
     for bad in (1.0, -0.1):
         with pytest.raises(ValueError, match="ema_decay must be in"):
-            HDTAgent(random_dataset(), ema_decay=bad, **TINY)
+            HDTAgent(random_dataset(), **{**TINY, "ema_decay": bad})

@@ -9,17 +9,23 @@ import sys
 
 import pytest
 from hdt_agent.zoo.__main__ import main as zoo_main
+from hdt_agent.zoo.agents import BCConfig, DTConfig
 from hdt_agent.zoo.benchmark import (
     ALGOS,
     RunIdentityError,
     RunSpec,
+    collect_results,
     evaluate_run,
+    finished_result,
     read_evaluations,
     relabel_run,
     run_dir,
     summarize,
     train_run,
+    unnamed_defaults,
 )
+
+from hdt_agent import HDTAgent, HDTConfig
 
 DATASET = "test/pointmaze/umaze-v0"
 TINY = dict(eval_episodes=2, n_envs=2)
@@ -236,6 +242,60 @@ def test_a_folder_from_before_identities_is_judged_by_its_config(umaze_dataset, 
     with pytest.raises(RunIdentityError, match="eval_episodes: 2 there, 3 asked"):
         train_run(RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, eval_episodes=3,
                           n_envs=2), root=tmp_path, progress_bar=False)
+
+
+def test_a_changed_library_default_is_another_run(umaze_dataset, tmp_path, monkeypatch):
+    """A run's identity names every config field, the ones no config file sets too, so a
+    release that changes a default never hands back (or resumes) a run made under the old."""
+    spec = RunSpec("hdt", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY)
+    result = train_run(spec, root=tmp_path, progress_bar=False)
+    recorded = json.loads((run_dir(tmp_path, "hdt", DATASET, 0) / "config.json").read_text())
+    assert {f.name for f in dataclasses.fields(HDTConfig)} <= set(recorded["hyperparameters"])
+
+    @dataclasses.dataclass
+    class NewDefaults(HDTConfig):  # a default no config file names
+        past_subgoals: str = "remove"
+
+    class NewHDT(HDTAgent):
+        config_class = NewDefaults
+
+    hdt = ALGOS["hdt"]
+    monkeypatch.setitem(ALGOS, "hdt", dataclasses.replace(hdt, agent_class=NewHDT))
+    assert finished_result(spec, tmp_path) is None
+    with pytest.raises(RunIdentityError, match="past_subgoals: 'keep' there, 'remove' asked"):
+        train_run(spec, root=tmp_path, progress_bar=False)
+    monkeypatch.setitem(ALGOS, "hdt", hdt)
+    assert finished_result(spec, tmp_path) == result
+
+
+def test_a_record_that_names_only_its_config_files_ran_at_the_days_defaults(umaze_dataset,
+                                                                           tmp_path):
+    """Records made before identities named every field keep their identity: the fields they
+    leave out are read at the defaults of their day (configs/unnamed_defaults.yml)."""
+    spec = RunSpec("hdt", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY)
+    result = train_run(spec, root=tmp_path, progress_bar=False)
+    path = run_dir(tmp_path, "hdt", DATASET, 0) / "config.json"
+    config = json.loads(path.read_text())
+    named = ALGOS["hdt"].hyperparameters(DATASET)  # what the config files and overrides give
+    config["hyperparameters"] = {k: v for k, v in config["hyperparameters"].items()
+                                 if k in named}
+    assert len(config["hyperparameters"]) < len(dataclasses.fields(HDTConfig))
+    path.write_text(json.dumps(config))
+    assert finished_result(spec, tmp_path) == result
+    assert collect_results([tmp_path])[0]["identity"] == result["identity"]
+    # A field it leaves out that ran at another value than today's is a difference.
+    config["hyperparameters"].pop("embed_dim")  # ran at 16 (the test's override), read as 128
+    path.write_text(json.dumps(config))
+    with pytest.raises(RunIdentityError, match="embed_dim: 128 there, 16 asked"):
+        train_run(spec, root=tmp_path, progress_bar=False)
+
+
+def test_the_unnamed_defaults_are_the_papers_and_cover_every_field():
+    history = unnamed_defaults()
+    assert history["hdt"] == dataclasses.asdict(HDTConfig.paper())
+    for name, config_class in (("dt", DTConfig), ("bc", BCConfig)):
+        assert set(history[name]) == {f.name for f in dataclasses.fields(config_class)}
+        config_class(**history[name])  # valid values
 
 
 def test_a_grid_worker_does_not_count_a_run_of_another_identity_as_done(umaze_dataset,

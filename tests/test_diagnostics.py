@@ -14,8 +14,10 @@ from hdt_agent.diagnostics import (
     timestep_coverage,
 )
 
+# The trained weights act (no average), sub-goals absolute, and past actions as each test says.
 TINY = dict(batch_size=64, context_length=4, embed_dim=32, n_layers=1, dropout=0.0,
-            learning_rate=3e-3, warmup_steps=20, subgoal_method="final")
+            learning_rate=3e-3, warmup_steps=20, subgoal_method="final", ema_decay=0.0,
+            relative_subgoal=False)
 
 
 def dataset(actions_of, n_episodes=60, length=12, seed=0):
@@ -58,7 +60,7 @@ def test_reliance_shows_a_low_level_that_follows_its_subgoal():
 
 
 def test_reliance_reports_a_copycat():
-    agent = HDTAgent(dataset(random_walk), seed=0, **TINY)
+    agent = HDTAgent(dataset(random_walk), seed=0, past_actions="keep", **TINY)
     agent.learn(400)
     low = input_reliance(agent, n_windows=512)["low_level"]
     # The actions drift slowly and depend on nothing else: repeating the last one is almost

@@ -10,8 +10,9 @@ from hdt_agent.data import WindowSampler
 from hdt_agent.hdt import rewarded_goal
 from hdt_agent.metadata import _data_stats
 
+# ema_decay 0: the trained weights act, so the tests can compare them with what acting did.
 SMALL = dict(context_length=4, embed_dim=16, n_layers=1, dropout=0.0, warmup_steps=2,
-             past_actions="remove", timestep_mode="window")
+             past_actions="remove", timestep_mode="window", ema_decay=0.0)
 
 
 def sparse_data(seed=0, n=60, period=20):

@@ -12,6 +12,7 @@ python -m pytest tests/test_golden.py``.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -24,7 +25,7 @@ import torch
 from gymnasium import spaces
 from hdt_agent.zoo.agents import BCAgent, DTAgent
 
-from hdt_agent import HDTAgent, TrajectoryDataset
+from hdt_agent import HDTAgent, HDTConfig, TrajectoryDataset
 
 GOLDEN = Path(__file__).parent / "golden" / "agents.json"
 STEPS = 200
@@ -33,10 +34,12 @@ SMALL = dict(batch_size=16, context_length=8, embed_dim=32, n_layers=2, dropout=
 MAZE_OPTIONS = dict(subgoal_method="reward_rate_hindsight", high_level_steps="rewarded",
                     past_actions="remove", relative_subgoal=True, subgoal_dims=[0, 1],
                     timestep_mode="window")
+# HDT's numbers were recorded when its defaults were the paper's: its agents start from them.
+PAPER = dataclasses.asdict(HDTConfig.paper())
 AGENTS = {
-    "hdt": (HDTAgent, SMALL),
-    "hdt-maze": (HDTAgent, {**SMALL, **MAZE_OPTIONS}),
-    "hdt-rtg": (HDTAgent, {**SMALL, "use_returns": True}),
+    "hdt": (HDTAgent, {**PAPER, **SMALL}),
+    "hdt-maze": (HDTAgent, {**PAPER, **SMALL, **MAZE_OPTIONS}),
+    "hdt-rtg": (HDTAgent, {**PAPER, **SMALL, "use_returns": True}),
     "dt": (DTAgent, SMALL),
     "bc": (BCAgent, dict(batch_size=16, learning_rate=1e-3)),
 }

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
-from hdt_agent.zoo.benchmark import evaluate_agent, evaluation_env
+from hdt_agent.zoo.benchmark import evaluate_agent, evaluation_env, unnamed_defaults
 from hdt_agent.zoo.datasets.pointmaze import make_env
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -139,7 +139,9 @@ def test_bf16_autocast_acts_near_fp32_and_trains(trained, umaze_dataset, tmp_pat
 
     curves = {}
     for precision in ("fp32", "bf16"):  # the same seed: the same batches and initial weights
-        agent = HDTAgent(umaze_dataset, seed=0, precision=precision, **FAST)
+        # Past actions kept, as when the 15% fall below was measured: the loss falls faster.
+        agent = HDTAgent(umaze_dataset, seed=0, precision=precision, past_actions="keep",
+                         **FAST)
         curves[precision] = [agent._train_step(agent.sampler.sample(32))["low_level_loss"]
                              for _ in range(80)]
     early, late = (np.mean(curves["fp32"][s]) for s in (slice(0, 20), slice(60, 80)))
@@ -256,7 +258,7 @@ def test_context_past_max_timestep_says_what_to_do():
     data = TrajectoryDataset.from_arrays(
         rng.normal(size=(12, 3)), rng.uniform(-1, 1, (12, 2)), np.zeros(12),
         terminations=np.arange(12) % 4 == 3, action_space=spaces.Box(-1, 1, (2,)))
-    agent = HDTAgent(data, seed=0, max_timestep=5, **FAST)
+    agent = HDTAgent(data, seed=0, max_timestep=5, timestep_mode="episode", **FAST)
     obs = np.zeros(3)
     for _ in range(5):
         agent.predict(obs)
@@ -516,14 +518,19 @@ def test_rest_dims_ask_the_low_level_to_arrive_at_the_proposal_at_rest(umaze_dat
         HDTAgent(umaze_dataset, **dict(options, subgoal_dims=[0, 1]))
 
 
-def test_the_papers_config_is_one_call_and_todays_defaults(umaze_dataset):
+def test_the_papers_config_is_one_call_and_the_defaults_of_before(umaze_dataset):
     """``HDTConfig.paper()`` writes every value out: the HDT paper's batch size, learning rate
     and sequence length, DT's model and schedule, the paper's sub-goals and every later option
-    off, equal to the defaults of this release (so a change of defaults leaves it the paper's).
-    Before the defaults change: a zoo run's identity names only what the config files say, so
-    it must first name every field, or a rerun would take a run of the old defaults as its own."""
+    off, equal to the defaults up to 2026-12-20 (the zoo's record of them); today's defaults
+    differ from it in the fields zoo/results/defaults/ measures, and in no other."""
     paper = HDTConfig.paper()
-    assert paper == HDTConfig()
+    assert dataclasses.asdict(paper) == unnamed_defaults()["hdt"]
+    defaults = HDTConfig()
+    assert {f.name for f in dataclasses.fields(HDTConfig)
+            if getattr(defaults, f.name) != getattr(paper, f.name)} == {
+        "context_length", "learning_rate", "warmup_steps", "ema_decay", "embed_dim",
+        "n_layers", "past_actions", "timestep_mode", "subgoal_method", "high_level_steps",
+        "relative_subgoal"}
     assert (paper.batch_size, paper.learning_rate, paper.context_length) == (64, 1e-4, 20)
     assert (paper.embed_dim, paper.n_layers, paper.n_heads, paper.warmup_steps) == (
         128, 3, 1, 10_000)
@@ -538,3 +545,48 @@ def test_the_papers_config_is_one_call_and_todays_defaults(umaze_dataset):
     assert agent.num_timesteps == 2
     with pytest.raises(TypeError):
         HDTConfig.paper(subgoal_horizon=5)
+
+
+def test_auto_labels_follow_the_datas_rewards(umaze_dataset, random_dataset, tmp_path):
+    """By default the labels are chosen from the rewards: the maze's sparse goal reward gets
+    hindsight labels with the 25-step fallback and a high level trained where reward lies
+    ahead; random (dense) rewards labels 10 steps ahead, the high level on every step."""
+    data = TrajectoryDataset.from_any(umaze_dataset)
+    rewarded = np.asarray(data.rewards)
+    assert set(np.unique(rewarded)) == {0.0, 1.0}
+    sparse = HDTAgent(umaze_dataset, seed=0, **FAST)
+    assert sparse.data_stats.varied_reward_share == pytest.approx(rewarded.mean())
+    assert sparse.data_stats.positive_reward_share == pytest.approx(rewarded.mean())
+    assert sparse.subgoal_rule == ("reward_rate_hindsight", {"fallback": 25}, "rewarded")
+    np.testing.assert_array_equal(sparse._subgoal_labels(data),
+                                  data.subgoal_indices("reward_rate_hindsight", fallback=25))
+    dense = HDTAgent(random_dataset(), seed=0, **FAST)
+    assert dense.data_stats.varied_reward_share == pytest.approx(1 - 1 / 200)
+    assert dense.subgoal_rule == ("fixed_horizon", {"horizon": 10}, "all")
+    # Options update the chosen method's; a named method keeps the high level's "auto".
+    assert HDTAgent(umaze_dataset, subgoal_options={"fallback": 50}, **FAST).subgoal_rule[1] \
+        == {"fallback": 50}
+    assert HDTAgent(umaze_dataset, subgoal_method="reward_rate", **FAST).subgoal_rule == (
+        "reward_rate", {}, "rewarded")
+    with pytest.raises(ValueError, match=r"\['horizon'\] do not apply to 'reward_rate_hindsight'"):
+        HDTAgent(umaze_dataset, subgoal_options={"horizon": 5}, **FAST).learn(1)
+    # The choice is saved with the agent: a loaded one continues on the same labels.
+    sparse.save(tmp_path / "sparse.zip")
+    loaded = HDTAgent.load(tmp_path / "sparse.zip", dataset=umaze_dataset)
+    assert loaded.data_stats == sparse.data_stats and loaded.subgoal_rule == sparse.subgoal_rule
+
+
+def test_auto_labels_without_a_positive_reward_look_a_fixed_number_of_steps_ahead():
+    """Data where no step earns a positive reward (penalties until the goal, or no rewards at
+    all) gives sparse labels nothing to aim at: "auto" labels 10 steps ahead there."""
+    rng = np.random.default_rng(0)
+    done = np.arange(200) % 25 == 24
+    for rewards in (np.where(done, 0.0, -1.0), np.zeros(200)):
+        data = TrajectoryDataset.from_arrays(
+            rng.normal(size=(200, 3)), rng.uniform(-1, 1, (200, 2)), rewards,
+            terminations=done, action_space=spaces.Box(-1, 1, (2,)))
+        agent = HDTAgent(data, seed=0, **FAST)
+        assert agent.data_stats.varied_reward_share == pytest.approx(
+            8 / 200 if rewards.min() < 0 else 0.0)
+        assert agent.data_stats.positive_reward_share == 0.0
+        assert agent.subgoal_rule == ("fixed_horizon", {"horizon": 10}, "all")

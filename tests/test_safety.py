@@ -28,7 +28,7 @@ from hdt_agent.save_format import FORMAT_VERSION, write_agent_file
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = dict(batch_size=8, context_length=4, embed_dim=16, n_layers=1, dropout=0.0,
-            warmup_steps=5)
+            warmup_steps=5, ema_decay=0.0, past_actions="keep")
 
 
 def tiny_dataset(seed=0):

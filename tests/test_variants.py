@@ -1,6 +1,7 @@
 """configs/variants.yml: every variant builds its config, bad entries fail clearly, and the move
 from Python literals to YAML changed no configuration."""
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -101,13 +102,24 @@ def test_a_variant_off_the_entry_is_the_agents_defaults_with_its_overrides(
     assert HDTConfig(**identity["hyperparameters"]) == expected
 
 
+def test_the_defaults_tables_variants_are_the_defaults_and_the_paper_on_every_entry():
+    """`hdt-defaults` is ``HDTAgent(dataset)`` and `hdt-paper-config` ``HDTConfig.paper()``,
+    whatever the task's entry says."""
+    for dataset_id in ("hdt/pointmaze/medium-v0", "hdt/hopper/medium-v0", DATASET):
+        assert ALGOS["hdt-defaults"].hyperparameters(dataset_id) == dataclasses.asdict(
+            HDTConfig())
+        assert ALGOS["hdt-paper-config"].hyperparameters(dataset_id) == dataclasses.asdict(
+            HDTConfig.paper())
+
+
 def test_the_file_is_the_one_place_variants_are_defined():
     assert load_variants(VARIANTS_FILE) == ALGOS
     assert list(ALGOS)[:2] == ["hdt", "hdt-paper"] and {"dt", "bc"} <= set(ALGOS)
 
 
 def test_hdt_and_the_papers_hdt_keep_their_configs_on_the_tests_data(umaze_dataset):
-    """The merged hyper-parameters of a benchmark run, as the Python literals gave them."""
+    """The merged hyper-parameters of a benchmark run, as the Python literals gave them, and
+    the paper's for every other field (the hdt.yml `default:` block keeps them so)."""
     defaults = {"batch_size": 64, "context_length": 20, "dropout": 0.1, "embed_dim": 128,
                 "grad_clip": 0.25, "learning_rate": 0.0001, "n_heads": 1, "n_layers": 3,
                 "subgoal_method": "reward_rate", "warmup_steps": 10000, "weight_decay": 0.0001}
@@ -117,7 +129,9 @@ def test_hdt_and_the_papers_hdt_keep_their_configs_on_the_tests_data(umaze_datas
              # The goal-conditioned options, pinned off since the mazes' entry took them.
              "goal_dims": None, "past_subgoals": "keep", "snap_to_goal": False}
     for algo, expected in (("hdt", defaults), ("hdt-paper", paper)):
-        assert run_identity(RunSpec(algo, DATASET))["hyperparameters"] == expected
+        table = run_identity(RunSpec(algo, DATASET))["hyperparameters"]
+        assert {key: table[key] for key in expected} == expected
+        assert table == dataclasses.asdict(HDTConfig.paper())
 
 
 def test_algos_lists_every_variant_and_algos_checks_names(capsys):

@@ -59,12 +59,13 @@ from hdt_agent.rollout import flatten_nested
 __all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run", "evaluate_run",
            "summarize", "collect_results", "export_records", "record_command",
            "recorded_commands", "dataset_facts", "run_dir", "run_identity",
-           "recorded_identity", "identity_differences",
+           "recorded_identity", "unnamed_defaults", "identity_differences",
            "identity_key", "finished_result", "relabel_run", "run_timings", "evaluate_agent",
            "evaluation_env"]
 
 # What a run's record keeps (export_records): its identity, result and every evaluation.
 RECORD_FILES = ("config.json", "result.json", "evaluations.jsonl")
+UNNAMED_DEFAULTS_FILE = Path(__file__).parent / "configs" / "unnamed_defaults.yml"
 COMMANDS_FILE = "commands.txt"
 # Every algorithm and variant, from configs/variants.yml (``hdt-zoo algos`` lists them).
 ALGOS: dict[str, Variant] = load_variants()
@@ -179,13 +180,15 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
     if spec.algo not in ALGOS:
         raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
     variant = ALGOS[spec.algo]
-    table = merge_hyperparameters(variant.hyperparameters(spec.dataset),
+    # Every field of the agent's config, its library default where nothing sets it: a changed
+    # default then changes the identity, so no rerun takes an old run for its own.
+    table = merge_hyperparameters(dataclasses.asdict(variant.agent_class.config_class()),
+                                  variant.hyperparameters(spec.dataset),
                                   spec.hyperparameters or {})
     budget = load_budget(variant.config_name, spec.dataset)
     total = spec.total_steps or budget.get("total_steps", 10_000)
     episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
-    defaults = {f.name: f.default for f in dataclasses.fields(variant.agent_class.config_class)}
-    context_length = table.get("context_length", defaults["context_length"])
+    context_length = table["context_length"]
     # Cached acting, the context restarting from its last 3K/4 steps: 2-4x faster evaluations
     # at the sliding window's return (paired differences within noise on 6 maze runs; from
     # the last K/2 two of the six fell 13-28, zoo/results/evaluation/); K is the sliding window.
@@ -199,21 +202,35 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
         "eval_context_keep": context_keep})
 
 
+@functools.cache
+def unnamed_defaults() -> dict[str, dict[str, Any]]:
+    """Per config name (``"hdt"``, ``"dt"``, ``"bc"``), the values a record's unnamed
+    hyper-parameters ran at: ``configs/unnamed_defaults.yml``, the library defaults of the days
+    when an identity named only what the config files gave."""
+    return yaml.safe_load(UNNAMED_DEFAULTS_FILE.read_text())
+
+
 def recorded_identity(folder: str | Path) -> dict[str, Any] | None:
     """The identity a run folder's ``config.json`` records (``None`` without one). A folder
     written before identities were recorded gives what its ``config.json`` says, without the
     dataset's files, which it never recorded, and its ``eval_context_keep`` as ``None`` (the
-    sliding window) if it is older than that."""
+    sliding window) if it is older than that. Hyper-parameters a record does not name (it
+    predates identities naming every field) are the ones it ran at (:func:`unnamed_defaults`),
+    for an algorithm :data:`ALGOS` still knows."""
     path = Path(folder) / "config.json"
     if not path.exists():
         return None
     config = json.loads(path.read_text())
     spec = config["spec"]
-    return {"algo": spec["algo"], "dataset": spec["dataset"],
-            "dataset_files": config.get("dataset_files"), "seed": spec["seed"],
-            **{key: config.get(key) for key in ("hyperparameters", "total_steps", "eval_freq",
-                                                "eval_episodes", "eval_envs",
-                                                "eval_context_keep")}}
+    identity = {"algo": spec["algo"], "dataset": spec["dataset"],
+                "dataset_files": config.get("dataset_files"), "seed": spec["seed"],
+                **{key: config.get(key) for key in ("hyperparameters", "total_steps",
+                                                    "eval_freq", "eval_episodes", "eval_envs",
+                                                    "eval_context_keep")}}
+    if spec["algo"] in ALGOS and isinstance(identity["hyperparameters"], dict):
+        unnamed = unnamed_defaults()[ALGOS[spec["algo"]].config_name]
+        identity["hyperparameters"] = {**unnamed, **identity["hyperparameters"]}
+    return identity
 
 
 def identity_differences(recorded: dict[str, Any], asked: dict[str, Any],

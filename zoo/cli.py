@@ -90,7 +90,6 @@ def _datasets_info(args: argparse.Namespace) -> None:
 def _quickstart(args: argparse.Namespace) -> None:
     import minari
     import numpy as np
-    from hdt_agent.zoo.config import load_hyperparameters
     from hdt_agent.zoo.datasets import dataset_exists, make_dataset
     from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -99,9 +98,9 @@ def _quickstart(args: argparse.Namespace) -> None:
     if not dataset_exists(QUICKSTART_DATASET):
         print(f"making {QUICKSTART_DATASET} ({args.dataset_steps:,} steps) ...")
         make_dataset(QUICKSTART_DATASET, steps=args.dataset_steps, seed=args.seed)
-    hyperparameters = load_hyperparameters("hdt", QUICKSTART_DATASET)
-    agent = HDTAgent.from_minari(QUICKSTART_DATASET, seed=args.seed, **hyperparameters)
-    print(f"training HDT for {args.steps:,} gradient steps on {QUICKSTART_DATASET}")
+    agent = HDTAgent.from_minari(QUICKSTART_DATASET, seed=args.seed)  # no options: defaults
+    print(f"training HDT (its defaults) for {args.steps:,} gradient steps on "
+          f"{QUICKSTART_DATASET}")
     agent.learn(args.steps, progress_bar=True)
     path = agent.save(Path(args.out) / "hdt_umaze_goal.zip")
 

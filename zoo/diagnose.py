@@ -200,9 +200,9 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
         if maze:
             oracles = maze_oracles(env.envs[0])
         elif hasattr(base, "observation_structure"):  # Gymnasium's MuJoCo locomotion envs
-            options = agent.config.subgoal_options
+            method, options, _ = agent.subgoal_rule
             horizon = (options.get("horizon", DEFAULT_LOOKAHEAD)
-                       if agent.config.subgoal_method == "fixed_horizon" else DEFAULT_LOOKAHEAD)
+                       if method == "fixed_horizon" else DEFAULT_LOOKAHEAD)
             oracles = locomotion_oracles(base.spec.id, horizon)
         else:
             oracles = {}

@@ -1,5 +1,6 @@
-# HDT hyper-parameters per zoo dataset, rl-zoo3 style. `default` holds the paper's values;
-# an entry lists only what differs from it, each with the reason.
+# HDT hyper-parameters per zoo dataset, rl-zoo3 style. `default` holds the paper's values
+# (HDTConfig.paper(), where HDTAgent's own defaults differ: those are the cross-task values,
+# zoo/results/defaults/); an entry lists only what differs from it, each with the reason.
 default:
   batch_size: 64
   context_length: 20
@@ -7,11 +8,16 @@ default:
   weight_decay: 1.0e-4
   warmup_steps: 10000
   grad_clip: 0.25
+  ema_decay: 0.0
   embed_dim: 128
   n_layers: 3
   n_heads: 1
   dropout: 0.1
+  past_actions: keep
+  timestep_mode: episode
   subgoal_method: reward_rate
+  high_level_steps: all
+  relative_subgoal: false
   # Budget of a benchmark run (the paper: 100k steps, 100 evaluation episodes every 1k).
   total_steps: 100000
   eval_freq: 1000

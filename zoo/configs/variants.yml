@@ -286,8 +286,11 @@ hdt-loco-recipe:
   why: the locomotion entry's values on the agent's defaults, on any task
   results: zoo/results/defaults
   entry: false
+  # Pinned to the agent's defaults of its runs (HDTConfig.paper()'s) where they changed.
   overrides: {embed_dim: 64, n_layers: 2, batch_size: 32, learning_rate: 3.0e-4,
-              warmup_steps: 200, subgoal_method: fixed_horizon, subgoal_options: {horizon: 10}}
+              warmup_steps: 200, subgoal_method: fixed_horizon, subgoal_options: {horizon: 10},
+              context_length: 20, ema_decay: 0.0, past_actions: keep, timestep_mode: episode,
+              high_level_steps: all, relative_subgoal: false}
 hdt-maze-recipe:
   base: hdt
   why: UMaze's entry without its state layout (rest_dims) on the agent's defaults, on any task
@@ -298,3 +301,18 @@ hdt-maze-recipe:
               ema_decay: 0.99, subgoal_method: reward_rate_hindsight,
               high_level_steps: rewarded, subgoal_options: {fallback: 25},
               past_actions: remove, relative_subgoal: true, timestep_mode: window}
+# The table of issue 31 (zoo/results/defaults/RESULTS.md): what a user gets with no options, and
+# with the paper's, at each entry's budget, beside the entry (`hdt`).
+hdt-defaults:
+  base: hdt
+  why: HDTAgent(dataset) with no options (the agent's defaults), on the entry's budget
+  results: zoo/results/defaults
+  entry: false
+hdt-paper-config:
+  base: hdt
+  why: HDTConfig.paper(), the paper's HDT value by value, on the entry's budget
+  results: zoo/results/defaults
+  entry: false
+  overrides: {context_length: 20, learning_rate: 1.0e-4, warmup_steps: 10000, ema_decay: 0.0,
+              embed_dim: 128, n_layers: 3, past_actions: keep, timestep_mode: episode,
+              subgoal_method: reward_rate, high_level_steps: all, relative_subgoal: false}
