@@ -26,7 +26,8 @@ default:
 hdt/pointmaze/umaze-goal-v0:
   # A 2k-step budget on 2 CPU cores: a smaller, faster model with a short warm-up and a
   # larger learning rate reaches the expert's success rate; 10k warm-up steps would never
-  # leave the warm-up.
+  # leave the warm-up. HDTAgent's defaults and the paper's configuration reach it too (3 seeds
+  # and seed 0, zoo/results/defaults/): the task does not tell them apart, so the entry stays.
   learning_rate: 1.0e-3
   warmup_steps: 100
   embed_dim: 64
