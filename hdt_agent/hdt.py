@@ -49,6 +49,7 @@ the goal itself the proposal wherever it is nearer than the high level's, as the
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 from typing import Any
 
@@ -246,11 +247,12 @@ class HDTAgent(SequenceAgent):
                                             **action_bounds(self.action_space)),
         }
 
-    @property
+    @functools.cached_property
     def subgoal_rule(self) -> tuple[str, dict[str, Any], str]:
         """How this agent labels its training data: ``(subgoal_method, subgoal_options,
         high_level_steps)``, the config's, with ``"auto"`` chosen from the training data's
         rewards (:func:`~hdt_agent.subgoals.auto_labels` of ``data_stats``' reward shares).
+        Read once: the config and the data's statistics are fixed at construction.
 
         :raises ValueError: for ``subgoal_options`` the chosen method does not take.
         """
@@ -270,7 +272,8 @@ class HDTAgent(SequenceAgent):
             if unknown:
                 raise ValueError(
                     f"subgoal_options {unknown} do not apply to {auto_method!r}, the 'auto' "
-                    f"labels of this data ({share:.0%} of its steps earn a varied reward); "
+                    f"labels of this data ({share:.1%} of its steps earn another reward "
+                    f"than most); "
                     f"name a subgoal_method to use them")
             method, options = auto_method, {**auto_options, **options}
         return method, options, auto_steps if steps == "auto" else steps
