@@ -1,47 +1,126 @@
-"""Where the time goes: torch profiler tables for HDT training steps and cached acting.
+"""Where a training step goes: its phases for the zoo's entries, and the ops inside them.
 
-    .venv/bin/python -m benchmarks.profile_step [--threads 2] [--rows 12]
+    .venv/bin/python -m benchmarks.profile_step [--entries hdt:pointmaze-medium ...]
+        [--threads 1 2] [--steps 30] [--rows 0]
 
-Training: HDTAgent's own gradient steps (both levels, sampler included) at the reference size
-(batch 64, K=20, embed 128, 3 layers). Acting: a 200-step rollout of ``predict`` at batch 100
-with the key/value cache (``context_keep=K/2``). Ops are sorted by their own CPU time.
+Each entry (``ALGO:DATASET``, the zoo's merged config for that run; the datasets must have
+been made) trains ``--steps`` gradient steps through the agent's own ``learn`` under the torch
+profiler, after a warm-up, once per thread count, each in a fresh process. The phases are the
+agent's own methods, labelled for the profiler from outside (nothing in the library is
+changed): ``sample`` (the window sampler), ``batches`` (a batch into each network's tensors),
+``forward`` (the networks and their losses), ``backward``, ``clip`` (gradient norms),
+``optimizer`` (AdamW), ``average`` (the weight average), and ``rest`` (the loop, logging,
+callbacks). ``--rows N`` also prints the N ops with the most self CPU time.
+
+The defaults are the entries of issue 41: HDT and DT on the Medium maze (the README's main
+job) and HDT on Hopper.
 """
 
+from __future__ import annotations
+
 import argparse
+import functools
+import json
+import subprocess
+import sys
+import time
 
-import numpy as np
 import torch
-from torch.profiler import ProfilerActivity, profile
+from torch.profiler import ProfilerActivity, profile, record_function
 
-from benchmarks.bench_agent import synthetic_dataset
-from hdt_agent import HDTAgent
+PHASES = ("sample", "batches", "forward", "backward", "clip", "optimizer", "average")
+DEFAULT_ENTRIES = ("hdt:pointmaze-medium", "dt:pointmaze-medium", "hdt:hopper-medium")
+
+
+def zoo_agent(entry: str):
+    """The agent a benchmark run of ``ALGO:DATASET`` builds, with the zoo's merged config."""
+    from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_identity
+    from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
+
+    algo, name = entry.split(":")
+    dataset_id = resolve_dataset_id(name)
+    data = load_dataset(dataset_id)
+    identity = run_identity(RunSpec(algo, dataset_id, 0), data)
+    return ALGOS[algo].agent_class(data, seed=0, **identity["hyperparameters"])
+
+
+def labelled(label: str, function):
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        with record_function(label):
+            return function(*args, **kwargs)
+    return wrapper
+
+
+def label_phases(agent) -> None:
+    """Wrap the agent's phases in profiler labels (instance attributes, so only this agent)."""
+    agent.sampler.sample = labelled("sample", agent.sampler.sample)
+    agent._level_batches = labelled("batches", agent._level_batches)
+    if hasattr(agent, "_level_loss"):
+        agent._level_loss = labelled("forward", agent._level_loss)
+    for net in agent.networks.values():
+        net.forward = labelled("forward", net.forward)
+    torch.Tensor.backward = labelled("backward", torch.Tensor.backward)
+    torch.nn.utils.clip_grad_norm_ = labelled("clip", torch.nn.utils.clip_grad_norm_)
+    for optimizer in agent.optimizers.values():
+        optimizer.step = labelled("optimizer", optimizer.step)
+    if agent.average is not None:
+        agent.average.update = labelled("average", agent.average.update)
+
+
+def run_case(entry: str, threads: int, steps: int, rows: int) -> dict:
+    torch.set_num_threads(threads)
+    agent = zoo_agent(entry)
+    label_phases(agent)
+    agent.learn(10)  # warm-up: allocator, first calls
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        start = time.perf_counter()
+        agent.learn(steps)
+        wall = time.perf_counter() - start
+    averages = prof.key_averages()
+    ms = {phase: 0.0 for phase in PHASES}
+    for event in averages:
+        if event.key in ms:
+            ms[event.key] += event.cpu_time_total / 1e3 / steps
+    ms = {k: v for k, v in ms.items() if v}
+    # Nested labels (a network's forward inside the loss) are counted once.
+    if "forward" in ms and hasattr(agent, "_level_loss"):
+        inner = sum(e.cpu_time_total for e in averages if e.key == "forward") / 1e3 / steps
+        ms["forward"] = inner / 2
+    ms["rest"] = wall * 1e3 / steps - sum(ms.values())
+    table = averages.table(sort_by="self_cpu_time_total", row_limit=rows) if rows else ""
+    return {"entry": entry, "threads": threads, "ms_per_step": wall * 1e3 / steps,
+            "phases_ms": ms, "ops": table}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--rows", type=int, default=12)
+    parser.add_argument("--entries", nargs="+", default=list(DEFAULT_ENTRIES))
+    parser.add_argument("--threads", nargs="+", type=int, default=[1, 2])
+    parser.add_argument("--steps", type=int, default=30)
+    parser.add_argument("--rows", type=int, default=0)
+    parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    agent = HDTAgent(synthetic_dataset(20_000), seed=0, device="cpu", context_keep=10)
-    agent.learn(3)
-    with profile(activities=[ProfilerActivity.CPU]) as training:
-        agent.learn(10)
-    print(f"HDT training, 10 steps, {args.threads} threads")
-    print(training.key_averages().table(sort_by="self_cpu_time_total", row_limit=args.rows))
-
-    observations = np.random.default_rng(0).normal(size=(200, 100, 17)).astype(np.float32)
-
-    def rollout() -> None:
-        state = None
-        for t, obs in enumerate(observations):
-            _, state = agent.predict(obs, state=state, episode_start=np.full(100, t == 0))
-
-    rollout()
-    with profile(activities=[ProfilerActivity.CPU]) as acting:
-        rollout()
-    print(f"HDT predict, batch 100, context_keep 10, 200 steps, {args.threads} threads")
-    print(acting.key_averages().table(sort_by="self_cpu_time_total", row_limit=args.rows))
+    if args.case:
+        entry, threads = args.case.rsplit("@", 1)
+        print(json.dumps(run_case(entry, int(threads), args.steps, args.rows)))
+        return
+    print(f"torch {torch.__version__}; ms per gradient step (profiled: the profiler adds a "
+          "little to every op), each case in a fresh process")
+    print(f"{'entry':28s} {'thr':>3s} {'step':>7s}  " + "  ".join(f"{p:>9s}" for p in
+                                                                  (*PHASES, "rest")))
+    for entry in args.entries:
+        for threads in args.threads:
+            out = subprocess.run(
+                [sys.executable, "-m", "benchmarks.profile_step", "--case",
+                 f"{entry}@{threads}", "--steps", str(args.steps), "--rows", str(args.rows)],
+                check=True, capture_output=True, text=True).stdout
+            result = json.loads(out.strip().splitlines()[-1])
+            phases = result["phases_ms"]
+            print(f"{entry:28s} {threads:3d} {result['ms_per_step']:7.1f}  " + "  ".join(
+                f"{phases.get(p, 0.0):9.2f}" for p in (*PHASES, "rest")), flush=True)
+            if result["ops"]:
+                print(result["ops"])
 
 
 if __name__ == "__main__":

@@ -47,10 +47,11 @@ class WeightAverage:
         weight = 1.0 - average_rate(self.decay, n_updates)
         for name, net in networks.items():
             average = self.networks[name]
-            for kept, trained in zip(average.parameters(), net.parameters(), strict=True):
-                kept.lerp_(trained, weight)
-            for kept, trained in zip(average.buffers(), net.buffers(), strict=True):
-                kept.copy_(trained)
+            # One call per network, not one per tensor.
+            torch._foreach_lerp_(list(average.parameters()), list(net.parameters()), weight)
+            buffers = list(average.buffers())
+            if buffers:
+                torch._foreach_copy_(buffers, list(net.buffers()))
 
     def saved(self) -> dict[str, torch.nn.Module]:
         """The copies under the names they are saved with (``average_<network>``)."""

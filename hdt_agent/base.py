@@ -58,7 +58,13 @@ from hdt_agent.save_format import (
     read_agent_file,
     write_agent_file,
 )
-from hdt_agent.training import check_gradient_steps, clipped_step, init_callback
+from hdt_agent.training import (
+    LogSums,
+    check_gradient_steps,
+    clipped_step,
+    fused_adamw,
+    init_callback,
+)
 
 __all__ = ["OfflineAgent"]
 
@@ -182,7 +188,8 @@ class OfflineAgent(abc.ABC):
             net.to(self.device)
         self.optimizers = {
             name: torch.optim.AdamW(net.parameters(), lr=self.config.learning_rate,
-                                    weight_decay=self.config.weight_decay)
+                                    weight_decay=self.config.weight_decay,
+                                    fused=fused_adamw(self.device))
             for name, net in self.networks.items()
         }
         self.average = (WeightAverage(self.networks, self.config.ema_decay)
@@ -227,8 +234,9 @@ class OfflineAgent(abc.ABC):
                              sampling=self.config.sampling, seed=self.seed, device=self.device)
 
     @abc.abstractmethod
-    def _train_step(self, batch: Batch) -> dict[str, float]:
-        """One gradient step on ``batch``; returns the values to log (``train/<key>``)."""
+    def _train_step(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One gradient step on ``batch``; returns the values to log (``train/<key>``), as
+        tensors on the device (the loop reads them only when it logs)."""
 
     @abc.abstractmethod
     def _context_widths(self) -> dict[str, int]:
@@ -314,9 +322,9 @@ class OfflineAgent(abc.ABC):
         return torch.autocast(self.device.type, dtype=torch.bfloat16,
                               enabled=self.precision == "bf16")
 
-    def _update(self, name: str, loss: torch.Tensor) -> float:
+    def _update(self, name: str, loss: torch.Tensor) -> torch.Tensor:
         """Backward, clip and step network ``name``'s optimizer at the warm-up learning rate;
-        returns the gradient norm before clipping."""
+        returns the gradient norm before clipping (a tensor on the device)."""
         return clipped_step(self.optimizers[name], self.networks[name].parameters(), loss,
                             self._learning_rate(), self.config.grad_clip)
 
@@ -363,28 +371,24 @@ class OfflineAgent(abc.ABC):
             self._saved_torch_rng = None
         for net in self.networks.values():
             net.train()
-        sums: dict[str, float] = {}
-        since_dump = 0
+        sums = LogSums()
         while self.num_timesteps < total_timesteps:
             logs = self._train_step(self.sampler.sample(self.config.batch_size))
             self.num_timesteps += 1
             self._n_updates += 1
             if self.average is not None:
                 self.average.update(self.networks, self._n_updates)
-            since_dump += 1
-            for key, value in logs.items():
-                sums[key] = sums.get(key, 0.0) + value
+            sums.add(logs)
             callback.update_locals(locals())
             keep_going = callback.on_step()
             for net in self.networks.values():
                 net.train()  # an evaluation callback may have switched to eval mode
             if log_interval and (self.num_timesteps % log_interval == 0 or not keep_going):
-                for key, value in sums.items():
-                    self.logger.record(f"train/{key}", value / since_dump)
+                for key, value in sums.means().items():
+                    self.logger.record(f"train/{key}", value)
                 self.logger.record("train/learning_rate", self._learning_rate())
                 self.logger.record("train/n_updates", self._n_updates)
                 self.logger.dump(self.num_timesteps)
-                sums, since_dump = {}, 0
             if not keep_going:
                 break
         callback.on_training_end()

@@ -200,12 +200,12 @@ class SequenceAgent(OfflineAgent):
         prediction = network(level.inputs, level.timesteps, level.padding)
         return masked_mse(prediction, level.target, level.mask)
 
-    def _train_step(self, batch: Batch) -> dict[str, float]:
+    def _train_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         logs = {}
         for name, level in self._level_batches(batch).items():
             with self.autocast():
                 loss = self._level_loss(name, level)
-            logs[f"{name}_loss"] = loss.item()
+            logs[f"{name}_loss"] = loss.detach()
             logs[f"{name}_grad_norm"] = self._update(name, loss)
         return logs
 

@@ -1,6 +1,6 @@
 """The pieces of :meth:`OfflineAgent.learn <hdt_agent.base.OfflineAgent.learn>`'s loop: its
 step count checked, the callbacks SB3 accepts made one (with a progress bar counted in gradient
-steps), and one clipped optimizer step."""
+steps), one clipped optimizer step, and the losses it logs kept on the device between dumps."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from stable_baselines3.common.callbacks import (
     ProgressBarCallback,
 )
 
-__all__ = ["GradientStepProgressBar", "check_gradient_steps", "clipped_step", "init_callback"]
+__all__ = ["GradientStepProgressBar", "LogSums", "check_gradient_steps", "clipped_step",
+           "fused_adamw", "init_callback"]
 
 
 def check_gradient_steps(total_timesteps: Any) -> int:
@@ -60,8 +61,15 @@ def init_callback(callback: Any, progress_bar: bool, agent: Any) -> BaseCallback
     return callback
 
 
+def fused_adamw(device: torch.device) -> bool | None:
+    """``fused=`` for AdamW on ``device``: True on CPU and CUDA, where one kernel updates every
+    parameter (on CPU the default loops over them in Python: 5.2 against 1.2 ms for 34
+    parameters of 64 x 64, ``benchmarks/profile_step.py``); elsewhere torch's default."""
+    return True if device.type in ("cpu", "cuda") else None
+
+
 def clipped_step(optimizer: torch.optim.Optimizer, parameters: Iterable[torch.nn.Parameter],
-                 loss: torch.Tensor, learning_rate: float, grad_clip: float) -> float:
+                 loss: torch.Tensor, learning_rate: float, grad_clip: float) -> torch.Tensor:
     """Backward ``loss``, clip the gradient norm of ``parameters`` to ``grad_clip`` and step
     ``optimizer`` at ``learning_rate``.
 
@@ -70,7 +78,8 @@ def clipped_step(optimizer: torch.optim.Optimizer, parameters: Iterable[torch.nn
     :param loss: a scalar that depends on them.
     :param learning_rate: this step's learning rate (the warm-up schedule's).
     :param grad_clip: the largest gradient norm.
-    :return: the gradient norm before clipping.
+    :return: the gradient norm before clipping, a tensor on the device (reading it would wait
+        for the device).
     """
     for group in optimizer.param_groups:
         group["lr"] = learning_rate
@@ -78,4 +87,26 @@ def clipped_step(optimizer: torch.optim.Optimizer, parameters: Iterable[torch.nn
     loss.backward()
     norm = torch.nn.utils.clip_grad_norm_(parameters, grad_clip)
     optimizer.step()
-    return float(norm)
+    return norm
+
+
+class LogSums:
+    """Sums of a training loop's logged values between dumps, kept as tensors on the device so
+    that a step never waits for it (a ``.item()`` per value per step would)."""
+
+    def __init__(self) -> None:
+        self.sums: dict[str, torch.Tensor | float] = {}
+        self.count = 0
+
+    def add(self, logs: dict[str, torch.Tensor | float]) -> None:
+        """Add one step's values (detached tensors or numbers)."""
+        for key, value in logs.items():
+            value = value.detach() if isinstance(value, torch.Tensor) else value
+            self.sums[key] = self.sums[key] + value if key in self.sums else value
+        self.count += 1
+
+    def means(self) -> dict[str, float]:
+        """The mean of every value since the last call, as Python floats; then start again."""
+        means = {key: float(value) / max(1, self.count) for key, value in self.sums.items()}
+        self.sums, self.count = {}, 0
+        return means

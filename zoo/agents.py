@@ -129,10 +129,10 @@ class BCAgent(OfflineAgent):
                                    self.config.hidden_size, self.config.dropout,
                                    **action_bounds(self.action_space))}
 
-    def _train_step(self, batch: Batch) -> dict[str, float]:
+    def _train_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         with self.autocast():
             loss = masked_mse(self.networks["policy"](batch.states), batch.actions, batch.mask)
-        return {"policy_loss": loss.item(), "policy_grad_norm": self._update("policy", loss)}
+        return {"policy_loss": loss.detach(), "policy_grad_norm": self._update("policy", loss)}
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         context.push(state=states)
