@@ -130,7 +130,7 @@ def test_paper_shaped_tables_put_ours_beside_the_papers(tmp_path):
     assert "other/set-v0 | -" not in text  # a dataset with one algorithm gets no comparison
 
 
-def test_unknown_algorithm():
+def test_unknown_algorithm(umaze_dataset):
     with pytest.raises(KeyError, match="unknown algorithm 'gpt'"):
         train_run(RunSpec("gpt", DATASET))
 

@@ -32,10 +32,13 @@ import dataclasses
 import functools
 import hashlib
 import json
+import multiprocessing
+import os
 import re
 import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +46,7 @@ import numpy as np
 import yaml
 from hdt_agent.zoo.config import load_budget, merge_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
+from hdt_agent.zoo.progress import progress
 from hdt_agent.zoo.variants import Variant, load_variants
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -61,7 +65,7 @@ __all__ = ["ALGOS", "RunSpec", "RunIdentityError", "EvaluationLog", "train_run",
            "recorded_commands", "dataset_facts", "run_dir", "run_identity",
            "recorded_identity", "unnamed_defaults", "identity_differences",
            "identity_key", "finished_result", "relabel_run", "run_timings", "evaluate_agent",
-           "evaluation_env"]
+           "evaluation_env", "train_runs", "usable_cores"]
 
 # What a run's record keeps (export_records): its identity, result and every evaluation.
 RECORD_FILES = ("config.json", "result.json", "evaluations.jsonl")
@@ -507,6 +511,71 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     (folder / "timings.json").write_text(json.dumps(
         {k: round(v, 2) for k, v in seconds.items()}, indent=2))
     return result
+
+
+def usable_cores() -> int:
+    """The CPU cores this process may run on (its affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no affinity on macOS and Windows
+        return max(1, os.cpu_count() or 1)
+
+
+def _start_job(threads: int) -> None:
+    """A job process's start: ``threads`` torch threads, since the jobs share the cores."""
+    import torch
+
+    torch.set_num_threads(threads)
+
+
+def _print_evaluation(label: str, record: dict[str, Any]) -> None:
+    print(f"{label}: step {record['step']}, return {np.mean(record['returns']):.2f}",
+          flush=True)
+
+
+def _train_job(spec: RunSpec, root: str, overwrite: bool) -> dict[str, Any]:
+    label = f"{spec.algo} on {spec.dataset}, seed {spec.seed}"
+    return train_run(spec, root=root, progress_bar=False, overwrite=overwrite,
+                     on_evaluation=functools.partial(_print_evaluation, label))
+
+
+def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 1,
+               overwrite: bool = False) -> list[dict[str, Any]]:
+    """:func:`train_run` on every run of ``specs``, ``jobs`` at a time.
+
+    With ``jobs > 1`` each run trains in a process of its own with ``cores // jobs`` torch
+    threads (at least one) and prints its evaluations instead of a progress bar. Small models
+    use one thread each better than two (``benchmarks/README.md``), and a run's result depends
+    on its seed, its machine and its thread count alone, not on which process or order ran it.
+
+    :param specs: the runs.
+    :param root: the logs folder.
+    :param jobs: how many runs train at once.
+    :param overwrite: as for :func:`train_run`.
+    :return: the results, in the order of ``specs``.
+    :raises RunIdentityError: as :func:`train_run`, for the first such run.
+    """
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+    jobs = min(jobs, len(specs))
+    if jobs <= 1:
+        results = []
+        for spec in (bar := progress(specs, desc="runs", unit="run")):
+            bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
+            results.append(train_run(spec, root=root, overwrite=overwrite))
+        return results
+    threads = max(1, usable_cores() // jobs)
+    print(f"{len(specs)} runs, {jobs} at a time, {threads} torch thread(s) each", flush=True)
+    # spawn: torch and fork do not mix.
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_start_job, initargs=(threads,)) as pool:
+        futures = [pool.submit(_train_job, spec, str(root), overwrite) for spec in specs]
+        for future in as_completed(futures):
+            result = future.result()
+            print(f"finished {result['algo']} on {result['dataset']}, seed {result['seed']}: "
+                  f"best {result['best_return']:.2f}, final {result['final_return']:.2f}",
+                  flush=True)
+        return [future.result() for future in futures]
 
 
 def run_timings(specs: Sequence[RunSpec], root: str | Path) -> dict[str, float]:

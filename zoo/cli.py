@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -187,10 +188,11 @@ def _benchmark(args: argparse.Namespace) -> None:
         RunSpec,
         record_command,
         run_timings,
-        train_run,
+        train_runs,
+        usable_cores,
     )
-    from hdt_agent.zoo.progress import progress
 
+    start = time.perf_counter()
     if args.worker and not args.storage:
         raise SystemExit("--worker works a grid shared through --storage URL")
     datasets = [_ensure_dataset(name, args.dataset_steps, 0) for name in args.datasets]
@@ -212,18 +214,17 @@ def _benchmark(args: argparse.Namespace) -> None:
         if not results:
             return
     else:
-        results = []
-        for spec in (bar := progress(runs, desc="runs", unit="run")):
-            bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
-            try:
-                results.append(train_run(spec, root=args.root, overwrite=args.overwrite))
-            except RunIdentityError as error:
-                raise SystemExit(str(error)) from None
+        try:
+            results = train_runs(runs, args.root, jobs=args.jobs or usable_cores(),
+                                 overwrite=args.overwrite)
+        except RunIdentityError as error:
+            raise SystemExit(str(error)) from None
     _write_summary(results, args.results, command)
     spent = run_timings(runs, args.root)
     if spent:
-        print("wall seconds, all runs: " + ", ".join(f"{phase} {seconds:.0f}"
-                                                    for phase, seconds in spent.items()))
+        print("wall seconds, summed over the runs: " + ", ".join(
+            f"{phase} {seconds:.0f}" for phase, seconds in spent.items()))
+    print(f"benchmark wall time {time.perf_counter() - start:.0f} s")
 
 
 def _write_summary(results: list, out_dir: str, command: str, made_by: Sequence[str] = ()) -> None:
@@ -464,6 +465,9 @@ def main(argv: list[str] | None = None) -> None:
                        help="with --storage: claim and run the grid's runs, then tabulate")
     bench.add_argument("--study-name", default="benchmark")
     bench.add_argument("--overwrite", action="store_true", help=overwrite_help)
+    bench.add_argument("--jobs", type=positive_int, default=None,
+                       help="runs trained at once, each in its own process with cores/jobs "
+                            "torch threads (default: one per core)")
     bench.add_argument("--heartbeat", type=positive_int, default=60,
                        help="seconds between a run's heartbeats; a dead worker's run is claimable "
                             "again after twice this")
