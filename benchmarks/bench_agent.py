@@ -13,6 +13,7 @@ the rounds' own ratios (this machine's speed drifts between minutes).
 """
 
 import argparse
+import dataclasses
 import statistics
 import time
 
@@ -20,7 +21,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from hdt_agent import HDTAgent, TrajectoryDataset
+from hdt_agent import HDTAgent, HDTConfig, TrajectoryDataset
 
 
 def synthetic_dataset(n_steps: int = 100_000, obs_dim: int = 17, act_dim: int = 6):
@@ -71,7 +72,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    agent = HDTAgent(synthetic_dataset(), seed=0, device="cpu", context_keep=args.context_keep)
+    # The reference size (HDTAgent's own defaults are the maze entry's).
+    agent = HDTAgent(synthetic_dataset(), seed=0, device="cpu", context_keep=args.context_keep,
+                     **dataclasses.asdict(HDTConfig.paper()))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device cpu")
     cases = {"train": lambda: time_training(agent, args.train_steps, args.repeats)}
     for batch in (1, 100):

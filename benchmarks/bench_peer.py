@@ -19,11 +19,22 @@ ratios, the issue's targets met or missed, and the torch thread count. ``--preci
 runs every forward pass, ours and the peer's, under the same ``torch.autocast`` to bfloat16
 (our agent's ``precision="bf16"``); ``--device cuda`` runs everything on the GPU, timed with
 ``torch.cuda.synchronize``.
+
+``--entries ALGO:DATASET ...`` times training at the zoo's own settings instead (the datasets
+must have been made): ours is the zoo's agent for that run (its merged config, its sampler,
+its weight average: ``HDTAgent.learn`` or ``DTAgent.learn`` on the real data); the peers are
+d3rlpy's ``DecisionTransformer`` (its own trajectory sampler and update, the loop of its
+``fit``) and HuggingFace's, one per network of ours (two for HDT), with the entry's batch,
+context, width, layers, heads, dropout, learning rate, warm-up, weight decay and gradient
+clip. The peers always embed past actions and returns (three tokens a step); where an entry
+drops a token family (the maze entries remove past actions), ours has fewer tokens, which the
+table states.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import resource
 import statistics
@@ -82,6 +93,7 @@ def synchronize(device: str) -> None:
 def train_case(case: str, steps: int, repeats: int, device: str = "cpu",
                precision: str = "fp32") -> list[float]:
     from hdt_agent.models import TokenSequenceModel, TrunkConfig, masked_mse
+    from hdt_agent.training import fused_adamw
 
     batch = {k: v.to(device) for k, v in synthetic_batch().items()}
     trunk = TrunkConfig(embed_dim=EMBED, n_layers=LAYERS, n_heads=1, dropout=0.1)
@@ -113,7 +125,10 @@ def train_case(case: str, steps: int, repeats: int, device: str = "cpu",
             return [masked_mse(peer_actions(net, batch), batch["actions"], batch["mask"])
                     for net in nets]
     nets = [net.to(device) for net in nets]
-    optimizers = [torch.optim.AdamW(n.parameters(), lr=1e-4, weight_decay=1e-4) for n in nets]
+    # Ours with the optimizer our agents use (fused AdamW); the peer's with torch's default.
+    fused = fused_adamw(torch.device(device)) if case in ("hdt", "dt") else None
+    optimizers = [torch.optim.AdamW(n.parameters(), lr=1e-4, weight_decay=1e-4, fused=fused)
+                  for n in nets]
     for net in nets:
         net.train()
 
@@ -140,15 +155,116 @@ def train_case(case: str, steps: int, repeats: int, device: str = "cpu",
     return rates
 
 
+def entry_case(case: str, entry: str, steps: int, repeats: int) -> list[float]:
+    """Training steps/s of ``case`` ("ours", "d3rlpy" or "hf") at zoo entry ``entry``."""
+    from benchmarks.profile_step import zoo_agent
+
+    agent = zoo_agent(entry)
+    copies = len(agent.networks)
+    c = agent.config
+    if case == "ours":
+        def step_n(n: int) -> None:
+            agent.learn(n)
+    elif case == "d3rlpy":
+        from hdt_agent.zoo.dt_check import d3rlpy_dataset, d3rlpy_dt
+
+        data = d3rlpy_dataset(agent.dataset)
+        algos = [d3rlpy_dt(c, agent.data_stats.rtg_scale or 1.0, agent.data_stats.max_timestep,
+                           seed) for seed in range(copies)]
+        from d3rlpy.algos.utility import build_scalers_with_trajectory_slicer
+
+        for algo in algos:  # what d3rlpy's fit does before its loop
+            build_scalers_with_trajectory_slicer(algo, data)
+            algo.build_with_dataset(data)
+
+        def step_n(n: int) -> None:
+            for _ in range(n):
+                for algo in algos:  # d3rlpy's fit: sample a batch, update
+                    algo.update(data.sample_trajectory_batch(c.batch_size,
+                                                             length=c.context_length))
+    else:
+        from transformers import DecisionTransformerConfig, DecisionTransformerModel
+
+        from hdt_agent.models import masked_mse
+
+        obs, act = int(agent.state_mean.shape[0]), int(np.prod(agent.action_space.shape))
+        config = DecisionTransformerConfig(
+            state_dim=obs, act_dim=act, hidden_size=c.embed_dim, n_layer=c.n_layers,
+            n_head=c.n_heads, n_inner=4 * c.embed_dim, activation_function="gelu",
+            max_ep_len=agent.data_stats.max_timestep, n_positions=1024,
+            resid_pdrop=c.dropout, embd_pdrop=c.dropout, attn_pdrop=c.dropout, action_tanh=True)
+        nets = [DecisionTransformerModel(config).train() for _ in range(copies)]
+        optimizers = [torch.optim.AdamW(n.parameters(), lr=c.learning_rate,
+                                        weight_decay=c.weight_decay) for n in nets]
+
+        def step_n(n: int) -> None:
+            for _ in range(n):
+                batch = agent.sampler.sample(c.batch_size)
+                b = {"states": batch.states, "actions": batch.actions,
+                     "rtg": batch.returns_to_go, "timesteps": batch.timesteps,
+                     "mask": batch.mask}
+                for net, optimizer in zip(nets, optimizers, strict=True):
+                    loss = masked_mse(peer_actions(net, b), b["actions"], b["mask"])
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(net.parameters(), c.grad_clip)
+                    optimizer.step()
+    step_n(5)
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        step_n(steps)
+        rates.append(steps / (time.perf_counter() - start))
+    return rates
+
+
+def entry_comparison(args: argparse.Namespace, measure) -> None:
+    """Rounds of ours, d3rlpy's and HuggingFace's training at each zoo entry; prints the
+    ratios (each the median of the rounds' own ratios)."""
+    from benchmarks.profile_step import zoo_agent
+
+    print(f"torch {torch.__version__}, {args.threads} threads, {args.repeats} repeats of "
+          f"{args.train_steps} steps, {args.rounds} rounds; training steps/s (ours: every "
+          "network of the agent; peers: one DT per network of ours)")
+    summary = {}
+    for entry in args.entries:
+        agent = zoo_agent(entry)
+        c = agent.config
+        tokens = {name: len(net.token_names) for name, net in agent.networks.items()}
+        print(f"{entry}: batch {c.batch_size}, K={c.context_length}, embed {c.embed_dim}, "
+              f"{c.n_layers} layers, {c.n_heads} head(s), dropout {c.dropout:.3g}; our "
+              f"tokens per step {tokens}, the peers' 3")
+        rounds = [{case: measure(f"entry:{case}@{entry}") for case in ("ours", "d3rlpy", "hf")}
+                  for _ in range(args.rounds)]
+        medians = {case: statistics.median(v for r in rounds for v in r[case]["values"])
+                   for case in rounds[0]}
+        ratios = {peer: [statistics.median(r["ours"]["values"])
+                         / statistics.median(r[peer]["values"]) for r in rounds]
+                  for peer in ("d3rlpy", "hf")}
+        for case, value in medians.items():
+            print(f"  {case:8s} {value:8.2f} steps/s  peak RSS "
+                  f"{max(r[case]['peak_rss_mb'] for r in rounds):.0f} MB")
+        for peer, values in ratios.items():
+            print(f"  ours / {peer}: {statistics.median(values):.2f}x (rounds "
+                  f"{', '.join(f'{x:.2f}' for x in values)})")
+        summary[entry] = {"steps_per_s": medians, "ratios": ratios, "tokens": tokens}
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"torch": torch.__version__, "threads": args.threads,
+                                         "entries": summary}, indent=2))
+
+
 def act_case(case: str, batch: int, repeats: int, device: str = "cpu",
              precision: str = "fp32") -> list[float]:
     rng = np.random.default_rng(0)
     observations = rng.normal(size=(EPISODE_STEPS, batch, OBS)).astype(np.float32)
     if case in ("hdt", "hdt_cached"):
         from benchmarks.bench_agent import synthetic_dataset
-        from hdt_agent import HDTAgent
+        from hdt_agent import HDTAgent, HDTConfig
 
+        # The reference size, as the peer's (HDTAgent's own defaults are the maze entry's).
         agent = HDTAgent(synthetic_dataset(20_000), seed=0, device=device, precision=precision,
+                         **dataclasses.asdict(HDTConfig.paper()),
                          context_keep=K // 2 if case == "hdt_cached" else None)
 
         def rollout():
@@ -199,8 +315,11 @@ def act_case(case: str, batch: int, repeats: int, device: str = "cpu",
 def run_case(args: argparse.Namespace) -> None:
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    kind, name = args.case.split(":")
-    if kind == "train":
+    kind, name = args.case.split(":", 1)
+    if kind == "entry":
+        case, entry = name.split("@")
+        values = entry_case(case, entry, args.train_steps, args.repeats)
+    elif kind == "train":
         values = train_case(name, args.train_steps, args.repeats, args.device, args.precision)
     else:
         model, batch = name.split("@")
@@ -219,6 +338,9 @@ def main() -> None:
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     parser.add_argument("--precision", choices=("fp32", "bf16"), default="fp32")
     parser.add_argument("--json", type=Path, help="also write every case's figures here")
+    parser.add_argument("--entries", nargs="+", metavar="ALGO:DATASET",
+                        help="time training at these zoo entries against d3rlpy and "
+                             "HuggingFace (e.g. hdt:pointmaze-medium dt:pointmaze-medium)")
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:
@@ -231,6 +353,9 @@ def main() -> None:
                    "--precision", args.precision]
         out = subprocess.run(command, check=True, capture_output=True, text=True).stdout
         return json.loads(out.strip().splitlines()[-1])
+
+    if args.entries:
+        return entry_comparison(args, measure)
 
     def show(label: str, result: dict, unit: str) -> None:
         v = result["values"]

@@ -28,7 +28,8 @@ from hdt_agent.zoo.datasets import load_dataset
 from hdt_agent import TrajectoryDataset
 from hdt_agent.rollout import flatten_observation
 
-__all__ = ["d3rlpy_dataset", "train_d3rlpy_dt", "play_episodes", "agent_policy", "compare_dt"]
+__all__ = ["d3rlpy_dataset", "d3rlpy_dt", "train_d3rlpy_dt", "play_episodes", "agent_policy",
+           "compare_dt"]
 
 Policy = Callable[[np.ndarray, float, bool], np.ndarray]
 
@@ -56,10 +57,10 @@ def d3rlpy_dataset(data: TrajectoryDataset) -> Any:
         timeouts=timeouts.astype(np.float32))
 
 
-def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale: float,
-                    max_timestep: int, seed: int) -> Any:
-    """d3rlpy's DT with the hyper-parameters of our ``config`` (a :class:`DTConfig`), trained
-    ``steps`` gradient steps on CPU; returns the algorithm."""
+def d3rlpy_dt(config: Any, rtg_scale: float, max_timestep: int, seed: int,
+              device: str = "cpu:0") -> Any:
+    """d3rlpy's DT with the hyper-parameters of our ``config`` (a :class:`DTConfig`, or any
+    config with its fields), not yet built."""
     import structlog  # d3rlpy's logger: keep its per-step info lines out of the output
 
     d3rlpy = _d3rlpy()
@@ -68,7 +69,7 @@ def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale:
     optimizer = d3rlpy.optimizers.GPTAdamWFactory(
         weight_decay=config.weight_decay, clip_grad_norm=config.grad_clip,
         lr_scheduler_factory=d3rlpy.optimizers.WarmupSchedulerFactory(config.warmup_steps))
-    algo = d3rlpy.algos.DecisionTransformerConfig(
+    return d3rlpy.algos.DecisionTransformerConfig(
         batch_size=config.batch_size, learning_rate=config.learning_rate,
         optim_factory=optimizer,
         encoder_factory=d3rlpy.models.VectorEncoderFactory([config.embed_dim],
@@ -78,7 +79,15 @@ def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale:
         context_size=config.context_length, max_timestep=max_timestep,
         num_heads=config.n_heads, num_layers=config.n_layers, attn_dropout=config.dropout,
         resid_dropout=config.dropout, embed_dropout=config.dropout,
-    ).create(device="cpu:0")
+    ).create(device=device)
+
+
+def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale: float,
+                    max_timestep: int, seed: int) -> Any:
+    """:func:`d3rlpy_dt` trained ``steps`` gradient steps on ``data`` on CPU; returns the
+    algorithm."""
+    d3rlpy = _d3rlpy()
+    algo = d3rlpy_dt(config, rtg_scale, max_timestep, seed)
     algo.fit(d3rlpy_dataset(data), n_steps=steps, n_steps_per_epoch=steps, show_progress=False,
              logger_adapter=d3rlpy.logging.NoopAdapterFactory(), save_interval=steps + 1)
     return algo
