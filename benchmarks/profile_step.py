@@ -10,7 +10,9 @@ agent's own methods, labelled for the profiler from outside (nothing in the libr
 changed): ``sample`` (the window sampler), ``batches`` (a batch into each network's tensors),
 ``forward`` (the networks and their losses), ``backward``, ``clip`` (gradient norms),
 ``optimizer`` (AdamW), ``average`` (the weight average), and ``rest`` (the loop, logging,
-callbacks). ``--rows N`` also prints the N ops with the most self CPU time.
+callbacks). ``--rows N`` also prints the N ops with the most self CPU time. Each case is
+first timed without the profiler (steps/s). ``--python OTHER/.venv/bin/python`` runs the
+cases with another checkout's install, so that two versions are timed by the same script.
 
 The defaults are the entries of issue 41: HDT and DT on the Medium maze (the README's main
 job) and HDT on Hopper.
@@ -23,7 +25,9 @@ import functools
 import json
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import torch
 from torch.profiler import ProfilerActivity, profile, record_function
@@ -73,6 +77,9 @@ def run_case(entry: str, threads: int, steps: int, rows: int) -> dict:
     agent = zoo_agent(entry)
     label_phases(agent)
     agent.learn(10)  # warm-up: allocator, first calls
+    start = time.perf_counter()
+    agent.learn(steps)
+    plain = steps / (time.perf_counter() - start)
     with profile(activities=[ProfilerActivity.CPU]) as prof:
         start = time.perf_counter()
         agent.learn(steps)
@@ -89,7 +96,8 @@ def run_case(entry: str, threads: int, steps: int, rows: int) -> dict:
         ms["forward"] = inner / 2
     ms["rest"] = wall * 1e3 / steps - sum(ms.values())
     table = averages.table(sort_by="self_cpu_time_total", row_limit=rows) if rows else ""
-    return {"entry": entry, "threads": threads, "ms_per_step": wall * 1e3 / steps,
+    return {"entry": entry, "threads": threads, "steps_per_s": plain,
+            "ms_per_step": wall * 1e3 / steps,
             "phases_ms": ms, "ops": table}
 
 
@@ -99,26 +107,32 @@ def main() -> None:
     parser.add_argument("--threads", nargs="+", type=int, default=[1, 2])
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--rows", type=int, default=0)
+    parser.add_argument("--python", default=sys.executable,
+                        help="the interpreter of the cases: another checkout's venv times "
+                             "that checkout's library with this script")
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:
         entry, threads = args.case.rsplit("@", 1)
         print(json.dumps(run_case(entry, int(threads), args.steps, args.rows)))
         return
-    print(f"torch {torch.__version__}; ms per gradient step (profiled: the profiler adds a "
-          "little to every op), each case in a fresh process")
-    print(f"{'entry':28s} {'thr':>3s} {'step':>7s}  " + "  ".join(f"{p:>9s}" for p in
-                                                                  (*PHASES, "rest")))
+    print(f"torch {torch.__version__}, {args.python}; steps/s unprofiled, then ms per "
+          "gradient step profiled (the profiler adds a little to every op), each case in a "
+          "fresh process")
+    print(f"{'entry':28s} {'thr':>3s} {'/s':>6s} {'step':>7s}  " + "  ".join(
+        f"{p:>9s}" for p in (*PHASES, "rest")))
     for entry in args.entries:
         for threads in args.threads:
+            # By path, from the temp folder: the interpreter's own hdt_agent is imported.
             out = subprocess.run(
-                [sys.executable, "-m", "benchmarks.profile_step", "--case",
-                 f"{entry}@{threads}", "--steps", str(args.steps), "--rows", str(args.rows)],
-                check=True, capture_output=True, text=True).stdout
+                [args.python, str(Path(__file__).resolve()), "--case", f"{entry}@{threads}",
+                 "--steps", str(args.steps), "--rows", str(args.rows)],
+                check=True, capture_output=True, text=True, cwd=tempfile.gettempdir()).stdout
             result = json.loads(out.strip().splitlines()[-1])
             phases = result["phases_ms"]
-            print(f"{entry:28s} {threads:3d} {result['ms_per_step']:7.1f}  " + "  ".join(
-                f"{phases.get(p, 0.0):9.2f}" for p in (*PHASES, "rest")), flush=True)
+            print(f"{entry:28s} {threads:3d} {result['steps_per_s']:6.1f} "
+                  f"{result['ms_per_step']:7.1f}  " + "  ".join(
+                      f"{phases.get(p, 0.0):9.2f}" for p in (*PHASES, "rest")), flush=True)
             if result["ops"]:
                 print(result["ops"])
 
