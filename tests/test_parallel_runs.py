@@ -14,7 +14,7 @@ def test_parallel_jobs_give_the_results_of_one_run_at_a_time(umaze_dataset, tmp_
     specs = [RunSpec(algo, DATASET, seed=seed, total_steps=4, eval_freq=2, eval_episodes=2,
                      n_envs=2) for algo, seed in (("bc", 0), ("dt", 1), ("hdt", 2))]
     threads = torch.get_num_threads()
-    torch.set_num_threads(max(1, usable_cores() // 2))  # what each of 2 jobs gets
+    torch.set_num_threads(max(1, min(threads, usable_cores() // 2)))  # each of 2 jobs
     try:
         alone = train_runs(specs, tmp_path / "alone", jobs=1)
     finally:

@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 import yaml
 from hdt_agent.zoo.config import load_budget, merge_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
@@ -523,8 +524,6 @@ def usable_cores() -> int:
 
 def _start_job(threads: int) -> None:
     """A job process's start: ``threads`` torch threads, since the jobs share the cores."""
-    import torch
-
     torch.set_num_threads(threads)
 
 
@@ -544,7 +543,8 @@ def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 
     """:func:`train_run` on every run of ``specs``, ``jobs`` at a time.
 
     With ``jobs > 1`` each run trains in a process of its own with ``cores // jobs`` torch
-    threads (at least one) and prints its evaluations instead of a progress bar. Small models
+    threads (at least one, at most this process's own, e.g. ``OMP_NUM_THREADS``) and prints its
+    evaluations instead of a progress bar. Small models
     use one thread each better than two (``benchmarks/README.md``), and a run's result depends
     on its seed, its machine and its thread count alone, not on which process or order ran it.
 
@@ -564,7 +564,8 @@ def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 
             bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
             results.append(train_run(spec, root=root, overwrite=overwrite))
         return results
-    threads = max(1, usable_cores() // jobs)
+    # cores / jobs each, and never more than this process may use (OMP_NUM_THREADS).
+    threads = max(1, min(torch.get_num_threads(), usable_cores() // jobs))
     print(f"{len(specs)} runs, {jobs} at a time, {threads} torch thread(s) each", flush=True)
     # spawn: torch and fork do not mix.
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
