@@ -63,8 +63,8 @@ def init_callback(callback: Any, progress_bar: bool, agent: Any) -> BaseCallback
 
 def fused_adamw(device: torch.device) -> bool | None:
     """``fused=`` for AdamW on ``device``: True on CPU and CUDA, where one kernel updates every
-    parameter (on CPU the default loops over them in Python: 5.2 against 1.2 ms for 34
-    parameters of 64 x 64, ``benchmarks/profile_step.py``); elsewhere torch's default."""
+    parameter (on CPU the default loops over them in Python: HDT's two maze networks took 3.6
+    against 1.0 ms a step, ``benchmarks/profile_step.py``); elsewhere torch's default."""
     return True if device.type in ("cpu", "cuda") else None
 
 

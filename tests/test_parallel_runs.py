@@ -1,11 +1,12 @@
 """Benchmark runs trained several at a time, each in its own process, give the results of the
 same runs trained one after another with the same thread count."""
 
+import dataclasses
 import json
 
 import pytest
 import torch
-from hdt_agent.zoo.benchmark import RunSpec, run_dir, train_runs, usable_cores
+from hdt_agent.zoo.benchmark import RunIdentityError, RunSpec, run_dir, train_runs, usable_cores
 
 DATASET = "test/pointmaze/umaze-v0"
 
@@ -34,3 +35,12 @@ def test_parallel_jobs_give_the_results_of_one_run_at_a_time(umaze_dataset, tmp_
 def test_jobs_must_be_a_positive_integer(tmp_path):
     with pytest.raises(ValueError, match="jobs must be an integer >= 1"):
         train_runs([RunSpec("bc", DATASET, 0)], tmp_path, jobs=0)
+
+
+def test_a_run_that_fails_in_a_job_raises_its_error(umaze_dataset, tmp_path):
+    done = RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, eval_episodes=2, n_envs=2)
+    train_runs([done], tmp_path, jobs=1)
+    changed = dataclasses.replace(done, eval_episodes=1)  # another identity in the same folder
+    other = dataclasses.replace(done, seed=1)
+    with pytest.raises(RunIdentityError, match="eval_episodes"):
+        train_runs([changed, other], tmp_path, jobs=2)

@@ -544,9 +544,10 @@ def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 
 
     With ``jobs > 1`` each run trains in a process of its own with ``cores // jobs`` torch
     threads (at least one, at most this process's own, e.g. ``OMP_NUM_THREADS``) and prints its
-    evaluations instead of a progress bar. Small models
-    use one thread each better than two (``benchmarks/README.md``), and a run's result depends
-    on its seed, its machine and its thread count alone, not on which process or order ran it.
+    evaluations instead of a progress bar; the first run that fails stops the runs not yet
+    started. Small models use one thread each better than two (``benchmarks/README.md``), and
+    a run's result depends on its seed, its machine and its thread count alone, not on which
+    process or order ran it.
 
     :param specs: the runs.
     :param root: the logs folder.
@@ -572,6 +573,8 @@ def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 
                              initializer=_start_job, initargs=(threads,)) as pool:
         futures = [pool.submit(_train_job, spec, str(root), overwrite) for spec in specs]
         for future in as_completed(futures):
+            if future.exception() is not None:
+                pool.shutdown(cancel_futures=True)
             result = future.result()
             print(f"finished {result['algo']} on {result['dataset']}, seed {result['seed']}: "
                   f"best {result['best_return']:.2f}, final {result['final_return']:.2f}",
