@@ -166,13 +166,12 @@ def entry_case(case: str, entry: str, steps: int, repeats: int) -> list[float]:
         def step_n(n: int) -> None:
             agent.learn(n)
     elif case == "d3rlpy":
+        from d3rlpy.algos.utility import build_scalers_with_trajectory_slicer
         from hdt_agent.zoo.dt_check import d3rlpy_dataset, d3rlpy_dt
 
         data = d3rlpy_dataset(agent.dataset)
         algos = [d3rlpy_dt(c, agent.data_stats.rtg_scale or 1.0, agent.data_stats.max_timestep,
                            seed) for seed in range(copies)]
-        from d3rlpy.algos.utility import build_scalers_with_trajectory_slicer
-
         for algo in algos:  # what d3rlpy's fit does before its loop
             build_scalers_with_trajectory_slicer(algo, data)
             algo.build_with_dataset(data)

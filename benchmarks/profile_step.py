@@ -60,10 +60,11 @@ def label_phases(agent) -> None:
     """Wrap the agent's phases in profiler labels (instance attributes, so only this agent)."""
     agent.sampler.sample = labelled("sample", agent.sampler.sample)
     agent._level_batches = labelled("batches", agent._level_batches)
-    if hasattr(agent, "_level_loss"):
+    if hasattr(agent, "_level_loss"):  # a network's forward and its loss
         agent._level_loss = labelled("forward", agent._level_loss)
-    for net in agent.networks.values():
-        net.forward = labelled("forward", net.forward)
+    else:
+        for net in agent.networks.values():
+            net.forward = labelled("forward", net.forward)
     torch.Tensor.backward = labelled("backward", torch.Tensor.backward)
     torch.nn.utils.clip_grad_norm_ = labelled("clip", torch.nn.utils.clip_grad_norm_)
     for optimizer in agent.optimizers.values():
@@ -90,10 +91,6 @@ def run_case(entry: str, threads: int, steps: int, rows: int) -> dict:
         if event.key in ms:
             ms[event.key] += event.cpu_time_total / 1e3 / steps
     ms = {k: v for k, v in ms.items() if v}
-    # Nested labels (a network's forward inside the loss) are counted once.
-    if "forward" in ms and hasattr(agent, "_level_loss"):
-        inner = sum(e.cpu_time_total for e in averages if e.key == "forward") / 1e3 / steps
-        ms["forward"] = inner / 2
     ms["rest"] = wall * 1e3 / steps - sum(ms.values())
     table = averages.table(sort_by="self_cpu_time_total", row_limit=rows) if rows else ""
     return {"entry": entry, "threads": threads, "steps_per_s": plain,

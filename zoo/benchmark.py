@@ -527,15 +527,18 @@ def _start_job(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
+def _run_label(spec: RunSpec) -> str:
+    return f"{spec.algo} on {spec.dataset}, seed {spec.seed}"
+
+
 def _print_evaluation(label: str, record: dict[str, Any]) -> None:
     print(f"{label}: step {record['step']}, return {np.mean(record['returns']):.2f}",
           flush=True)
 
 
 def _train_job(spec: RunSpec, root: str, overwrite: bool) -> dict[str, Any]:
-    label = f"{spec.algo} on {spec.dataset}, seed {spec.seed}"
     return train_run(spec, root=root, progress_bar=False, overwrite=overwrite,
-                     on_evaluation=functools.partial(_print_evaluation, label))
+                     on_evaluation=functools.partial(_print_evaluation, _run_label(spec)))
 
 
 def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 1,
@@ -562,7 +565,7 @@ def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 
     if jobs <= 1:
         results = []
         for spec in (bar := progress(specs, desc="runs", unit="run")):
-            bar.write(f"{spec.algo} on {spec.dataset}, seed {spec.seed}")
+            bar.write(_run_label(spec))
             results.append(train_run(spec, root=root, overwrite=overwrite))
         return results
     # cores / jobs each, and never more than this process may use (OMP_NUM_THREADS).
@@ -571,14 +574,13 @@ def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 
     # spawn: torch and fork do not mix.
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
                              initializer=_start_job, initargs=(threads,)) as pool:
-        futures = [pool.submit(_train_job, spec, str(root), overwrite) for spec in specs]
+        futures = {pool.submit(_train_job, spec, str(root), overwrite): spec for spec in specs}
         for future in as_completed(futures):
             if future.exception() is not None:
                 pool.shutdown(cancel_futures=True)
             result = future.result()
-            print(f"finished {result['algo']} on {result['dataset']}, seed {result['seed']}: "
-                  f"best {result['best_return']:.2f}, final {result['final_return']:.2f}",
-                  flush=True)
+            print(f"finished {_run_label(futures[future])}: best "
+                  f"{result['best_return']:.2f}, final {result['final_return']:.2f}", flush=True)
         return [future.result() for future in futures]
 
 
