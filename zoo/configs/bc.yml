@@ -66,11 +66,16 @@ hdt/kitchen/complete-v0: &bc_kitchen
   total_steps: 6000
 D4RL/kitchen/complete-v2: *bc_kitchen
 
-# The paper's Adroit human rows (25 people's demonstrations each; `minari download
-# D4RL/door/human-v2` on a machine with internet, into MINARI_DATASETS_PATH): the files cannot
-# be made here, so these entries are the locomotion entry (dense shaped rewards), never
-# measured on the real data; only tested end to end on stand-ins in their spaces.
-D4RL/door/human-v2: *bc_locomotion
-D4RL/hammer/human-v2: *bc_locomotion
-D4RL/pen/human-v2: *bc_locomotion
-D4RL/relocate/human-v2: *bc_locomotion
+# Adroit human: 25 demonstrations a task, the zoo's (zoo/datasets/adroit.py) and the official
+# ids alike; zoo/results/adroit/ has the measurements. The locomotion entry, evaluated more
+# often: an evaluation of 20 episodes of 200 steps costs seconds.
+hdt/door/human-v0: &bc_adroit
+  <<: *bc_locomotion
+  eval_freq: 500
+hdt/hammer/human-v0: *bc_adroit
+hdt/pen/human-v0: *bc_adroit
+hdt/relocate/human-v0: *bc_adroit
+D4RL/door/human-v2: *bc_adroit
+D4RL/hammer/human-v2: *bc_adroit
+D4RL/pen/human-v2: *bc_adroit
+D4RL/relocate/human-v2: *bc_adroit

@@ -11,6 +11,14 @@ tasks:
   hdt/ant/medium-v0: Ant medium
   hdt/kitchen/complete-v0: Kitchen complete
   D4RL/kitchen/complete-v2: Kitchen complete
+  hdt/door/human-v0: Door human
+  D4RL/door/human-v2: Door human
+  hdt/hammer/human-v0: Hammer human
+  D4RL/hammer/human-v2: Hammer human
+  hdt/pen/human-v0: Pen human
+  D4RL/pen/human-v2: Pen human
+  hdt/relocate/human-v0: Relocate human
+  D4RL/relocate/human-v2: Relocate human
 data:
   Maze 2D medium: [168, 4]
   Hopper medium: [457, 1422]
@@ -18,6 +26,10 @@ data:
   Walker 2D medium: [840, 2852]
   Ant medium: [832, 3051]
   Kitchen complete: [194, 325]
+  Door human: [269, 796]
+  Hammer human: [452, 3072]
+  Pen human: [200, 6326]
+  Relocate human: [398, 3674]
 tables:
   - title: "Table 3: HDT against DT and BC"
     columns: {hdt: HDT, dt: DT, bc: BC}
@@ -28,6 +40,10 @@ tables:
       Walker 2D medium: {hdt: 3879, dt: 3711, bc: 3723}
       Ant medium: {hdt: 3993, dt: 3943, bc: 3952}
       Kitchen complete: {hdt: 2.6, dt: 2.5, bc: 0.8}
+      Door human: {hdt: 338, dt: 459, bc: 363}
+      Hammer human: {hdt: 3115, dt: -68, bc: 50}
+      Pen human: {hdt: 3897, dt: 3606, bc: 867}
+      Relocate human: {hdt: 35, dt: 35, bc: 232}
   - title: "Table 1: does DT rely on desired returns?"
     columns: {dt: "DT, best return", dt-half: "DT, half", dt-10000: "DT, 10000",
               dt-noreturn: DT w/o returns}

@@ -316,3 +316,11 @@ hdt-paper-config:
   overrides: {context_length: 20, learning_rate: 1.0e-4, warmup_steps: 10000, ema_decay: 0.0,
               embed_dim: 128, n_layers: 3, past_actions: keep, timestep_mode: episode,
               subgoal_method: reward_rate, high_level_steps: all, relative_subgoal: false}
+
+# Adroit human (zoo/results/adroit/): with 25 demonstrations the low level leans on its past
+# actions (`zoo diagnose`: loss 78x with them shuffled) and drifts off the demonstrated states.
+hdt-no-past-actions:
+  base: hdt
+  why: the entry without past-action tokens, on the entry's budget
+  results: zoo/results/adroit
+  overrides: {past_actions: remove}

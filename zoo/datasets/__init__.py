@@ -17,6 +17,7 @@ from pathlib import Path
 import gymnasium as gym
 import minari
 from hdt_agent.zoo.datasets import pointmaze
+from hdt_agent.zoo.datasets.adroit import ADROIT_DATASETS
 from hdt_agent.zoo.datasets.kitchen import KITCHEN_DATASETS
 from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS
 from hdt_agent.zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
@@ -86,8 +87,8 @@ def _pointmaze_d4rl_recipe(maze: str, reward_type: str, steps: int) -> DatasetRe
         default_steps=steps, make=make)
 
 
-# Every zoo dataset: the D4RL-style and goal-observed mazes here, locomotion and Kitchen in
-# their modules.
+# Every zoo dataset: the D4RL-style and goal-observed mazes here, locomotion, Kitchen and
+# Adroit in their modules.
 DATASETS: dict[str, DatasetRecipe] = {
     **{f"hdt/pointmaze/{maze}{'-dense' if reward_type == 'dense' else ''}-v0":
        _pointmaze_d4rl_recipe(maze, reward_type, 1_000_000)
@@ -97,6 +98,7 @@ DATASETS: dict[str, DatasetRecipe] = {
     "hdt/pointmaze/large-goal-v0": _pointmaze_goal_recipe("large", 500_000),
     **LOCOMOTION_DATASETS,
     **KITCHEN_DATASETS,
+    **ADROIT_DATASETS,
 }
 
 # Short names for every zoo dataset, `hdt/FAMILY/NAME-v0` as `FAMILY-NAME` (`pointmaze-medium`,
