@@ -3,6 +3,11 @@ same runs trained one after another with the same thread count."""
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 import torch
@@ -44,3 +49,48 @@ def test_a_run_that_fails_in_a_job_raises_its_error(umaze_dataset, tmp_path):
     other = dataclasses.replace(done, seed=1)
     with pytest.raises(RunIdentityError, match="eval_episodes"):
         train_runs([changed, other], tmp_path, jobs=2)
+
+
+JOB_SCRIPT = """
+import os, sys, time
+from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+from hdt_agent.zoo.benchmark import _start_job
+
+def work(path):
+    with open(path, "w") as file:
+        file.write(str(os.getpid()))
+    time.sleep(120)
+
+if __name__ == "__main__":
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_start_job, initargs=(1, os.getpid())) as pool:
+        pool.submit(work, sys.argv[1]).result()
+"""
+
+
+def test_a_job_ends_when_the_process_that_started_it_is_killed(tmp_path):
+    script, pid_file = tmp_path / "parent.py", tmp_path / "job.pid"
+    script.write_text(JOB_SCRIPT)
+    parent = subprocess.Popen([sys.executable, str(script), str(pid_file)])
+    deadline = time.monotonic() + 60
+    while not pid_file.exists() or not pid_file.read_text():
+        assert time.monotonic() < deadline and parent.poll() is None
+        time.sleep(0.1)
+    job = int(pid_file.read_text())
+    parent.kill()  # SIGKILL: no handler of the parent's runs
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while _alive(job):
+        assert time.monotonic() < deadline, "the job outlived its parent by 10 s"
+        time.sleep(0.1)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie has ended; only its parent (here init) has not reaped it yet.
+    state = Path(f"/proc/{pid}/stat")
+    return not (state.exists() and state.read_text().split()[2] == "Z")

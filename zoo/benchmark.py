@@ -36,6 +36,7 @@ import multiprocessing
 import os
 import re
 import shutil
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -522,9 +523,19 @@ def usable_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _start_job(threads: int) -> None:
-    """A job process's start: ``threads`` torch threads, since the jobs share the cores."""
+def _start_job(threads: int, parent: int) -> None:
+    """A job process's start: ``threads`` torch threads, since the jobs share the cores, and
+    a watch that ends the job when ``parent`` (the process that started it) is killed."""
     torch.set_num_threads(threads)
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    # A killed parent (SIGTERM, SIGKILL) cannot stop its pool: without this its jobs would
+    # train on, orphaned, and write into run folders a rerun then shares.
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(1)
 
 
 def _run_label(spec: RunSpec) -> str:
@@ -573,7 +584,7 @@ def train_runs(specs: Sequence[RunSpec], root: str | Path = "logs", jobs: int = 
     print(f"{len(specs)} runs, {jobs} at a time, {threads} torch thread(s) each", flush=True)
     # spawn: torch and fork do not mix.
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_start_job, initargs=(threads,)) as pool:
+                             initializer=_start_job, initargs=(threads, os.getpid())) as pool:
         futures = {pool.submit(_train_job, spec, str(root), overwrite): spec for spec in specs}
         for future in as_completed(futures):
             if future.exception() is not None:
