@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 from hdt_agent.zoo.cli import main as zoo_main
+from hdt_agent.zoo.config import load_budget, load_hyperparameters
 from hdt_agent.zoo.datasets import (
     ALIASES,
     DATASETS,
@@ -463,7 +464,11 @@ def test_the_benchmark_runs_each_adroit_human_id_through_its_config_entries(data
         assert f"| {dataset_id} | {algo} | 1 | 2 |" in table
         folder = tmp_path / "runs" / algo / f"{dataset_id.replace('/', '_')}_seed0"
         config = json.loads((folder / "config.json").read_text())
-        assert config["hyperparameters"]["learning_rate"] == 3.0e-4  # the Adroit entry's
+        # One entry serves the official id and the zoo's own data of the task.
+        ours = f"hdt/{dataset_id.split('/')[1]}/human-v0"
+        for key, value in load_hyperparameters(algo, ours).items():
+            assert config["hyperparameters"][key] == value, key
+        assert load_budget(algo, dataset_id) == load_budget(algo, ours)
         assert json.loads((folder / "result.json").read_text())["steps"] == 2
 
 
