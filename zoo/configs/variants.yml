@@ -317,10 +317,17 @@ hdt-paper-config:
               embed_dim: 128, n_layers: 3, past_actions: keep, timestep_mode: episode,
               subgoal_method: reward_rate, high_level_steps: all, relative_subgoal: false}
 
-# Adroit human (zoo/results/adroit/): with 25 demonstrations the low level leans on its past
-# actions (`zoo diagnose`: loss 78x with them shuffled) and drifts off the demonstrated states.
+# Adroit human (zoo/results/adroit/): the low level leans on its past actions (`zoo diagnose`),
+# which could carry its own errors forward once it drifts off the demonstrated states.
 hdt-no-past-actions:
   base: hdt
   why: the entry without past-action tokens, on the entry's budget
   results: zoo/results/adroit
   overrides: {past_actions: remove}
+# The demonstrations' pace varies, so an episode's timestep says little of its phase; window
+# timesteps count from the context's start.
+hdt-window-timesteps:
+  base: hdt
+  why: the entry with window timesteps instead of the episode's, on the entry's budget
+  results: zoo/results/adroit
+  overrides: {timestep_mode: window}
