@@ -125,9 +125,10 @@ def make_expert(task: str, env: gym.Env, speed: float = 1.0, seed: int | None = 
     return expert_class(env, speed=speed, seed=seed)
 
 
-def _play(env: gym.Env, task: str, style: HumanStyle, length: int, reset_seed: int,
+def _play(env: gym.Env, task: str, style: HumanStyle, length: int, index: int, reset_seed: int,
           rng: np.random.Generator) -> EpisodeBuffer | None:
-    """One demonstration of about ``length`` steps, or ``None`` when it never succeeded.
+    """Demonstration ``index``, of about ``length`` steps, or ``None`` when it never
+    succeeded.
 
     The pace is chosen so that success comes ``hold`` steps before ``length`` (a person
     finishes near the end of a recording and holds it a moment); a slower episode runs on to
@@ -165,8 +166,9 @@ def _play(env: gym.Env, task: str, style: HumanStyle, length: int, reset_seed: i
     if success_step is None:
         return None
     steps = len(actions)
-    return EpisodeBuffer(observations=np.stack(observations), actions=np.stack(actions),
-                         rewards=rewards, terminations=[False] * steps,
+    return EpisodeBuffer(id=index, seed=reset_seed, observations=np.stack(observations),
+                         actions=np.stack(actions), rewards=rewards,
+                         terminations=[False] * steps,
                          truncations=[False] * (steps - 1) + [True], infos={})
 
 
@@ -198,19 +200,15 @@ def demonstrations(task: str, steps: int, seed: int = 0, style: HumanStyle | Non
     with progress(total=count, desc=f"{task} demonstrations", unit="episode") as bar:
         for length in lengths:
             tries = 0
-            while (buffer := _play(env, task, style, max(int(length), 1), seed + attempt,
-                                   rng)) is None:
+            while (buffer := _play(env, task, style, max(int(length), 1), len(buffers),
+                                   seed + attempt, rng)) is None:
                 failed, attempt, tries = failed + 1, attempt + 1, tries + 1
                 if tries == max_attempts:
                     raise RuntimeError(
                         f"no demonstration of {task} succeeded in {max_attempts} attempts "
                         f"(resets seeded up to {seed + attempt - 1}); the style asks too much "
                         "of the demonstrator")
-            buffers.append(EpisodeBuffer(id=len(buffers), seed=seed + attempt,
-                                         observations=buffer.observations,
-                                         actions=buffer.actions, rewards=buffer.rewards,
-                                         terminations=buffer.terminations,
-                                         truncations=buffer.truncations, infos={}))
+            buffers.append(buffer)
             attempt += 1
             bar.update(1)
     env.close()
