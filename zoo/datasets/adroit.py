@@ -242,12 +242,17 @@ def _returns(env: gym.Env, act: Callable[[np.ndarray], np.ndarray],
             "first": np.array(first)}
 
 
+def _reference_episodes(task: str) -> int:
+    """The task's ``reference_episodes``, at most :data:`REFERENCE_EPISODES`."""
+    return min(ADROIT_TASKS[task].reference_episodes, REFERENCE_EPISODES)
+
+
 def reference_scores(task: str, episodes: int | None = None) -> tuple[float, float]:
     """``(ref_min_score, ref_max_score)`` of ``task``: the mean return on :func:`eval_env` of
     uniform random actions and of the demonstrator at its own pace without noise, over
     ``episodes`` episodes (default: the task's ``reference_episodes``, at most
     :data:`REFERENCE_EPISODES`)."""
-    episodes = episodes or min(ADROIT_TASKS[task].reference_episodes, REFERENCE_EPISODES)
+    episodes = episodes or _reference_episodes(task)
     env = eval_env(task)
     rng = np.random.default_rng(REFERENCE_SEED)
     shape = env.action_space.shape
@@ -264,8 +269,8 @@ def _human_recipe(task: str) -> DatasetRecipe:
 
     def make(dataset_id: str, steps: int, seed: int) -> minari.MinariDataset:
         buffers, failed = demonstrations(task, steps, seed)
-        ref_min, ref_max = reference_scores(task)
-        episodes = min(spec.reference_episodes, REFERENCE_EPISODES)
+        episodes = _reference_episodes(task)
+        ref_min, ref_max = reference_scores(task, episodes)
         env = eval_env(task)
         dataset = minari.create_dataset_from_buffers(
             dataset_id, buffers, env=env.spec, eval_env=env.spec,
