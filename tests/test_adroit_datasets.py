@@ -17,7 +17,11 @@ DOOR_OPEN = 1.35  # the env's success: the hinge past this
 
 def test_demonstrations_succeed_end_truncated_and_vary_in_pace():
     buffers, failed = demonstrations("door", steps=3 * 269, seed=1)
-    assert len(buffers) == 3 and failed >= 0
+    assert len(buffers) == 3
+    # Attempt k resets with seed 1 + k, and the last attempt is kept: the attempts number
+    # the last seed, and the failed ones are those not kept.
+    seeds = [buffer.seed for buffer in buffers]
+    assert seeds == sorted(set(seeds)) and failed == seeds[-1] - len(buffers)
     lengths = [len(buffer.rewards) for buffer in buffers]
     assert len(set(lengths)) == 3  # drawn, not fixed
     style = ADROIT_TASKS["door"].style

@@ -145,7 +145,7 @@ def _play(env: gym.Env, task: str, style: HumanStyle, length: int, index: int, r
     drift = np.zeros(env.action_space.shape)
     observations, actions, rewards = [obs], [], []
     success_step, pause, action = None, 0, None
-    end = length
+    end = 2 * length  # until success; then its hold, and at least ``length`` in all
     while len(actions) < end:
         drift = keep * drift + np.sqrt(1 - keep**2) * rng.normal(0.0, noise_std, drift.shape)
         if pause == 0 and action is not None and rng.random() < style.pause_rate:
@@ -161,8 +161,6 @@ def _play(env: gym.Env, task: str, style: HumanStyle, length: int, index: int, r
         if success_step is None and info["success"]:
             success_step = len(actions)
             end = max(length, success_step + hold)
-        elif success_step is None and len(actions) == end:
-            end = min(end + 1, 2 * length)  # not done yet: go on, up to twice the length
     if success_step is None:
         return None
     steps = len(actions)
