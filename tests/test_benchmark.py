@@ -162,7 +162,7 @@ def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys
 def test_maze_oracles_point_at_the_goal_and_along_the_shortest_path():
     import gymnasium as gym
     import numpy as np
-    from hdt_agent.zoo.datasets.pointmaze import MazeExpert
+    from hdt_agent.zoo.experts.pointmaze import MazeExpert
     from hdt_agent.zoo.diagnose import maze_oracles
     from hdt_agent.zoo.envs import d4rl_env_id
 

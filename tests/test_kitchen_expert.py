@@ -1,13 +1,8 @@
 """The scripted FrankaKitchen expert completes kitchen-complete's tasks, by the env's own count."""
 
 import numpy as np
-from hdt_agent.zoo.datasets.kitchen import (
-    KITCHEN_TASKS,
-    KitchenExpert,
-    completion_steps,
-    kitchen_episodes,
-    make_env,
-)
+from hdt_agent.zoo.datasets.kitchen import completion_steps, kitchen_episodes, make_env
+from hdt_agent.zoo.experts.kitchen import KITCHEN_TASKS, KitchenExpert
 
 
 def test_noiseless_expert_completes_all_four_tasks_in_seeded_episodes():

@@ -118,7 +118,7 @@ def test_expert_reaches_the_goal_and_random_play_rarely(maze):
 def test_reference_returns_are_the_eval_envs_own_returns():
     # Replay one expert reference episode by hand in the dense eval env: same distances, and
     # the env's rewards sum to what the reference score counts.
-    from hdt_agent.zoo.datasets.pointmaze import MazeExpert
+    from hdt_agent.zoo.experts.pointmaze import MazeExpert
 
     env = gym.make(d4rl_env_id("umaze", "dense"))
     expert = MazeExpert(env)

@@ -53,7 +53,7 @@ def maze_oracles(env: Any) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
     :param env: the eval env (any wrapper depth).
     :return: ``{"goal": ..., "next-cell": ...}``, each a function of one observation.
     """
-    from hdt_agent.zoo.datasets.pointmaze import MazeExpert
+    from hdt_agent.zoo.experts.pointmaze import MazeExpert
 
     base = env.unwrapped
     target = np.asarray(base.target, dtype=np.float64)

@@ -22,6 +22,7 @@ from hdt_agent.zoo.datasets.kitchen import KITCHEN_DATASETS
 from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS
 from hdt_agent.zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
 from hdt_agent.zoo.envs import MAZE2D, d4rl_env_id
+from hdt_agent.zoo.experts.pointmaze import MazeExpert
 from minari.storage.datasets_root_dir import get_dataset_path
 
 from hdt_agent.data import load_minari_dataset
@@ -40,7 +41,7 @@ def _pointmaze_goal_recipe(maze: str, steps: int) -> DatasetRecipe:
             description=(f"Goal-observed PointMaze {maze}: a noisy scripted expert drives to the "
                          "observed goal; sparse reward; episodes end at the goal. Made by: "
                          f"{make_command(dataset_id, n_steps, seed)}."),
-            expert_policy=pointmaze.MazeExpert(env), num_episodes_average_score=100,
+            expert_policy=MazeExpert(env), num_episodes_average_score=100,
             data_format="hdf5",
         )
         return record_command(dataset, dataset_id, n_steps, seed)

@@ -26,14 +26,12 @@ the door open. If a grasp slips before the release, the plan starts over from *a
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-
 import gymnasium as gym
 import numpy as np
 from hdt_agent.zoo.experts.hand import THUMB_OPEN, THUMB_OPPOSED, Hand
+from hdt_agent.zoo.experts.stage import Stage
 
-__all__ = ["CLEAR_AHEAD", "CLEAR_RADIUS", "DoorExpert", "LATCH_OPEN", "RELEASE_ANGLE", "Stage"]
+__all__ = ["CLEAR_AHEAD", "CLEAR_RADIUS", "DoorExpert", "LATCH_OPEN", "RELEASE_ANGLE"]
 
 # The latch clears the frame once turned past ~1.1 rad (measured: a door pushed with 5 N m
 # stays shut at 0.9 rad and opens at 1.2); the turn aims a little past that.
@@ -47,8 +45,8 @@ TURN_LEAD, PULL_LEAD = 0.6, 0.5
 # door at ~2.5 rad/s when let go.
 MAX_STEP, PULL_STEP = 0.015, 0.02
 # Fraction of the remaining distance the palm is asked to cover per step: high, so that action
-# noise (std 0.1 moves an arm joint's target by up to 0.19 rad) is fought back hard; 0.15
-# settles as cleanly but leaves noisy grasps 2-3 times more often off the lever.
+# noise (std 0.1 moves an arm joint's target by up to 0.19 rad) is fought back hard and noisy
+# grasps stay on the lever (zoo/results/adroit/README.md).
 GAIN = 0.5
 # Finger flexion (rad per joint): bent enough to clear the door while the palm comes down on
 # the lever, and closed far past the bar, for a firm grip from the weak finger springs.
@@ -70,40 +68,11 @@ def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * cross @ cross
 
 
-@dataclass
-class Stage:
-    """One step of the plan, re-evaluated every env step.
-
-    :param name: for logs.
-    :param goal: where the grasp site should go now.
-    :param curl: finger flexion (rad).
-    :param thumb: thumb posture.
-    :param until: the stage ends once this holds (and ``min_steps`` have passed)...
-    :param max_steps: ...or after this many steps at speed 1 (more when slower).
-    :param min_steps: it lasts at least this many steps at speed 1.
-    :param max_step: the palm's fastest step (m) at speed 1.
-    :param paced: whether ``speed`` scales the stage's pace.
-    """
-
-    name: str
-    goal: Callable[[], np.ndarray]
-    curl: float
-    thumb: np.ndarray
-    until: Callable[[], bool]
-    max_steps: int
-    min_steps: int = 0
-    max_step: float = MAX_STEP
-    paced: bool = True
-
-
 class DoorExpert:
     """Scripted controller for ``AdroitHandDoor-v1`` (see the module docstring).
 
-    Measured on ``gym.make("AdroitHandDoor-v1")`` (200 steps), 100 episodes, seeds 0..99:
-    success at some step and at the last step 100% / 100%, mean return 1964, first success at
-    step 110 on average. At speed 0.6 (400 steps): 100% / 100%, step 152. With correlated
-    Gaussian action noise of std 0.1: 24% (std 0.05 with pauses: 68%), the grasp landing off
-    the lever; a lost grasp is retried from the start.
+    Its success, at its own pace, slower and under action noise, is measured in
+    ``zoo/results/adroit/README.md``.
 
     Stateful: call :meth:`reset` after each ``env.reset``.
 
@@ -169,13 +138,15 @@ class DoorExpert:
             lambda: bool(np.linalg.norm(goal() - self.hand.site("S_grasp")) < tolerance))
         above = lambda: self._grasp_point() + ABOVE * self._palm()[:, 1]  # noqa: E731
         return [
-            Stage("above", above, CURL_OPEN, THUMB_OPEN, near(above, 0.02), max_steps=60),
+            Stage("above", above, CURL_OPEN, THUMB_OPEN, near(above, 0.02), max_steps=60,
+                  max_step=MAX_STEP),
             Stage("onto", self._grasp_point, CURL_OPEN, THUMB_OPEN,
-                  near(self._grasp_point, 0.01), max_steps=25),
+                  near(self._grasp_point, 0.01), max_steps=25, max_step=MAX_STEP),
             Stage("close", self._grasp_point, CURL_CLOSED, THUMB_OPPOSED, lambda: True,
-                  max_steps=8, min_steps=8),
+                  max_steps=8, min_steps=8, max_step=MAX_STEP),
             Stage("turn", lambda: self._along_arc("latch", TURN_LEAD), CURL_CLOSED,
-                  THUMB_OPPOSED, lambda: self.latch() > LATCH_OPEN, max_steps=80),
+                  THUMB_OPPOSED, lambda: self.latch() > LATCH_OPEN, max_steps=80,
+                  max_step=MAX_STEP),
             Stage("pull", lambda: self._along_arc("door_hinge", PULL_LEAD), CURL_CLOSED,
                   THUMB_OPPOSED, lambda: self.door() > RELEASE_ANGLE, max_steps=60,
                   max_step=PULL_STEP, paced=False),

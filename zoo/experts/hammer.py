@@ -24,11 +24,10 @@ Each step :class:`HammerExpert` re-reads the simulation and goes through its sta
 7. *hold*: the hammer goes back to the aiming point and stays there to the end of the episode
    (the nail's friction keeps it in, so success holds).
 
-In practice the first strike drives the nail about 4 cm, the next ones 1-2.5 cm, and the nail
-stops about 9 mm from its goal, where the face reaches the end of its travel: success, but
-short of :data:`DRIVEN`, so without noise the expert goes on striking (every ~40 steps) to the
+Strikes seldom drive the nail to :data:`DRIVEN`: it stops where the face reaches the end of its
+travel, inside the env's success distance, so without noise the expert goes on striking to the
 end of the episode, the nail staying driven; *hold* is reached only where noise helped a strike
-go deeper.
+go deeper (how far the strikes drive it: ``zoo/results/adroit/README.md``).
 
 The arm and wrist are moved by :func:`point_step`, a damped least-squares step of the face's
 position through the palm's Jacobian at that point (the hammer is assumed to move with the
@@ -45,14 +44,14 @@ stage's pace, the strike's too (a slower strike still drives the nail: the arm p
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import gymnasium as gym
 import mujoco
 import numpy as np
-from hdt_agent.zoo.experts.hand import Hand
+from hdt_agent.zoo.experts.hand import FLEXION, THUMB, Hand
+from hdt_agent.zoo.experts.stage import Stage
 
-__all__ = ["BACK_OFF", "DEPTH", "DRIVEN", "HammerExpert", "Stage", "point_step"]
+__all__ = ["BACK_OFF", "DEPTH", "DRIVEN", "HammerExpert", "point_step"]
 
 # The env's success: the nail's head within this distance (m) of its goal.
 SUCCESS_DISTANCE = 0.01
@@ -87,6 +86,8 @@ STOPPED = 0.001
 HOLD_RADIUS = 0.1
 
 
+# Not Hand.reach: the face is a point of a body, not a site, and the arm's targets persist and
+# move at a bounded rate (the stages' paces) instead of being set afresh as a velocity servo.
 def point_step(hand: Hand, targets: np.ndarray, point: np.ndarray, goal: np.ndarray,
                joints: np.ndarray, body: str, rate: float, damping: float = 0.05
                ) -> np.ndarray:
@@ -134,40 +135,11 @@ def point_step(hand: Hand, targets: np.ndarray, point: np.ndarray, goal: np.ndar
     return moved
 
 
-@dataclass
-class Stage:
-    """One step of the plan, re-evaluated every env step.
-
-    :param name: for logs.
-    :param until: the stage ends once this holds (and ``min_steps`` have passed)...
-    :param max_steps: ...or after this many steps at speed 1 (more when slower).
-    :param min_steps: it lasts at least this many steps at speed 1.
-    :param goal: where the head's face should go; ``None``: the arm follows ``posture``.
-    :param rate: the arm's target rate at speed 1 (rad per step).
-    :param posture: arm targets ``{joint: angle}`` for the stages without ``goal``.
-    :param curl: finger flexion (rad).
-    :param thumb: thumb posture.
-    """
-
-    name: str
-    until: Callable[[], bool]
-    max_steps: int
-    min_steps: int = 0
-    goal: Callable[[], np.ndarray] | None = None
-    rate: float = AIM_RATE
-    posture: dict[str, float] | None = None
-    curl: float = CURL
-    thumb: np.ndarray = field(default_factory=THUMB_UNDER.copy)
-
-
 class HammerExpert:
     """Scripted controller for ``AdroitHandHammer-v1`` (see the module docstring).
 
-    Measured over reset seeds 0..99 on the registered env (its 200 steps): success at some step
-    and at the last step in 100 of 100 episodes, first at step 165 on average (mean return
-    4800); at speed 0.6 with 400 steps 100 of 100 (first at step 201); with independent
-    Gaussian action noise of std 0.1, 92 of 100 (the grasp or the strike fails). Correlated
-    (Ornstein-Uhlenbeck, 10 steps) noise of std 0.1 is much harder: about 27-47 of 100.
+    Its success, at its own pace, slower and under action noise, is measured in
+    ``zoo/results/adroit/README.md``.
 
     Stateful: call :meth:`reset` after each ``env.reset``.
 
@@ -182,9 +154,8 @@ class HammerExpert:
         self.speed = speed
         hand = self.hand
         self._arm = hand.index(["ARRx", "ARRy", "WRJ1", "WRJ0"])
-        self._fingers = hand.index([f"{finger}J{joint}" for finger in ("FF", "MF", "RF", "LF")
-                                    for joint in (2, 1, 0)])
-        self._thumb = hand.index(["THJ4", "THJ3", "THJ2", "THJ1", "THJ0"])
+        self._fingers = hand.index(FLEXION)
+        self._thumb = hand.index(THUMB)
         self.stages = self._plan()
         self.reset()
 
@@ -237,17 +208,21 @@ class HammerExpert:
 
         never = lambda: False  # noqa: E731
         down = {"ARRx": REACH_ARRX, "ARRy": 0.0, "WRJ1": 0.0, "WRJ0": REACH_WRJ0}
+        # max_step is the arm targets' rate (rad per step at speed 1).
         return [
-            Stage("reach", never, max_steps=25, posture=down, rate=REACH_RATE,
-                  curl=0.0, thumb=THUMB_BESIDE),
-            Stage("close fingers", never, max_steps=10, posture=down, thumb=THUMB_BESIDE),
-            Stage("close thumb", never, max_steps=15, posture=down),
-            Stage("lift", never, max_steps=15, posture={**down, "ARRx": LIFT_ARRX},
-                  rate=LIFT_RATE),
-            Stage("aim", near(aim, 0.015), max_steps=60, goal=aim),
-            Stage("strike", self._stopped, max_steps=40, min_steps=10, goal=through,
-                  rate=STRIKE_RATE),
-            Stage("hold", never, max_steps=10**9, goal=aim),
+            Stage("reach", None, 0.0, THUMB_BESIDE, never, max_steps=25, max_step=REACH_RATE,
+                  posture=down),
+            Stage("close fingers", None, CURL, THUMB_BESIDE, never, max_steps=10,
+                  max_step=AIM_RATE, posture=down),
+            Stage("close thumb", None, CURL, THUMB_UNDER, never, max_steps=15,
+                  max_step=AIM_RATE, posture=down),
+            Stage("lift", None, CURL, THUMB_UNDER, never, max_steps=15, max_step=LIFT_RATE,
+                  posture={**down, "ARRx": LIFT_ARRX}),
+            Stage("aim", aim, CURL, THUMB_UNDER, near(aim, 0.015), max_steps=60,
+                  max_step=AIM_RATE),
+            Stage("strike", through, CURL, THUMB_UNDER, self._stopped, max_steps=40,
+                  min_steps=10, max_step=STRIKE_RATE),
+            Stage("hold", aim, CURL, THUMB_UNDER, never, max_steps=10**9, max_step=AIM_RATE),
         ]
 
     # ------------------------------------------------------------------ control
@@ -289,7 +264,7 @@ class HammerExpert:
         self._advance()
         stage = self.stage
         self.stage_steps += 1
-        rate = stage.rate * self.speed
+        rate = stage.max_step * self.speed
         targets = self.targets
         if stage.goal is not None:
             targets = point_step(self.hand, targets, self.face(), stage.goal(), self._arm,

@@ -36,15 +36,15 @@ from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
-from hdt_agent.zoo.experts.door import Stage
 from hdt_agent.zoo.experts.hand import THUMB_OPEN, THUMB_OPPOSED, Hand
+from hdt_agent.zoo.experts.stage import Stage
 
 __all__ = ["GRASP_BEHIND", "HOLD_RADIUS", "LIFT_HEIGHT", "RelocateExpert"]
 
 # Where the grasp site goes, behind the ball's centre along the fingers (m): the fingers then
 # close on the ball's far side and roll it into the palm. With the grasp site on the ball's
 # centre the ball sits under the palm's heel, and the curling fingers push it out toward the
-# wrist instead (measured over 8 seeds: 0-1.5 cm behind lifts some, 2-3 cm lifts all).
+# wrist instead (how far behind lifts the ball: zoo/results/adroit/README.md).
 GRASP_BEHIND = 0.03
 ABOVE = 0.08  # the approach comes down onto the ball from this high above it (m)
 # Finger flexion (rad per joint): bent a little so the tips do not stub the table as the hand
@@ -65,19 +65,16 @@ MAX_STEP = 0.015
 GAIN = 0.5
 # How far the fingers point below the horizontal while the ball is carried (rad). Held, the
 # ball creeps toward the wrist, the cage's open side, and falls out there; a carry to a high
-# target pitches the arm nose-up and speeds that. Under action noise of std 0.1 (100 seeds)
-# the ball stayed in to the end 69% of the time with the wrist levelling the palm, 57% without.
+# target pitches the arm nose-up and speeds that; the wrist levelling the palm keeps the ball
+# in more often under action noise (zoo/results/adroit/README.md).
 CARRY_PITCH = 0.1
 
 
 class RelocateExpert:
     """Scripted controller for ``AdroitHandRelocate-v1`` (see the module docstring).
 
-    Measured on ``gym.make("AdroitHandRelocate-v1")`` (200 steps), 100 episodes, seeds 0..99:
-    success at some step and at the last step 100% / 100%, mean return 4048, first success at
-    step 68 on average. At speed 0.6 (400 steps): 100% / 99%, step 92. With correlated
-    Gaussian action noise of std 0.1: 98% / 69% (the ball creeps out of the hand while held
-    and is picked up again, often too late); std 0.05 with pauses: 100% / 85%.
+    Its success, at its own pace, slower and under action noise, is measured in
+    ``zoo/results/adroit/README.md``.
 
     Stateful: call :meth:`reset` after each ``env.reset``.
 
@@ -185,7 +182,7 @@ class RelocateExpert:
             fingers = self.data.body("palm").xmat.reshape(3, 3)[:, 2]
             targets[self._pitch] = self._servo(self._pitch, np.arcsin(fingers[2]) + CARRY_PITCH)
         # The forearm's roll is servoed back to level, the palm facing down: left to a fixed
-        # target, action noise (std 0.1) drifts it by 0.4 rad (std) and tips the ball out.
+        # target, action noise drifts it and tips the ball out.
         targets[self._roll] = self._servo(self._roll, -hand.joints()[self._roll])
         self.targets = hand.grip(targets, stage.curl, stage.thumb)
         return hand.action(self.targets).astype(np.float32)
