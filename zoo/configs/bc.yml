@@ -21,8 +21,8 @@ hdt/pointmaze/umaze-goal-v0:
 
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
 # The budget of HDT's maze entry (5k steps, 50 evaluation episodes every 1k). On Medium an
-# Optuna study's values (tuned/bc.yml, the same budget as HDT's study) are read over this
-# entry: best 34.4 against 1.7 for this entry (zoo/results/tuning/).
+# Optuna study's values (tuned/bc.yml, the same budget as HDT's study) are read over this entry.
+# why: zoo/results/tuning/README.md#why-the-entries-are-set-as-they-are
 hdt/pointmaze/umaze-v0: &bc_maze
   # The learning rate of the transformers' hand-picked maze entries.
   learning_rate: 1.0e-3
@@ -40,8 +40,8 @@ hdt/halfcheetah/medium-v0: &bc_locomotion
   total_steps: 3000
   eval_freq: 1000
   eval_episodes: 20
-# Hopper: the best trial of an Optuna study there (zoo/results/tuning/hopper/, trial 6; 3 seeds,
-# 3k steps, 20 episodes: best 1177.2 +- 51.3 against 1100.1 +- 15.7 for the values above).
+# Hopper: the best trial of an Optuna study there.
+# why: zoo/results/tuning/hopper/README.md#why-the-entries-are-set-as-they-are
 hdt/hopper/medium-v0:
   <<: *bc_locomotion
   learning_rate: 1.505145935574016e-3
@@ -52,17 +52,16 @@ hdt/hopper/medium-v0:
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *bc_locomotion
-  # Every algorithm's return still climbs at 3k steps on Walker2d (3 seeds each, to about the
-  # behaviour policy's deterministic 4,097 by 3k; zoo/results/locomotion/README.md): twice the
-  # budget.
+  # Every algorithm's return still climbs at 3k steps on Walker2d: twice the budget.
+  # why: zoo/results/locomotion/README.md#why-the-entries-are-set-as-they-are
   total_steps: 6000
 hdt/ant/medium-v0: *bc_locomotion
 
 # FrankaKitchen complete (zoo/configs/hdt.yml says why): the locomotion entry, not tuned here.
 hdt/kitchen/complete-v0: &bc_kitchen
   <<: *bc_locomotion
-  # HDT's evaluations still climbed at 3k steps (tasks completed 1.1, 1.5, 1.85 at 1k, 2k,
-  # 3k; seed 0): twice the budget.
+  # HDT's evaluations still climbed at 3k steps: twice the budget, as HDT's entry.
+  # why: zoo/results/kitchen/README.md#why-the-entries-are-set-as-they-are
   total_steps: 6000
 D4RL/kitchen/complete-v2: *bc_kitchen
 

@@ -1,13 +1,15 @@
-# Behaviour policies for the locomotion datasets, read by `python -m hdt_agent.zoo.behaviour train ENV`.
-# `default` holds SB3's own defaults plus the zoo's run settings; an env's entry lists only what
-# differs, each with the reason. `hyperparams` go to the SB3 algorithm unchanged, except
-# `policy_kwargs.activation_fn`, a name (tanh, relu, ...). The merge is shallow: an env's
-# `hyperparams` block replaces the default one whole.
+# Behaviour policies for the locomotion datasets, read by
+# `python -m hdt_agent.zoo.behaviour train ENV`. `default` holds SB3's own defaults plus the
+# zoo's run settings; an env's entry lists only what differs, each with the reason.
+# `hyperparams` go to the SB3 algorithm unchanged, except `policy_kwargs.activation_fn`, a name
+# (tanh, relu, ...). The merge is shallow: an env's `hyperparams` block replaces the default
+# one whole.
+# why: zoo/README.md#why-behaviouryml-is-set-as-it-is
 default:
-  algo: PPO  # SAC runs at ~75 env steps/s here, PPO at 1,300-2,000: only PPO fits the budget
+  algo: PPO  # only PPO fits the budget on these CPUs: SAC steps the env far more slowly
   seed: 0
   # 8 envs x 256 steps keep SB3's 2,048 samples per update, but batch the policy calls of the
-  # roll-outs: 2.3x faster here than one env x 2,048 steps.
+  # roll-outs: faster than one env x 2,048 steps.
   n_envs: 8
   # rl-zoo3's MuJoCo default: PPO without observation normalisation learns far more slowly.
   normalize: {norm_obs: true, norm_reward: true}
@@ -21,8 +23,7 @@ default:
 
 # `medium_return`: the return a medium policy is stopped at, the HDT paper's average episode
 # return of D4RL's medium data for the env (its Table 4), so that "medium" here means what it
-# means in the paper. (Until 2026-12-17 it was one third of `d4rl_expert_return`: Hopper 1,078,
-# Walker2d 1,531, Ant 1,293, whose data came out 21-68% below the paper's.)
+# means in the paper.
 # `d4rl_expert_return`: D4RL's reference expert score, the `ref_max_score` of an env without a
 # zoo expert.
 Hopper-v5:
@@ -32,8 +33,8 @@ Hopper-v5:
 HalfCheetah-v5:
   d4rl_expert_return: 12135
   medium_return: 4770
-  # A medium HalfCheetah (~4,000) needs rl-zoo3's tuned PPO: with SB3 defaults PPO plateaus near
-  # 1,500-2,000 in 1M steps. Values are rl-zoo3's HalfCheetah-v3 entry (5,819 at 1M steps).
+  # A medium HalfCheetah needs rl-zoo3's tuned PPO (these are its HalfCheetah-v3 entry's values):
+  # with SB3's defaults PPO plateaus below the medium return.
   n_envs: 1
   hyperparams:
     batch_size: 64

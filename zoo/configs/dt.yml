@@ -31,7 +31,8 @@ hdt/pointmaze/umaze-goal-v0:
 # D4RL-maze2d-style PointMaze (4-D observation, fixed evaluation target, sparse reward).
 # The budget of HDT's maze entry (5k steps, 50 evaluation episodes every 1k). On Medium an
 # Optuna study's values (tuned/dt.yml, the same search and budget as HDT's study) are read over
-# this entry: best 52.2 against 28.9 for this entry (zoo/results/tuning/).
+# this entry.
+# why: zoo/results/tuning/README.md#why-the-entries-are-set-as-they-are
 hdt/pointmaze/umaze-v0: &dt_maze
   # HDT's hand-picked maze model and schedule, and its options that apply to DT (no
   # past-action tokens, window timesteps), so the comparison is like for like.
@@ -60,17 +61,14 @@ hdt/halfcheetah/medium-v0: &dt_locomotion
   total_steps: 3000
   eval_freq: 1000
   eval_episodes: 20
-  # Act with the sliding window of the last K steps, not the cached context restarted from
-  # its last 3K/4 (the benchmark's default, measured on the mazes): on Hopper the restarts
-  # cost HDT 1103.7 against 1290.3 (the seed-0 final model, the same 20 start states;
-  # `python -m benchmarks.bench_eval`, zoo/results/locomotion/README.md).
+  # Act with the sliding window of the last K steps, as HDT's entry: the cached context
+  # restarted from its last 3K/4 (the benchmark's default, fine on the mazes) loses on Hopper.
+  # why: zoo/results/locomotion/README.md#why-the-entries-are-set-as-they-are
   eval_context_keep: null
-# Hopper: the best trial of an Optuna study there (zoo/results/tuning/hopper/, trial 6; 3 seeds,
-# 3k steps, 20 episodes: best 1350.5 +- 3.4 against 1299.1 +- 40.3 for the values above),
-# asking for 3500, far above the data's best 1876 (the study searched max, half, 1500, 2500
-# and 3500). The zoo's `dt` asks for the data's best instead (Table 1's first column; 1349.3
-# +- 1.8 with these values), and Table 1's variants set their own. Not measured on the other
-# tasks, where HDT's study values fell behind their entry (tuning/hopper/): Hopper's alone.
+# Hopper: the best trial of an Optuna study there, which asks for a desired return of 3500; the
+# zoo's `dt` asks for the data's best (Table 1's first column), Table 1's variants for their own.
+# Hopper's alone: HDT's study values fell behind their entry on the other tasks.
+# why: zoo/results/tuning/hopper/README.md#why-the-entries-are-set-as-they-are
 hdt/hopper/medium-v0:
   <<: *dt_locomotion
   learning_rate: 1.1108403632850382e-3
@@ -85,17 +83,16 @@ hdt/hopper/medium-v0:
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *dt_locomotion
-  # Every algorithm's return still climbs at 3k steps on Walker2d (3 seeds each, to about the
-  # behaviour policy's deterministic 4,097 by 3k; zoo/results/locomotion/README.md): twice the
-  # budget.
+  # Every algorithm's return still climbs at 3k steps on Walker2d: twice the budget.
+  # why: zoo/results/locomotion/README.md#why-the-entries-are-set-as-they-are
   total_steps: 6000
 hdt/ant/medium-v0: *dt_locomotion
 
 # FrankaKitchen complete (zoo/configs/hdt.yml says why): the locomotion entry, not tuned here.
 hdt/kitchen/complete-v0: &dt_kitchen
   <<: *dt_locomotion
-  # HDT's evaluations still climbed at 3k steps (tasks completed 1.1, 1.5, 1.85 at 1k, 2k,
-  # 3k; seed 0): twice the budget.
+  # HDT's evaluations still climbed at 3k steps: twice the budget, as HDT's entry.
+  # why: zoo/results/kitchen/README.md#why-the-entries-are-set-as-they-are
   total_steps: 6000
 D4RL/kitchen/complete-v2: *dt_kitchen
 

@@ -1,5 +1,5 @@
 # The HDT paper's numbers (Correia & Alexandre; best evaluation over 100k steps) for the tasks
-# the zoo's datasets mirror, read by hdt_agent.zoo.benchmark's summaries (yaml.safe_load).
+# the zoo's datasets mirror, read by hdt_agent.zoo.report's tables (yaml.safe_load).
 #   tasks:  our dataset id -> the paper's task name
 #   data:   the paper's data (D4RL's files), average episode length and return (its Table 3)
 #   tables: title, columns (algorithm -> column header) and the paper's value per task

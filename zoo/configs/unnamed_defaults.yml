@@ -1,11 +1,11 @@
-# What a run record's unnamed hyper-parameters ran at. Until 2026-12-20 a run's identity
-# (config.json's `hyperparameters`) named only what the config files gave (the `default:` block
-# and the entry); every other field ran at the library's default of the day, listed here per
-# agent (HDT's are HDTConfig.paper(), tests/test_benchmark.py checks). A record that leaves a
-# field out is read as having run with the value below, so old records keep their identity while
-# new runs name every field, and a changed library default gives a new identity.
-# A field added to a config later goes here too, with the value that does what the code did
-# before the field existed. Never change a value here: it is history.
+# What a run record's unnamed hyper-parameters ran at. An older run's identity (config.json's
+# `hyperparameters`) named only what the config files gave (the `default:` block and the entry;
+# zoo/README.md's benchmark section says until when); every other field ran at the library's
+# default of the day, listed here per agent (HDT's are HDTConfig.paper(), tests/test_benchmark.py
+# checks). A record that leaves a field out is read as having run with the value below, so old
+# records keep their identity while new runs name every field, and a changed library default
+# gives a new identity. A field added to a config later goes here too, with the value that does
+# what the code did before the field existed. Never change a value here: it is history.
 hdt: {batch_size: 64, context_length: 20, learning_rate: 0.0001, weight_decay: 0.0001,
   warmup_steps: 10000, decay_steps: null, grad_clip: 0.25, sampling: length, max_timestep: null,
   ema_decay: 0.0, embed_dim: 128, n_layers: 3, n_heads: 1, dropout: 0.1, past_actions: keep,

@@ -9,8 +9,8 @@
 #              budget stays the entry's): what `HDTAgent(dataset)` gives.
 # Read with yaml.safe_load by hdt_agent.zoo.variants, which checks every key and option.
 #   datasets:  per dataset id, what its entry said when the variant was measured, put over
-#              today's entry before the overrides (the Medium and Large entry before the goal-conditioned
-#              high level: maze_entry_1218 below).
+#              today's entry before the overrides (the Medium and Large entry before the
+#              goal-conditioned high level: maze_entry_1218 below).
 # Overrides are relative to the entry of today: a variant measured against an older entry pins
 # what has changed since (POSITIONS below). Retired variants are in git history.
 
@@ -118,7 +118,7 @@ hdt-slide25-decay:
   overrides: {<<: *slide25, decay_steps: 5000}
   datasets: *maze_entry_1218
 
-# A goal-conditioned high level (hdt_agent.hdt's notes): it sees a goal, its episode's final
+# A goal-conditioned high level (zoo/results/hierarchy/goal/): it sees a goal, its episode's final
 # state in training and where the data's reward lies when acting, and learns from every step,
 # so every episode teaches it the way; every label the state 25 steps on.
 hdt-goal:
@@ -279,8 +279,8 @@ bc-trial6:
   overrides: {learning_rate: 1.505145935574016e-3, hidden_size: 128,
               dropout: 0.03802514656971636, batch_size: 256, ema_decay: 0.99}
 
-# Toward defaults that work without a config (issue 31): one task family's recipe on the
-# agent's own defaults, tried on the others (zoo/results/defaults/).
+# Toward defaults that work without a config: one task family's recipe on the agent's own
+# defaults, tried on the others (zoo/results/defaults/).
 hdt-loco-recipe:
   base: hdt
   why: the locomotion entry's values on the agent's defaults, on any task
@@ -301,8 +301,8 @@ hdt-maze-recipe:
               ema_decay: 0.99, subgoal_method: reward_rate_hindsight,
               high_level_steps: rewarded, subgoal_options: {fallback: 25},
               past_actions: remove, relative_subgoal: true, timestep_mode: window}
-# The table of issue 31 (zoo/results/defaults/RESULTS.md): what a user gets with no options, and
-# with the paper's, at each entry's budget, beside the entry (`hdt`).
+# The defaults table (zoo/results/defaults/table/RESULTS.md): what a user gets with no options,
+# and with the paper's, at each entry's budget, beside the entry (`hdt`).
 hdt-defaults:
   base: hdt
   why: HDTAgent(dataset) with no options (the agent's defaults), on the entry's budget

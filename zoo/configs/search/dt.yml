@@ -10,6 +10,7 @@ ema_decay: {type: categorical, choices: [0.0, 0.99, 0.999]}
 # Options that exist for one dataset only.
 datasets:
   hdt/hopper/medium-v0:
-    # The desired return (issue 25): the data's best (1,876), half of it, and returns between
-    # the data's mean (1,119) and the paper's HDT (3,071).
+    # The desired return: the data's best, half of it, and returns between the data's mean and
+    # the paper's HDT (paper.yml).
+    # why: zoo/results/tuning/hopper/README.md#why-the-entries-are-set-as-they-are
     target_return: {type: categorical, choices: [max, half, 1500, 2500, 3500]}

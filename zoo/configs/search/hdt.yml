@@ -1,5 +1,5 @@
-# Optuna search space of `python -m hdt_agent.zoo tune --algo hdt*` (rl-zoo3 style). Each entry is one
-# hyper-parameter: `float` or `int` with `low`, `high` and optional `log` (or `step`), or
+# Optuna search space of `python -m hdt_agent.zoo tune --algo hdt*` (rl-zoo3 style). Each entry
+# is one hyper-parameter: `float` or `int` with `low`, `high` and optional `log` (or `step`), or
 # `categorical` with `choices`. Values not searched come from hdt.yml's entry for the dataset.
 learning_rate: {type: float, low: 1.0e-4, high: 3.0e-3, log: true}
 warmup_steps: {type: categorical, choices: [100, 200, 500, 1000]}
@@ -8,7 +8,7 @@ n_layers: {type: int, low: 1, high: 4}
 context_length: {type: categorical, choices: [5, 10, 20]}
 dropout: {type: float, low: 0.0, high: 0.2}
 batch_size: {type: categorical, choices: [32, 64, 128]}
-# Acting with a moving average of the weights (issue 13), off or over ~100 or ~1,000 steps.
+# Acting with a moving average of the weights, off or over ~100 or ~1,000 steps.
 ema_decay: {type: categorical, choices: [0.0, 0.99, 0.999]}
 # Options that exist for one dataset only.
 datasets:
