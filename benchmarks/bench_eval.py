@@ -30,8 +30,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hdt_agent.zoo.benchmark import ALGOS, evaluate_agent, evaluation_env
 from hdt_agent.zoo.datasets import load_dataset
+from hdt_agent.zoo.evaluation import evaluate_agent, evaluation_env
+from hdt_agent.zoo.variants import ALGOS
 
 # mode -> (envs, None for one per episode; context_keep as a fraction of the context length)
 MODES = {"10 envs, sliding": (10, None), "all at once, sliding": (None, None),

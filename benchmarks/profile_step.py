@@ -38,8 +38,9 @@ DEFAULT_ENTRIES = ("hdt:pointmaze-medium", "dt:pointmaze-medium", "hdt:hopper-me
 
 def zoo_agent(entry: str):
     """The agent a benchmark run of ``ALGO:DATASET`` builds, with the zoo's merged config."""
-    from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_identity
     from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
+    from hdt_agent.zoo.identity import RunSpec, run_identity
+    from hdt_agent.zoo.variants import ALGOS
 
     algo, name = entry.split(":")
     dataset_id = resolve_dataset_id(name)

@@ -10,20 +10,12 @@ import sys
 import pytest
 from hdt_agent.zoo.__main__ import main as zoo_main
 from hdt_agent.zoo.agents import BCConfig, DTConfig
-from hdt_agent.zoo.benchmark import (
-    ALGOS,
-    RunIdentityError,
-    RunSpec,
-    collect_results,
-    evaluate_run,
-    finished_result,
-    read_evaluations,
-    relabel_run,
-    run_dir,
-    summarize,
-    train_run,
-    unnamed_defaults,
-)
+from hdt_agent.zoo.evaluation import read_evaluations
+from hdt_agent.zoo.identity import RunIdentityError, RunSpec, unnamed_defaults
+from hdt_agent.zoo.records import collect_results
+from hdt_agent.zoo.report import summarize
+from hdt_agent.zoo.runs import evaluate_run, finished_result, relabel_run, run_dir, train_run
+from hdt_agent.zoo.variants import ALGOS
 
 from hdt_agent import HDTAgent, HDTConfig
 
@@ -162,9 +154,9 @@ def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys
 def test_maze_oracles_point_at_the_goal_and_along_the_shortest_path():
     import gymnasium as gym
     import numpy as np
-    from hdt_agent.zoo.experts.pointmaze import MazeExpert
     from hdt_agent.zoo.diagnose import maze_oracles
     from hdt_agent.zoo.envs import d4rl_env_id
+    from hdt_agent.zoo.experts.pointmaze import MazeExpert
 
     env = gym.make(d4rl_env_id("medium"))
     base = env.unwrapped
@@ -300,7 +292,7 @@ def test_the_unnamed_defaults_are_the_papers_and_cover_every_field():
 
 def test_a_grid_worker_does_not_count_a_run_of_another_identity_as_done(umaze_dataset,
                                                                         tmp_path):
-    from hdt_agent.zoo.tune import finished_results, work_grid
+    from hdt_agent.zoo.grid import finished_results, work_grid
 
     train_run(RunSpec("bc", DATASET, seed=0, total_steps=2, eval_freq=2, **TINY),
               root=tmp_path, progress_bar=False)
@@ -423,7 +415,7 @@ import dataclasses
 import minari
 from hdt_agent import HDTAgent
 from hdt_agent.zoo.__main__ import main
-from hdt_agent.zoo.benchmark import ALGOS
+from hdt_agent.zoo.variants import ALGOS
 small = dict(batch_size=8, context_length=4, embed_dim=16, n_layers=1, warmup_steps=1)
 for name, extra in (("hdt", small), ("bc", dict(hidden_size=16, batch_size=8))):
     ALGOS[name] = dataclasses.replace(ALGOS[name],

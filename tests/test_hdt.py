@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
-from hdt_agent.zoo.benchmark import evaluate_agent, evaluation_env, unnamed_defaults
 from hdt_agent.zoo.datasets.pointmaze import make_env
+from hdt_agent.zoo.evaluation import evaluate_agent, evaluation_env
+from hdt_agent.zoo.identity import unnamed_defaults
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor

@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 import torch
-from hdt_agent.zoo.benchmark import RunIdentityError, RunSpec, run_dir, train_runs, usable_cores
+from hdt_agent.zoo.grid import train_runs, usable_cores
+from hdt_agent.zoo.identity import RunIdentityError, RunSpec
+from hdt_agent.zoo.runs import run_dir
 
 DATASET = "test/pointmaze/umaze-v0"
 
@@ -55,7 +57,7 @@ JOB_SCRIPT = """
 import os, sys, time
 from concurrent.futures import ProcessPoolExecutor
 import multiprocessing
-from hdt_agent.zoo.benchmark import _start_job
+from hdt_agent.zoo.grid import _start_job
 
 def work(path):
     with open(path, "w") as file:

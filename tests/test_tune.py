@@ -15,16 +15,17 @@ from pathlib import Path
 import optuna
 import pytest
 import yaml
-from hdt_agent.zoo.benchmark import ALGOS, run_dir
 from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.runs import run_dir
+from hdt_agent.zoo.studies import open_storage
 from hdt_agent.zoo.tune import (
     export_study,
     load_search_space,
     objective_value,
-    open_storage,
     tune,
     write_tuned,
 )
+from hdt_agent.zoo.variants import ALGOS
 
 from hdt_agent import HDTAgent, HDTConfig
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 import yaml
 from hdt_agent.zoo.__main__ import main as zoo_main
-from hdt_agent.zoo.benchmark import ALGOS, RunSpec, run_identity
 from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
-from hdt_agent.zoo.variants import VARIANTS_FILE, load_variants
+from hdt_agent.zoo.identity import RunSpec, run_identity
+from hdt_agent.zoo.variants import ALGOS, VARIANTS_FILE, load_variants
 
 from hdt_agent import HDTConfig
 from hdt_agent.config import make_config

@@ -10,7 +10,7 @@ import tempfile
 import numpy as np
 import pytest
 from hdt_agent.zoo.__main__ import main as zoo_main
-from hdt_agent.zoo.benchmark import run_dir
+from hdt_agent.zoo.runs import run_dir
 
 DATASET = "test/pointmaze/umaze-v0"
 TINY_HDT = {"total_steps": 4, "eval_freq": 4, "eval_episodes": 2, "batch_size": 8,

@@ -24,12 +24,14 @@ The report is printed as a table and written to ``RUN/diagnose.json``; for HDT o
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hdt_agent.zoo.arguments import add_command, positive_int
 from hdt_agent.zoo.datasets import load_dataset
 from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -164,7 +166,7 @@ def plot_maze_rollout(agent: Any, env: Any, path: str | Path, seed: int = 0,
 
 def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
                  n_windows: int = 1024, n_envs: int = 10) -> dict[str, Any]:
-    """Diagnose a run written by :func:`hdt_agent.zoo.benchmark.train_run`; writes
+    """Diagnose a run written by :func:`hdt_agent.zoo.runs.train_run`; writes
     ``diagnose.json``.
 
     :param folder: the run folder (``logs/ALGO/DATASET_seedN``).
@@ -174,7 +176,8 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     :param n_envs: parallel evaluation envs.
     :return: the report.
     """
-    from hdt_agent.zoo.benchmark import ALGOS, evaluation_env
+    from hdt_agent.zoo.evaluation import evaluation_env
+    from hdt_agent.zoo.variants import ALGOS
 
     folder = Path(folder)
     if not (folder / "final_model.zip").exists():
@@ -263,3 +266,23 @@ def format_report(report: dict[str, Any]) -> str:
     lines += [f"  {name:<18} {r['mean']:8.2f} ± {r['std']:.2f}  ({r['episodes']} episodes)"
               for name, r in report["returns"].items()]
     return "\n".join(lines)
+
+
+def _diagnose_command(args: argparse.Namespace) -> None:
+    report = diagnose_run(args.run, episodes=args.episodes, seed=args.seed,
+                          n_windows=args.windows)
+    print(format_report(report))
+    print(f"written to {Path(args.run) / 'diagnose.json'}")
+
+
+def add_commands(commands: Any) -> None:
+    """Add ``diagnose`` to the zoo's command line."""
+    parser = add_command(
+        commands, "diagnose", _diagnose_command,
+        "which inputs a run's networks use, copycat baseline, oracle sub-goals",
+        errors=(FileNotFoundError,))
+    parser.add_argument("run", help="a run folder, e.g. logs/hdt/hdt_pointmaze_medium-v0_seed0")
+    parser.add_argument("--episodes", type=positive_int, default=10, help="per policy evaluated")
+    parser.add_argument("--windows", type=positive_int, default=1024,
+                        help="windows for the losses")
+    parser.add_argument("--seed", type=int, default=0)

@@ -15,15 +15,20 @@ initialisation, loss, padding and the optimizer's parameter groups.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
 import logging
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from hdt_agent.zoo.agents import DTAgent
+from hdt_agent.zoo.arguments import add_command, command_line, positive_int
 from hdt_agent.zoo.config import load_budget, load_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
+from hdt_agent.zoo.datasets.commands import ensure_dataset
 
 from hdt_agent import TrajectoryDataset
 from hdt_agent.rollout import flatten_observation
@@ -153,3 +158,35 @@ def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
     return {"ours": play_episodes(lambda: agent_policy(ours), env, episodes, seed * 1000),
             "d3rlpy": play_episodes(theirs_policy, env, episodes, seed * 1000),
             "config": dataclasses.asdict(ours.config)}
+
+
+def _dt_check(args: argparse.Namespace) -> None:
+    dataset_id = ensure_dataset(args.dataset, None, 0)
+    runs = []
+    print(f"DT on {dataset_id}, {args.episodes} evaluation episodes per seed and learner:")
+    for seed in args.seeds:
+        result = compare_dt(dataset_id, steps=args.steps, seed=seed, episodes=args.episodes)
+        runs.append({"seed": seed, **result})
+        print(f"  seed {seed}: " + ", ".join(
+            f"{name} {np.mean(result[name]):.1f} ± {np.std(result[name]):.1f}"
+            for name in ("ours", "d3rlpy")))
+    means = {name: [float(np.mean(run[name])) for run in runs] for name in ("ours", "d3rlpy")}
+    print("  mean of seeds: " + ", ".join(
+        f"{name} {np.mean(values):.1f} ± {np.std(values):.1f}" for name, values in means.items()))
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(json.dumps(
+            {"command": command_line(args), "dataset": dataset_id, "runs": runs,
+             "mean_of_seeds": means}, indent=2))
+
+
+def add_commands(commands: Any) -> None:
+    """Add ``dt-check`` to the zoo's command line."""
+    parser = add_command(commands, "dt-check", _dt_check,
+                         "our DT against d3rlpy's DT, same data")
+    parser.add_argument("--dataset", default="hdt/hopper/medium-v0", help="Minari id or zoo alias")
+    parser.add_argument("--steps", type=positive_int, default=None,
+                        help="gradient steps (default: config)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--episodes", type=positive_int, default=5)
+    parser.add_argument("--output", default=None, help="write the returns as JSON here")

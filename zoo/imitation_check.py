@@ -13,6 +13,7 @@ with the Gaussian's mean. Agreement within noise says our BC is a fair baseline.
 
 from __future__ import annotations
 
+import argparse
 from typing import Any
 
 import gymnasium as gym
@@ -20,8 +21,10 @@ import numpy as np
 import torch
 from gymnasium.wrappers import FlattenObservation
 from hdt_agent.zoo.agents import BCAgent
+from hdt_agent.zoo.arguments import add_command, positive_int
 from hdt_agent.zoo.config import load_budget, load_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
+from hdt_agent.zoo.datasets.commands import ensure_dataset
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -97,3 +100,22 @@ def compare_bc(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
 
     return {"ours": evaluate(ours, lambda env: env),
             "imitation": evaluate(theirs, FlattenObservation)}
+
+
+def _bc_check(args: argparse.Namespace) -> None:
+    dataset_id = ensure_dataset(args.dataset, None, 0)
+    results = compare_bc(dataset_id, steps=args.steps, seed=args.seed, episodes=args.episodes)
+    print(f"BC on {dataset_id}, seed {args.seed}, {args.episodes} evaluation episodes each:")
+    for name, (mean, std) in results.items():
+        print(f"  {name:10s} return {mean:.2f} ± {std:.2f}")
+
+
+def add_commands(commands: Any) -> None:
+    """Add ``bc-check`` to the zoo's command line."""
+    parser = add_command(commands, "bc-check", _bc_check,
+                         "our BC against imitation's BC, same data")
+    parser.add_argument("--dataset", default="pointmaze-umaze", help="Minari id or zoo alias")
+    parser.add_argument("--steps", type=positive_int, default=None,
+                        help="gradient steps (default: config)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=positive_int, default=20)

@@ -1,66 +1,44 @@
-"""Hyper-parameter search, and benchmark grids shared by many workers, with Optuna (rl-zoo3's way).
+"""Hyper-parameter search with Optuna (rl-zoo3's way).
 
 ``python -m hdt_agent.zoo tune``: an Optuna study over the search space of
 ``configs/search/<config>.yml``. Every trial is a normal zoo run under
-``ROOT/STUDY/trial_N/`` (the layout of :mod:`hdt_agent.zoo.benchmark`: config, evaluations,
+``ROOT/STUDY/trial_N/`` (the layout of :mod:`hdt_agent.zoo.runs`: config, evaluations,
 checkpoints); its evaluations go to Optuna as they come, so the pruner can stop a poor trial
 early. The objective is the mean return of the evaluations in the second half of the run (the
 best single evaluation would favour the runs that swing most). ``--write-config`` writes the
 best trial into ``configs/tuned/<config>.yml``, which the zoo reads over the hand-written
-entry, with its provenance (study, storage, trials, budget, objective).
-
-``python -m hdt_agent.zoo benchmark ... --storage URL --worker``: the grid's runs become trials
-queued in one study; every worker claims waiting runs until none is left, and the runs' folders
-(``ROOT/ALGO/DATASET_seedN``) hold their checkpoints. A worker that dies leaves its trial
-without heartbeats; after the grace period (twice ``--heartbeat``) another worker fails it and
-queues it again, and the run resumes from its latest checkpoint, exactly as if it had never
-stopped (:func:`hdt_agent.zoo.benchmark.train_run`). The tables are made from the runs that
-finished.
-
-Storages: a file path or ``sqlite:///PATH`` (the default, a file beside the logs: no server,
-workers on one machine) or any SQLAlchemy URL Optuna takes, e.g.
-``postgresql://user:password@host/db`` for workers on several machines. Workers on several
-machines share the storage and the logs folder (e.g. on NFS); nothing else.
+entry, with its provenance (study, storage, trials, budget, objective). Studies live in an
+Optuna storage (:mod:`hdt_agent.zoo.studies`), so workers on several machines can share one.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import multiprocessing
-import os
-import socket
-import time
-import warnings
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from hdt_agent.zoo.benchmark import ALGOS, RunSpec, finished_result, run_dir, train_run
+from hdt_agent.zoo.arguments import ALGO_HELP, add_command, algo_name, command_line, positive_int
 from hdt_agent.zoo.config import (
     config_dir,
     load_budget,
     merge_hyperparameters,
 )
+from hdt_agent.zoo.datasets.commands import ensure_dataset
+from hdt_agent.zoo.identity import RunSpec
+from hdt_agent.zoo.runs import run_dir, train_run
+from hdt_agent.zoo.studies import create_or_check_study, open_storage, optuna_module
+from hdt_agent.zoo.variants import ALGOS
 
-__all__ = ["load_search_space", "suggest", "config_values", "open_storage", "tune",
-           "write_tuned", "objective_value", "work_grid", "finished_results"]
+__all__ = ["load_search_space", "suggest", "config_values", "tune", "write_tuned",
+           "objective_value", "export_study", "add_commands"]
 
 KINDS = {"float": {"low", "high", "log", "step"}, "int": {"low", "high", "log", "step"},
          "categorical": {"choices"}}
-
-
-def _optuna():
-    try:
-        import optuna
-    except ImportError:
-        raise ImportError("tuning and shared benchmark queues need Optuna: pip install "
-                          "'hdt-agent[tune]'") from None
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    return optuna
 
 
 def load_search_space(config_name: str, dataset_id: str | None = None) -> dict[str, dict[str, Any]]:
@@ -128,59 +106,6 @@ def config_values(space: dict[str, dict[str, Any]], table: dict[str, Any]) -> di
     return values
 
 
-def open_storage(url: str | Path, heartbeat: int = 60) -> Any:
-    """An Optuna RDB storage with heartbeats, whose stale trials are queued again.
-
-    :param url: a file path (SQLite), ``sqlite:///PATH``, or another SQLAlchemy URL.
-    :param heartbeat: seconds between a running trial's heartbeats; after twice that without
-        one, the trial counts as dead.
-    :raises ValueError: when the storage cannot be opened, with the reason.
-    """
-    optuna = _optuna()
-    import sqlalchemy  # Optuna's own dependency for RDB storages
-
-    url = str(url)
-    if "://" not in url:
-        Path(url).parent.mkdir(parents=True, exist_ok=True)
-        url = f"sqlite:///{Path(url).resolve()}"
-    # Several processes write one SQLite file: wait for its lock rather than fail at once.
-    engine = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
-    error: Exception | None = None
-    for attempt in range(5):
-        try:
-            return optuna.storages.RDBStorage(
-                url, engine_kwargs=engine, heartbeat_interval=heartbeat,
-                grace_period=2 * heartbeat,
-                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(
-                    max_retry=3))
-        except Exception as caught:  # SQLAlchemy raises many kinds: bad URL, driver, server
-            error = caught
-            # Workers opening a new storage together race to create its tables (a table or
-            # version row that already exists): the losers find them made on a second look.
-            if not isinstance(caught, sqlalchemy.exc.DBAPIError):
-                break
-            time.sleep(0.2 * (attempt + 1))
-    raise ValueError(f"cannot open the Optuna storage {url!r}: "
-                     f"{type(error).__name__}: {error}") from None
-
-
-def _study(storage: Any, name: str, attrs: dict[str, Any], what: str, **create: Any) -> Any:
-    """Create study ``name`` with ``attrs``, or load it and check it was made with the same."""
-    optuna = _optuna()
-    study = optuna.create_study(study_name=name, storage=storage, load_if_exists=True,
-                                direction="maximize", **create)
-    held = {k: study.user_attrs.get(k) for k in attrs}
-    if all(v is None for v in held.values()):
-        for key, value in attrs.items():
-            study.set_user_attr(key, value)
-    elif held != attrs:
-        differ = [k for k in attrs if held[k] != attrs[k]]
-        raise ValueError(f"study {name!r} in this storage was made with another {what} "
-                         f"({', '.join(differ)}: {[held[k] for k in differ]} there, "
-                         f"{[attrs[k] for k in differ]} here); use another --study-name")
-    return study
-
-
 def objective_value(result: dict[str, Any]) -> float:
     """A run's score for tuning: the mean return of its evaluations in the second half."""
     curve = result["curve"]
@@ -189,7 +114,7 @@ def objective_value(result: dict[str, Any]) -> float:
 
 
 def _tune_worker(settings: dict[str, Any], worker: int) -> None:
-    optuna = _optuna()
+    optuna = optuna_module()
     storage = open_storage(settings["storage"], settings["heartbeat"])
     algo, dataset, space = settings["algo"], settings["dataset"], settings["space"]
     pruner = settings["pruner"]
@@ -247,7 +172,7 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     finished (complete or pruned) trials. A new study's first trial is the config's own
     entry (:func:`config_values`), so its result is the baseline the others must beat.
 
-    :param algo: a key of :data:`hdt_agent.zoo.benchmark.ALGOS`; its config file names the
+    :param algo: a key of :data:`hdt_agent.zoo.variants.ALGOS`; its config file names the
         search space.
     :param dataset: a local Minari dataset id.
     :param trials: finished trials the study should hold (a rerun continues it).
@@ -261,7 +186,7 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     :param seed: the runs' seed, and the samplers' (each worker's sampler is seeded by
         ``seed``, its index and the number of trials in the study when it starts).
     :param root: trials' run folders go to ``ROOT/STUDY/trial_N``.
-    :param heartbeat: seconds between heartbeats (see :func:`open_storage`).
+    :param heartbeat: seconds between heartbeats (see :func:`~hdt_agent.zoo.studies.open_storage`).
     :param eval_freq: evaluate every this many steps (``None``: the config's).
     :param eval_episodes: episodes per evaluation (``None``: the config's).
     :return: the study.
@@ -279,7 +204,7 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     storage = storage or str(Path(root) / f"{study_name}.db")
     attrs = {"algo": algo, "dataset": dataset, "budget": budget, "seed": seed,
              "search_space": json.loads(json.dumps(space))}
-    study = _study(open_storage(storage, heartbeat), study_name, attrs,
+    study = create_or_check_study(open_storage(storage, heartbeat), study_name, attrs,
                    "algorithm, dataset, budget or search space")
     if not study.trials:
         variant = ALGOS[algo]
@@ -317,7 +242,7 @@ def write_tuned(study: Any, config_name: str, dataset: str, command: str,
     :return: the file written.
     :raises ValueError: when the study has no complete trial, or ``trial`` is not one.
     """
-    optuna = _optuna()
+    optuna = optuna_module()
     done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     if not done:
         raise ValueError(f"study {study.study_name!r} has no complete trial to write")
@@ -370,77 +295,52 @@ def export_study(study: Any, path: str | Path) -> Path:
     return path
 
 
-# ---------------------------------------------------------------- shared benchmark queues
+def _tune_command(args: argparse.Namespace) -> None:
+    dataset_id = ensure_dataset(args.dataset, None, 0)
+    study = tune(args.algo, dataset_id, args.trials, budget=args.budget, storage=args.storage,
+                 study_name=args.study_name, n_jobs=args.n_jobs, sampler=args.sampler,
+                 pruner=args.pruner, seed=args.seed, root=args.root,
+                 heartbeat=args.heartbeat, eval_freq=args.eval_freq,
+                 eval_episodes=args.eval_episodes)
+    counts: dict[str, int] = {}
+    for trial in study.get_trials(deepcopy=False):
+        counts[trial.state.name.lower()] = counts.get(trial.state.name.lower(), 0) + 1
+    print(f"study {study.study_name}: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+    if counts.get("complete"):
+        best = study.best_trial
+        print(f"best trial {best.number}: objective {best.value:.2f} with {best.params}")
+    if args.export:
+        print(f"trials written to {export_study(study, args.export)}")
+    if args.write_config:
+        path = write_tuned(study, ALGOS[args.algo].config_name, dataset_id, command_line(args),
+                           trial=args.trial)
+        print(f"written to {path}")
 
 
-def _grid(runs: Sequence[RunSpec]) -> list[list[Any]]:
-    return [[r.algo, r.dataset, r.seed, r.total_steps, r.eval_freq, r.eval_episodes]
-            for r in runs]
-
-
-def finished_results(runs: Sequence[RunSpec], root: str | Path) -> list[dict[str, Any]]:
-    """The results of the runs of ``runs`` that have finished under ``root`` with the identity
-    each asks for (a finished run of another budget or config is not one of them)."""
-    return [result for spec in runs if (result := finished_result(spec, root)) is not None]
-
-
-def work_grid(runs: Sequence[RunSpec], storage: str, study_name: str = "benchmark",
-              root: str | Path = "logs", heartbeat: int = 60, progress_bar: bool = False,
-              wait: float | None = None, overwrite: bool = False) -> list[dict[str, Any]]:
-    """Work a benchmark grid shared through ``storage`` until every run is done.
-
-    The first worker queues the grid's runs; every worker claims waiting runs one at a time;
-    while runs are claimed but none waits, it waits (a dead worker's run comes back after the
-    grace period). Workers must be started with the same grid.
-
-    :param runs: the grid.
-    :param storage: Optuna storage (see :func:`open_storage`).
-    :param study_name: the study holding the queue.
-    :param root: the logs folder, shared by all workers.
-    :param heartbeat: seconds between heartbeats.
-    :param progress_bar: show a progress bar per run.
-    :param wait: seconds between looks at the queue while runs are claimed (default:
-        ``heartbeat``).
-    :param overwrite: discard a run of another identity in a run's folder (see
-        :func:`~hdt_agent.zoo.benchmark.train_run`) instead of stopping.
-    :return: the results of the grid's finished runs.
-    :raises ValueError: when the storage's queue holds another grid.
-    :raises RunIdentityError: (a ``ValueError``) when a run's folder holds a run of another
-        identity and ``overwrite`` is off: the worker never counts it as done.
-    """
-    optuna = _optuna()
-    state = optuna.trial.TrialState
-    study = _study(open_storage(storage, heartbeat), study_name, {"grid": _grid(runs)},
-                   "grid (--algos, --datasets, --seeds, --steps)")
-    for index in range(len(runs)):
-        # Workers starting together may both queue a run; the claim below drops the copy.
-        study.enqueue_trial({"run": index}, user_attrs={"queued": True}, skip_if_exists=True)
-
-    def objective(trial: Any) -> float:
-        index = trial.suggest_categorical("run", list(range(len(runs))))
-        # A queued trial's run is in its fixed params from the moment it is claimed (its
-        # params only once its objective has asked for them).
-        claims = [t for t in study.get_trials(deepcopy=False, states=(state.RUNNING,
-                                                                      state.COMPLETE))
-                  if (t.system_attrs.get("fixed_params") or t.params).get("run") == index
-                  and t.number != trial.number]
-        taken = [t for t in claims if t.state == state.COMPLETE or t.number < trial.number]
-        if not trial.user_attrs.get("queued") or taken:  # not from the queue, or a copy
-            trial.set_user_attr("skipped", True)
-            raise optuna.TrialPruned("nothing to claim")
-        spec = runs[index]
-        trial.set_user_attr("run", str(run_dir(root, spec.algo, spec.dataset, spec.seed)))
-        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
-        return train_run(spec, root=root, progress_bar=progress_bar,
-                         overwrite=overwrite)["best_return"]
-
-    while True:
-        optuna.storages.fail_stale_trials(study)
-        trials = study.get_trials(deepcopy=False)
-        if any(t.state == state.WAITING for t in trials):
-            study.optimize(objective, n_trials=1)
-        elif any(t.state == state.RUNNING for t in trials):
-            time.sleep(heartbeat if wait is None else wait)
-        else:
-            break
-    return finished_results(runs, root)
+def add_commands(commands: Any) -> None:
+    """Add ``tune`` to the zoo's command line."""
+    parser = add_command(commands, "tune", _tune_command,
+                         "Optuna search over an algorithm's hyper-parameters",
+                         errors=(ValueError, FileNotFoundError, ImportError))
+    parser.add_argument("--algo", required=True, type=algo_name, help=ALGO_HELP)
+    parser.add_argument("--dataset", required=True, help="Minari dataset id or zoo alias")
+    parser.add_argument("--trials", type=positive_int, required=True,
+                        help="finished trials the study should hold")
+    parser.add_argument("--budget", type=positive_int, default=None,
+                        help="gradient steps per trial")
+    parser.add_argument("--storage", default=None, help="default: ROOT/STUDY.db (SQLite)")
+    parser.add_argument("--study-name", default=None, help="default: ALGO_DATASET")
+    parser.add_argument("--n-jobs", type=positive_int, default=1, help="worker processes")
+    parser.add_argument("--sampler", choices=["tpe", "random"], default="tpe")
+    parser.add_argument("--pruner", choices=["median", "none"], default="median")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--root", default="logs/tune")
+    parser.add_argument("--heartbeat", type=positive_int, default=60)
+    parser.add_argument("--eval-freq", type=positive_int, default=None)
+    parser.add_argument("--eval-episodes", type=positive_int, default=None)
+    parser.add_argument("--write-config", action="store_true",
+                        help="write the best trial to zoo/configs/tuned/ALGO.yml")
+    parser.add_argument("--trial", type=int, default=None,
+                        help="with --write-config: write this complete trial instead of the best")
+    parser.add_argument("--export", default=None, metavar="FILE",
+                        help="write every trial (values, evaluations, state) to FILE as JSON")

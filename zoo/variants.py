@@ -22,7 +22,7 @@ from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
 
 from hdt_agent import HDTAgent, OfflineAgent
 
-__all__ = ["BASES", "VARIANTS_FILE", "Variant", "load_variants", "agent_options"]
+__all__ = ["ALGOS", "BASES", "VARIANTS_FILE", "Variant", "load_variants", "agent_options"]
 
 #: base name -> (agent class, config file stem under ``configs/``).
 BASES: dict[str, tuple[type[OfflineAgent], str]] = {
@@ -124,3 +124,7 @@ def load_variants(path: str | Path = VARIANTS_FILE) -> dict[str, Variant]:
     if not isinstance(table, dict):
         raise ValueError(f"{path.name} must map algorithm names to entries")
     return {str(name): _variant(str(name), entry, path) for name, entry in table.items()}
+
+
+#: Every algorithm and variant of ``configs/variants.yml`` (``hdt-zoo algos`` lists them).
+ALGOS: dict[str, Variant] = load_variants()

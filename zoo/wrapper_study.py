@@ -11,7 +11,7 @@
   is not there without training is the learned sub-goals', not the extra input's.
 
 Each ALGO is a zoo algorithm; its agent is the benchmark's run of it (seed ``--agent-seed``)
-under ``--agents-root``, trained there by :func:`~hdt_agent.zoo.benchmark.train_run` unless
+under ``--agents-root``, trained there by :func:`~hdt_agent.zoo.runs.train_run` unless
 it has finished already. Every PPO is evaluated every ``--eval-freq`` env steps on the unshaped
 env (Monitor sits inside the wrapper, so the bonus never counts) and writes
 ``OUT/CONDITION/seedN.json``; finished ones are skipped, so a rerun resumes and two processes
@@ -37,8 +37,11 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from hdt_agent.wrappers import SubGoalVecEnvWrapper
-from hdt_agent.zoo.benchmark import ALGOS, RunSpec, dataset_facts, run_dir, run_identity, train_run
 from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
+from hdt_agent.zoo.identity import RunSpec, run_identity
+from hdt_agent.zoo.records import dataset_facts
+from hdt_agent.zoo.runs import run_dir, train_run
+from hdt_agent.zoo.variants import ALGOS
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
