@@ -8,7 +8,13 @@
 from hdt_agent._version import __version__
 from hdt_agent.base import OfflineAgent
 from hdt_agent.config import AgentSpec, DataStats, OfflineConfig
-from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler, load_minari_dataset
+from hdt_agent.data import (
+    Batch,
+    DatasetLike,
+    TrajectoryDataset,
+    WindowSampler,
+    load_minari_dataset,
+)
 from hdt_agent.hdt import HDTAgent, HDTConfig
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.save_format import AgentFileError
@@ -19,7 +25,7 @@ __all__ = [
     "HDTAgent", "HDTConfig", "OfflineAgent", "OfflineConfig", "RolloutContext", "AgentSpec",
     "DataStats", "__version__",
     # data
-    "TrajectoryDataset", "WindowSampler", "Batch", "load_minari_dataset",
+    "TrajectoryDataset", "DatasetLike", "WindowSampler", "Batch", "load_minari_dataset",
     # sub-goals
     "label_subgoals", "SELECTORS",
     # files

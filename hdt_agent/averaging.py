@@ -1,9 +1,9 @@
 """Acting with an exponential moving average of the trained weights (Polyak averaging).
 
-Offline evaluations of sequence policies swing from one checkpoint to the next (HDT on the
-maze: 109, 84, 156, 99 at 5k, 10k, 15k and 20k steps). An average of the weights over the last
-few thousand steps acts with what those checkpoints share; the networks that train are left
-as they are, so a run's training is the same with or without the average.
+Offline evaluations of sequence policies swing from one checkpoint to the next (measured in
+``zoo/results/hierarchy/``). An average of the weights over the last few thousand steps acts
+with what those checkpoints share; the networks that train are left as they are, so a run's
+training is the same with or without the average.
 """
 
 from __future__ import annotations

@@ -4,9 +4,10 @@ logging, ``predict`` with per-env context, and save/load.
 Subclasses (HDT here, DT and BC in the zoo) say only what is theirs: a hyper-parameter
 dataclass, the networks, one gradient step on a batch, and one action from a context. The
 pieces live beside this file: hyper-parameters and the agent's spec in :mod:`hdt_agent.config`,
-the loop's callbacks and optimizer step in :mod:`hdt_agent.training`, the rollout context and
-the steps of acting in :mod:`hdt_agent.rollout`, the file's metadata in
-:mod:`hdt_agent.metadata` and its tensors in :mod:`hdt_agent.save_format`.
+the loop's callbacks, optimizers, steps and default logger in :mod:`hdt_agent.training`, the
+rollout context, the steps of acting and the data and env an agent is built on in
+:mod:`hdt_agent.rollout`, the file's metadata and a loaded run's RNG states in
+:mod:`hdt_agent.metadata`, its tensors in :mod:`hdt_agent.save_format`.
 """
 
 from __future__ import annotations
@@ -14,41 +15,43 @@ from __future__ import annotations
 import abc
 import dataclasses
 import json
-import sys
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Generic, cast
 
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3.common.logger import HumanOutputFormat, Logger
-from stable_baselines3.common.utils import configure_logger, get_device, set_random_seed
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.utils import get_device, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv
+from typing_extensions import Self
 
 from hdt_agent.averaging import WeightAverage
 from hdt_agent.config import (
     AgentSpec,
+    ConfigT,
     DataStats,
     OfflineConfig,
     check_context_keep,
     check_precision,
     check_seed,
     check_timestep_embedding,
+    config_from,
     data_stats_of,
     learning_rate_at,
-    make_config,
 )
-from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
-from hdt_agent.metadata import agent_metadata, parse_metadata, restore_torch_rng, torch_rng_states
+from hdt_agent.data import Batch, DatasetLike, TrajectoryDataset, WindowSampler
+from hdt_agent.metadata import ResumeRng, agent_metadata, parse_metadata
 from hdt_agent.rollout import (
     ActFunction,
     RolloutContext,
     as_vec_env,
     check_spaces,
     choose_context,
+    data_and_env,
     env_actions,
     normalised_states,
-    same_spaces,
     start_episodes,
 )
 from hdt_agent.save_format import (
@@ -62,14 +65,15 @@ from hdt_agent.training import (
     LogSums,
     check_gradient_steps,
     clipped_step,
-    fused_adamw,
+    default_logger,
     init_callback,
+    make_optimizers,
 )
 
 __all__ = ["OfflineAgent"]
 
 
-class OfflineAgent(abc.ABC):
+class OfflineAgent(abc.ABC, Generic[ConfigT]):
     """Base class of the offline agents: the five SB3 verbs and everything they share.
 
     :param dataset: the demonstrations: a Minari dataset id (on disk), a ``MinariDataset``, a
@@ -80,6 +84,11 @@ class OfflineAgent(abc.ABC):
         (the error names the first episode and step that does not). Without an env, spaces of
         trajectories are inferred (:meth:`TrajectoryDataset.from_trajectories`). Only Box
         actions are supported.
+    :param config: the hyper-parameters as one object, an instance of the agent's
+        :attr:`config_class` (e.g. ``HDTConfig.paper()``); ``None``: its defaults. Keyword
+        hyper-parameters override its fields, the object itself unchanged:
+        ``HDTAgent(data, config=HDTConfig.paper(), warmup_steps=500)`` is the paper's HDT with
+        a short warm-up. Another class's config (a ``DTConfig`` for HDT) is a ``TypeError``.
     :param seed: seeds python, numpy, torch and the window sampler.
     :param device: ``"auto"`` (CUDA when available), ``"cpu"``, ``"cuda"``, or a torch device.
     :param verbose: 0 silent, 1 training logs on stdout.
@@ -92,21 +101,24 @@ class OfflineAgent(abc.ABC):
         ``torch.autocast`` to bfloat16 (weights, optimizer states and losses stay float32).
         Faster on CUDA and on CPUs with bfloat16 units (AVX-512 BF16, AMX); elsewhere CPU
         autocast emulates it and is slower. Like ``device``, not saved in the file.
-    :param hyperparameters: fields of the agent's config dataclass; unknown names are an error.
+    :param hyperparameters: fields of the agent's config dataclass, alone or over ``config``'s;
+        unknown names are an error.
 
     With ``ema_decay`` > 0 the agent acts (``predict``, evaluations, saved files) with an
     exponential moving average of the weights it trains (:mod:`hdt_agent.averaging`); set
     ``agent.act_with_average = False`` to act with the trained weights themselves.
     """
 
-    config_class: ClassVar[type] = OfflineConfig
+    config_class: ClassVar[type[OfflineConfig]] = OfflineConfig
     default_log_name: ClassVar[str] = "Offline"
+    config: ConfigT
 
     def __init__(
         self,
-        dataset: Any,
+        dataset: DatasetLike,
         env: gym.Env | VecEnv | None = None,
         *,
+        config: ConfigT | None = None,
         seed: int | None = None,
         device: torch.device | str = "auto",
         verbose: int = 0,
@@ -115,30 +127,22 @@ class OfflineAgent(abc.ABC):
         precision: str = "fp32",
         **hyperparameters: Any,
     ) -> None:
-        config = make_config(self.config_class, hyperparameters)
+        config = self._config(config, hyperparameters)
         context_keep = check_context_keep(context_keep, config.context_length)
         seed = check_seed(seed)
-        # A given env's spaces are the agent's: trajectories are read in them, a dataset with
-        # spaces of its own (inferred from arrays, say) is checked against them.
-        env = None if env is None else as_vec_env(env)
-        data = TrajectoryDataset.from_any(dataset, getattr(env, "observation_space", None),
-                                          getattr(env, "action_space", None))
-        if env is None and hasattr(data.source, "recover_environment"):
-            env = data.source.recover_environment(eval_env=True)
-        elif env is not None and not same_spaces(env.observation_space, env.action_space,
-                                                 data.observation_space, data.action_space):
-            data = data.with_spaces(env.observation_space, env.action_space)
+        data, env = data_and_env(dataset, env)
         data_stats = self._data_stats(data, config, env)
         check_timestep_embedding(data.episode_lengths, data_stats.max_timestep)
         spec = AgentSpec(data.observation_space, data.action_space, data.state_mean,
                          data.state_std, data_stats, seed)
         self._setup(config, spec, device, verbose, tensorboard_log, context_keep, precision)
         self._setup_networks()
-        self.env = None if env is None else self.wrap_env(env)
+        if env is not None:
+            self.set_env(env)
         self.set_dataset(data)
 
     @classmethod
-    def from_minari(cls, dataset_id: str, **kwargs: Any) -> OfflineAgent:
+    def from_minari(cls, dataset_id: str, **kwargs: Any) -> Self:
         """The agent for a local Minari dataset and, unless ``env`` is given, its eval env.
 
         :param dataset_id: e.g. ``"hdt/pointmaze/medium-v0"``; never downloaded.
@@ -146,7 +150,12 @@ class OfflineAgent(abc.ABC):
         """
         return cls(dataset_id, **kwargs)
 
-    def _setup(self, config: Any, spec: AgentSpec, device: torch.device | str, verbose: int,
+    def _config(self, config: OfflineConfig | None, hyperparameters: dict[str, Any]) -> ConfigT:
+        """:func:`~hdt_agent.config.config_from` of :attr:`config_class`, ConfigT's class (which
+        a ClassVar cannot say: it may not name a type variable)."""
+        return cast(ConfigT, config_from(self.config_class, config, hyperparameters))
+
+    def _setup(self, config: ConfigT, spec: AgentSpec, device: torch.device | str, verbose: int,
                tensorboard_log: str | None, context_keep: int | None,
                precision: str = "fp32") -> None:
         """The one construction path of ``__init__`` and :meth:`load`: everything but the
@@ -156,8 +165,7 @@ class OfflineAgent(abc.ABC):
         self.spec = spec
         self.context_keep = context_keep
         self.precision = check_precision(precision)
-        # With ema_decay, act with the averaged weights; False acts with the trained ones.
-        self.act_with_average = True
+        self.act_with_average = True  # with ema_decay: act with the average (class docstring)
         self.observation_space = spec.observation_space
         self.action_space = spec.action_space
         self.data_stats = spec.data_stats
@@ -170,9 +178,7 @@ class OfflineAgent(abc.ABC):
         self._logger: Logger | None = None
         self._context: RolloutContext | None = None
         self.sampler: WindowSampler | None = None
-        # RNG states of a loaded agent, restored when training continues (see load()).
-        self._saved_sampler_rng: dict[str, Any] | None = None
-        self._saved_torch_rng: dict[str, torch.Tensor] | None = None
+        self._resume = ResumeRng()  # a loaded agent's RNG states (see load())
         self.env: VecEnv | None = None
         self.dataset: TrajectoryDataset | None = None
         self._custom_logger = False
@@ -186,12 +192,8 @@ class OfflineAgent(abc.ABC):
         self.networks: dict[str, torch.nn.Module] = self._build_networks()
         for net in self.networks.values():
             net.to(self.device)
-        self.optimizers = {
-            name: torch.optim.AdamW(net.parameters(), lr=self.config.learning_rate,
-                                    weight_decay=self.config.weight_decay,
-                                    fused=fused_adamw(self.device))
-            for name, net in self.networks.items()
-        }
+        self.optimizers = make_optimizers(self.networks, self.config.learning_rate,
+                                          self.config.weight_decay, self.device)
         self.average = (WeightAverage(self.networks, self.config.ema_decay)
                         if self.config.ema_decay else None)
 
@@ -208,7 +210,8 @@ class OfflineAgent(abc.ABC):
 
     # ------------------------------------------------------------------ for subclasses
 
-    def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> DataStats:
+    def _data_stats(self, data: TrajectoryDataset, config: ConfigT,
+                    env: gym.Env | VecEnv | None) -> DataStats:
         """Facts about the data that the networks depend on, saved with the agent."""
         return data_stats_of(data, config.max_timestep, env)
 
@@ -217,21 +220,11 @@ class OfflineAgent(abc.ABC):
         """The agent's networks by name, each with its own optimizer (read the spec's fields
         and ``self.config``)."""
 
-    def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
-        """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
-        return None
-
-    def _goal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
-        """Each step's goal row in ``data.observations`` (``None``: no goals)."""
-        return None
-
-    def _make_sampler(self, data: TrajectoryDataset) -> WindowSampler:
-        # Returns-to-go are scaled by the data statistics' rtg_scale where an agent has one.
-        return WindowSampler(data, self.config.context_length,
-                             subgoal_indices=self._subgoal_labels(data),
-                             goal_indices=self._goal_labels(data),
-                             rtg_scale=self.data_stats.rtg_scale or 1.0,
-                             sampling=self.config.sampling, seed=self.seed, device=self.device)
+    def _make_sampler(self, data: TrajectoryDataset, **labels: Any) -> WindowSampler:
+        """The training windows of ``data``, with a subclass's ``labels`` (the sampler's sub-goal,
+        goal and returns-to-go options, see :class:`~hdt_agent.sequence.SequenceAgent`)."""
+        return WindowSampler(data, self.config.context_length, sampling=self.config.sampling,
+                             seed=self.seed, device=self.device, **labels)
 
     @abc.abstractmethod
     def _train_step(self, batch: Batch) -> dict[str, torch.Tensor]:
@@ -266,23 +259,24 @@ class OfflineAgent(abc.ABC):
         """The evaluation env as a VecEnv, or ``None`` when the agent has none."""
         return self.env
 
-    def set_dataset(self, dataset: Any) -> None:
-        """Train on ``dataset`` from now on (e.g. to continue training a loaded agent).
-
-        The first dataset given to a loaded agent gets the sampler's saved RNG state, so that
-        training continues exactly where the saved run stopped.
+    def set_dataset(self, dataset: DatasetLike) -> None:
+        """Train on ``dataset`` from now on (e.g. to continue training a loaded agent, whose
+        first dataset gets the saved sampler's RNG state: :class:`~hdt_agent.metadata.ResumeRng`).
 
         :param dataset: as for the constructor; its spaces must be the agent's, and its
             episodes must fit the timestep embedding (``max_timestep``).
         """
+        self.dataset = self._read_dataset(dataset)
+        self.sampler = self._make_sampler(self.dataset)
+        self._resume.to_sampler(self.sampler)
+
+    def _read_dataset(self, dataset: DatasetLike) -> TrajectoryDataset:
+        """``dataset`` as this agent reads data after construction (:meth:`set_dataset`,
+        :mod:`hdt_agent.diagnostics`): checked against its spaces and timestep embedding."""
         data = TrajectoryDataset.from_any(dataset)
         check_spaces(self.spec, data.observation_space, data.action_space, "the dataset")
         check_timestep_embedding(data.episode_lengths, self.data_stats.max_timestep)
-        self.dataset = data
-        self.sampler = self._make_sampler(data)
-        if self._saved_sampler_rng is not None:
-            self.sampler.set_rng_state(self._saved_sampler_rng)
-            self._saved_sampler_rng = None
+        return data
 
     def get_vec_normalize_env(self) -> None:
         """SB3 callbacks ask for this; offline agents normalise states themselves."""
@@ -294,18 +288,8 @@ class OfflineAgent(abc.ABC):
     def logger(self) -> Logger:
         """The SB3 logger (configured by :meth:`learn` unless :meth:`set_logger` was called)."""
         if self._logger is None:
-            self._logger = self._default_logger("", True)
+            self._logger = default_logger(self.verbose, self.tensorboard_log, "", True)
         return self._logger
-
-    def _default_logger(self, tb_log_name: str, reset_num_timesteps: bool) -> Logger:
-        """SB3's logger for ``verbose`` and ``tensorboard_log``; without TensorBoard one that
-        prints (verbose) or drops the records, with no folder: SB3's ``configure`` would make
-        an empty ``SB3-<time>`` folder in the temp root for every ``learn``."""
-        if self.tensorboard_log is not None:
-            return configure_logger(self.verbose, self.tensorboard_log, tb_log_name,
-                                    reset_num_timesteps)
-        return Logger(folder=None,
-                      output_formats=[HumanOutputFormat(sys.stdout)] if self.verbose else [])
 
     def set_logger(self, logger: Logger) -> None:
         """Log with ``logger`` (e.g. ``stable_baselines3.common.logger.configure(path,
@@ -331,12 +315,12 @@ class OfflineAgent(abc.ABC):
     def learn(
         self,
         total_timesteps: int,
-        callback: Any = None,
+        callback: MaybeCallback = None,
         log_interval: int = 100,
         tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
-    ) -> OfflineAgent:
+    ) -> Self:
         """Train for ``total_timesteps`` gradient steps on the dataset (offline, no env steps).
 
         :param total_timesteps: number of gradient steps.
@@ -347,12 +331,9 @@ class OfflineAgent(abc.ABC):
         :param progress_bar: show a tqdm/rich progress bar.
         :return: the agent itself.
 
-        **Resuming and determinism.** A saved file holds the weights, the optimizer state, the
-        warm-up position and the RNG states of the sampler and of torch, so ``load(path,
-        dataset=same_data)`` then ``learn(M, reset_num_timesteps=False)`` gives on CPU the
-        weights of one uninterrupted run, bit for bit (same seed, torch version and thread
-        count). On CUDA some kernels are not deterministic by default: runs agree closely, not
-        bit for bit (README, "Safety").
+        **Resuming.** ``load(path, dataset=same_data)`` then ``learn(M,
+        reset_num_timesteps=False)`` gives on CPU the weights of one uninterrupted run, bit for
+        bit (same seed, torch version and threads; on CUDA see the README's "Safety").
         """
         total_timesteps = check_gradient_steps(total_timesteps)
         if self.sampler is None:
@@ -361,14 +342,13 @@ class OfflineAgent(abc.ABC):
         if reset_num_timesteps:
             self.num_timesteps = 0
         if not self._custom_logger:
-            self._logger = self._default_logger(tb_log_name or self.default_log_name,
-                                                reset_num_timesteps)
+            self._logger = default_logger(self.verbose, self.tensorboard_log,
+                                          tb_log_name or self.default_log_name,
+                                          reset_num_timesteps)
         callback = init_callback(callback, progress_bar, self)
         total_timesteps = self.num_timesteps + total_timesteps
         callback.on_training_start(locals(), globals())
-        if self._saved_torch_rng is not None:  # continue a loaded run's dropout draws, once
-            restore_torch_rng(self._saved_torch_rng, self.device)
-            self._saved_torch_rng = None
+        self._resume.to_torch(self.device)  # a loaded run's dropout draws continue
         for net in self.networks.values():
             net.train()
         sums = LogSums()
@@ -384,11 +364,8 @@ class OfflineAgent(abc.ABC):
             for net in self.networks.values():
                 net.train()  # an evaluation callback may have switched to eval mode
             if log_interval and (self.num_timesteps % log_interval == 0 or not keep_going):
-                for key, value in sums.means().items():
-                    self.logger.record(f"train/{key}", value)
-                self.logger.record("train/learning_rate", self._learning_rate())
-                self.logger.record("train/n_updates", self._n_updates)
-                self.logger.dump(self.num_timesteps)
+                sums.dump(self.logger, self.num_timesteps, learning_rate=self._learning_rate(),
+                          n_updates=self._n_updates)
             if not keep_going:
                 break
         callback.on_training_end()
@@ -422,8 +399,8 @@ class OfflineAgent(abc.ABC):
     def _predict_with(self, act: ActFunction, observation: Any, state: RolloutContext | None,
                       episode_start: np.ndarray | None) -> tuple[np.ndarray, RolloutContext]:
         """:meth:`predict` with ``act`` in place of :meth:`_act` (e.g. an oracle sub-goal)."""
-        actions, context, batched = self._advance(observation, state, episode_start, act)
-        actions = env_actions(actions, self.action_space, context.n_envs)
+        output, context, batched = self._advance(observation, state, episode_start, act)
+        actions = env_actions(output, self.action_space, context.n_envs)
         return (actions if batched else actions[0]), context
 
     def _advance(self, observation: Any, state: RolloutContext | None,
@@ -449,10 +426,7 @@ class OfflineAgent(abc.ABC):
     # ------------------------------------------------------------------ saving
 
     def _metadata(self) -> dict[str, Any]:
-        sampler_rng = (self.sampler.get_rng_state() if self.sampler is not None
-                       else self._saved_sampler_rng)
-        # A loaded agent that has not trained since keeps the states it was saved with.
-        torch_rng = self._saved_torch_rng or torch_rng_states(self.device)
+        sampler_rng, torch_rng = self._resume.states(self.sampler, self.device)
         return agent_metadata(type(self).__name__, self.config, self.spec, self.context_keep,
                               self.num_timesteps, self._n_updates, sampler_rng, torch_rng)
 
@@ -469,17 +443,15 @@ class OfflineAgent(abc.ABC):
         path: str | Path,
         env: gym.Env | VecEnv | None = None,
         device: torch.device | str = "auto",
-        dataset: Any = None,
+        dataset: DatasetLike | None = None,
         **kwargs: Any,
-    ) -> OfflineAgent:
+    ) -> Self:
         """Load an agent saved by :meth:`save`. Nothing in the file is executed.
 
         Every part of the file is checked before it is used: the metadata field by field, and
         every tensor against the model the metadata describes (built on the meta device first,
         so a file cannot make the loader allocate more than its own size). Training continues
-        exactly where the saved run stopped: the sampler's RNG state goes to the first dataset
-        given (``dataset`` here or :meth:`set_dataset` later) and torch's RNG state is restored
-        when :meth:`learn` starts (see :meth:`learn` for what is deterministic).
+        where the saved run stopped (:class:`~hdt_agent.metadata.ResumeRng`, :meth:`learn`).
 
         :param path: the zip.
         :param env: evaluation env; checked against the saved spaces. As in SB3, the file holds
@@ -500,12 +472,12 @@ class OfflineAgent(abc.ABC):
             raise TypeError(f"unexpected arguments {unknown} for {cls.__name__}.load; the "
                             "hyper-parameters come from the file")
         metadata, weights, optim_tensors, optim_groups = read_agent_file(path)
-        saved = parse_metadata(cls, path, metadata, get_device(device))
+        saved = parse_metadata(cls.__name__, cls.config_class, path, metadata, get_device(device))
         context_keep = saved.context_keep
         if "context_keep" in kwargs:
             context_keep = check_context_keep(kwargs["context_keep"], saved.config.context_length)
         agent = cls.__new__(cls)
-        agent._setup(saved.config, saved.spec, device, kwargs.get("verbose", 0),
+        agent._setup(agent._config(saved.config, {}), saved.spec, device, kwargs.get("verbose", 0),
                      kwargs.get("tensorboard_log"), context_keep,
                      kwargs.get("precision", "fp32"))
         layout = network_layout(path, agent._build_networks, bool(saved.config.ema_decay))
@@ -514,8 +486,7 @@ class OfflineAgent(abc.ABC):
         load_states(path, agent._saved_networks(), agent.optimizers, weights, optim_tensors,
                     optim_groups)
         agent.num_timesteps, agent._n_updates = saved.num_timesteps, saved.n_updates
-        agent._saved_sampler_rng = saved.sampler_rng
-        agent._saved_torch_rng = saved.torch_rng
+        agent._resume = ResumeRng(saved.sampler_rng, saved.torch_rng)
         if env is not None:
             agent.set_env(env)
         if dataset is not None:

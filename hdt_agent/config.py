@@ -16,14 +16,16 @@ import numbers
 import types
 import typing
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["OfflineConfig", "make_config", "DataStats", "AgentSpec", "check_seed",
-           "check_context_keep", "check_timestep_embedding", "data_stats_of", "learning_rate_at",
-           "MAX_SEED"]
+from hdt_agent.data import TrajectoryDataset
+
+__all__ = ["OfflineConfig", "ConfigT", "make_config", "config_from", "DataStats", "AgentSpec",
+           "check_seed", "check_context_keep", "check_timestep_embedding", "data_stats_of",
+           "learning_rate_at", "MAX_SEED"]
 
 MAX_SEED = 2**32 - 1  # numpy's global seed, which set_random_seed also sets, must fit
 
@@ -70,6 +72,9 @@ class OfflineConfig:
                              + "; ".join(problems))
 
 
+ConfigT = TypeVar("ConfigT", bound=OfflineConfig)  # an agent's config class
+
+
 def _fits(value: Any, hint: Any) -> bool:
     """Whether ``value`` fits a config field's type hint; hints it cannot judge pass."""
     origin = typing.get_origin(hint)
@@ -94,7 +99,7 @@ def _fits(value: Any, hint: Any) -> bool:
     return True
 
 
-def make_config(config_class: type, hyperparameters: Mapping[str, Any]):
+def make_config(config_class: type[ConfigT], hyperparameters: Mapping[str, Any]) -> ConfigT:
     """Build a hyper-parameter dataclass, checking names, types and ranges.
 
     :param config_class: the agent's config dataclass.
@@ -126,11 +131,30 @@ def make_config(config_class: type, hyperparameters: Mapping[str, Any]):
     return config_class(**values)
 
 
+def config_from(config_class: type[ConfigT], config: OfflineConfig | None,
+                hyperparameters: Mapping[str, Any]) -> ConfigT:
+    """An agent's config: the fields of ``config`` (``None``: the defaults) with
+    ``hyperparameters`` overriding them, all checked by :func:`make_config`. The result is a
+    new object: the agent never shares ``config`` (or its lists and dicts) with the caller.
+
+    :param config_class: the agent's config dataclass.
+    :param config: an instance of ``config_class``, or ``None``.
+    :param hyperparameters: field values that replace ``config``'s.
+    :raises TypeError: if ``config`` is not a ``config_class``, or as :func:`make_config`.
+    """
+    if config is None:
+        return make_config(config_class, hyperparameters)
+    if not isinstance(config, config_class):
+        raise TypeError(f"config must be an instance of {config_class.__name__}, got "
+                        f"{type(config).__name__}: each agent takes its own config class")
+    return make_config(config_class, {**dataclasses.asdict(config), **hyperparameters})
+
+
 def check_seed(seed: Any) -> int | None:
     if seed is None:
         return None
     if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) \
-            and 0 <= seed <= MAX_SEED:
+            and 0 <= int(seed) <= MAX_SEED:
         return int(seed)
     raise TypeError(f"seed must be an integer in [0, {MAX_SEED}] or None, got {seed!r}")
 
@@ -164,9 +188,10 @@ class AgentSpec:
     seed: int | None
 
 
-def data_stats_of(data: Any, max_timestep: int | None, env: Any) -> DataStats:
-    """The :class:`DataStats` of a :class:`~hdt_agent.data.TrajectoryDataset`; ``max_timestep``
-    ``None`` covers the longest episode, the env's time limit and 1000 (the original DT's)."""
+def data_stats_of(data: TrajectoryDataset, max_timestep: int | None, env: Any) -> DataStats:
+    """The :class:`DataStats` of ``data``; ``max_timestep`` ``None`` covers the longest
+    episode, the time limit of ``env`` (a gym env or VecEnv, or ``None``) and 1000 (the
+    original DT's)."""
     longest = int(data.episode_lengths.max())
     spec = env.get_attr("spec")[0] if hasattr(env, "get_attr") else getattr(env, "spec", None)
     time_limit = getattr(spec, "max_episode_steps", None) or 0
@@ -204,7 +229,7 @@ def check_context_keep(context_keep: Any, context_length: int) -> int | None:
     if context_keep is None:
         return None
     if isinstance(context_keep, numbers.Integral) and not isinstance(context_keep, bool) \
-            and 1 <= context_keep <= context_length:
+            and 1 <= int(context_keep) <= context_length:
         return int(context_keep)
     raise ValueError(f"context_keep must be None or an integer between 1 and context_length "
                      f"{context_length}, got {context_keep!r}")

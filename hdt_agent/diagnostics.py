@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from hdt_agent.data import TrajectoryDataset, WindowSampler
+from hdt_agent.data import DatasetLike, TrajectoryDataset, WindowSampler
+from hdt_agent.hdt import HDTAgent
 from hdt_agent.models import masked_mse
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent
@@ -37,20 +38,33 @@ __all__ = ["OracleSubgoalPolicy", "input_reliance", "label_statistics", "reward_
 ACTION_TARGETS = ("low_level", "policy")  # networks whose target is the action
 
 
+def _data(agent: SequenceAgent, dataset: DatasetLike | None) -> TrajectoryDataset:
+    """``dataset`` read and checked as the agent reads data to train on, or (``None``) the
+    agent's own training data."""
+    if dataset is not None:
+        return agent._read_dataset(dataset)
+    if agent.dataset is None:
+        raise ValueError(f"this {type(agent).__name__} has no dataset (a loaded agent): pass "
+                         "dataset=...")
+    return agent.dataset
+
+
 def _shuffled(level: LevelBatch, family: str, permutation: torch.Tensor) -> LevelBatch:
     if family == "timesteps":
         return level._replace(timesteps=level.timesteps[permutation])
     return level._replace(inputs={**level.inputs, family: level.inputs[family][permutation]})
 
 
-def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = None,
+def input_reliance(agent: SequenceAgent, dataset: DatasetLike | None = None,
                    n_windows: int = 1024, seed: int = 0) -> dict[str, dict[str, float]]:
     """Each network's loss with each input family shuffled across windows (the networks as
     the agent acts with them: their weight average when it has one).
 
     :param agent: a trained HDT or DT agent.
-    :param dataset: the windows' source; default the agent's own dataset (pass data made with
-        another seed for held-out windows). Sub-goals are labelled as the agent labels them.
+    :param dataset: the windows' source, anything the agent trains on (a Minari dataset id or
+        dataset, a :class:`TrajectoryDataset`, trajectories); default the agent's own dataset
+        (pass data made with another seed for held-out windows). Sub-goals are labelled as the
+        agent labels them.
     :param n_windows: windows in the fixed evaluation batch.
     :param seed: draws the windows and the permutations.
     :return: per network, ``{"loss": ..., "shuffled:<family>": ..., "copycat": ...}`` (copycat
@@ -61,8 +75,7 @@ def input_reliance(agent: SequenceAgent, dataset: TrajectoryDataset | None = Non
         step's, and ``"changed"``, its loss and shuffled losses on those steps alone (absent
         when no step of the windows changes label).
     """
-    data = agent.dataset if dataset is None else agent._as_dataset(dataset)
-    sampler: WindowSampler = agent._make_sampler(data)
+    sampler: WindowSampler = agent._make_sampler(_data(agent, dataset))
     sampler.rng = np.random.default_rng(seed)
     batch = sampler.sample(n_windows)
     permutation = torch.as_tensor(np.random.default_rng(seed + 1).permutation(n_windows),
@@ -109,22 +122,22 @@ def _on_label_changes(agent: SequenceAgent, name: str, level: LevelBatch, net: A
 
 
 def label_statistics(agent: SequenceAgent,
-                     dataset: TrajectoryDataset | None = None) -> dict[str, float] | None:
+                     dataset: DatasetLike | None = None) -> dict[str, float] | None:
     """The sub-goal labels an agent trains on, summarised over every step of the data.
 
     :param agent: a trained agent (``None`` is returned for one without sub-goals).
-    :param dataset: default the agent's own.
+    :param dataset: as for :func:`input_reliance`; default the agent's own.
     :return: ``mean_ahead`` / ``median_ahead`` (steps from a state to its sub-goal),
         ``next_state`` (share labelled with the very next state), ``changes`` (share of steps,
         after an episode's first, whose label differs from the previous step's) and
         ``mean_segment`` (steps per held label).
     """
-    data = agent.dataset if dataset is None else agent._as_dataset(dataset)
+    data = _data(agent, dataset)
     labels = agent._subgoal_labels(data)
     if labels is None:
         return None
     ahead = labels - data.observation_rows()
-    first = np.zeros(len(data), bool)
+    first = np.zeros(len(data), dtype=np.bool_)
     first[data.step_starts[:-1]] = True
     changed = np.r_[False, labels[1:] != labels[:-1]] & ~first
     segments = int(changed.sum()) + data.num_episodes
@@ -196,7 +209,7 @@ class OracleSubgoalPolicy:
         evaluate_policy(oracle, agent.get_env(), n_eval_episodes=10)
     """
 
-    def __init__(self, agent: SequenceAgent, subgoal: Callable[[np.ndarray], np.ndarray]) -> None:
+    def __init__(self, agent: HDTAgent, subgoal: Callable[[np.ndarray], np.ndarray]) -> None:
         if "low_level" not in getattr(agent, "networks", {}):
             raise TypeError(f"an oracle sub-goal drives HDT's low level; "
                             f"{type(agent).__name__} has none")

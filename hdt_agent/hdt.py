@@ -6,44 +6,9 @@ level (predict the action from sub-goals and states so far), each with its own A
 time the high level predicts a sub-goal every step from its own past predictions, and the low
 level acts on them; no reward or target return is needed.
 
-The paper's HDT (:meth:`HDTConfig.paper`) learns nothing on sparse data such as D4RL's maze2d
-(issue 13, measured with :mod:`hdt_agent.diagnostics`): the labels of reward-free episodes are
-"the next state", and the low level copies its past actions instead of following sub-goals.
-The defaults are instead the values that work across the zoo's tasks at budgets of a few
-thousand steps (``zoo/results/defaults/``): a small model with a short warm-up and a weight
-average, a 5-step context without past actions, sub-goals as offsets, window timesteps, and
-sub-goal labels chosen from the data's rewards (``subgoal_method="auto"``, see
-:func:`~hdt_agent.subgoals.auto_labels`). The options, each measured in
-``zoo/results/hierarchy/``:
-
-- ``subgoal_method="reward_rate_hindsight"``: the paper's label where reward lies ahead, a
-  state the episode really reached elsewhere (``subgoal_options={"fallback": 25}``: the state
-  25 steps on, which the low level leans on most);
-- ``high_level_steps="rewarded"``: the high level learns where the reward is, from the steps
-  with reward ahead only, while the low level learns to reach any labelled state from all;
-- ``past_actions="remove"`` (:class:`~hdt_agent.sequence.SequenceConfig`): no action tokens to
-  copy;
-- ``relative_subgoal=True`` and ``subgoal_dims``: the low level sees the sub-goal as an offset
-  from the state, in the dimensions that say where to go (a maze's position);
-- ``timestep_mode="window"`` for data cut from one continuing run;
-- ``subgoal_dims=None`` with ``rest_dims`` (a maze's velocity): the low level learns to reach
-  whole labelled states, velocity included, and when acting is asked to arrive at the high
-  level's proposals at rest.
-
-**A goal-conditioned high level** (``goal_dims``, e.g. a maze's position): where the reward
-lies in few episodes (Large: 6% of the steps), a high level trained only there cannot learn the
-way from everywhere. With ``goal_dims`` it also sees a goal, as its offset from the state, and
-learns from every step with its episode's final state as the goal (hindsight: where the episode
-went, the planner's target in maze data), so all episodes teach it the way between places.
-Acting, its goal is where the data earned reward (the mean state reached by the rewarded steps),
-or ``goal`` when given. The rewards then only say where the goal is. With labels that slide
-(the state 25 steps on) a high level that sees its own past sub-goals extrapolates them
-instead of reading the goal (Large: loss 96x with them shuffled, 1.2x with the goal shuffled
-where labels change), and its errors compound when acting on its own proposals:
-``past_subgoals="remove"`` leaves it the states and the goal. No label lies beyond its
-episode's goal, but a proposal can: near the goal the high level, which never saw the data stay
-at one, proposes states around it and the point circles the goal. ``snap_to_goal=True`` makes
-the goal itself the proposal wherever it is nearer than the high level's, as the labels are.
+:class:`HDTConfig`'s defaults are the values that work across the zoo's tasks at budgets of a
+few thousand steps, :meth:`HDTConfig.paper` the paper's. Why each default and option is what it
+is, with its measurements: ``zoo/results/README.md``, "Why HDT's defaults are what they are".
 """
 
 from __future__ import annotations
@@ -108,7 +73,8 @@ class HDTConfig(SequenceConfig):
     # the proposed positions at rest (the data never shows the high level how to hold still).
     rest_dims: list[int] | None = None
     # State dimensions of a goal the high level is conditioned on (None: no goal), e.g. [0, 1]
-    # for PointMaze's position; trained on each episode's final state (see the module's notes).
+    # for PointMaze's position; trained on each episode's final state as its goal, for data
+    # whose reward lies in few episodes (zoo/results/hierarchy/goal/).
     goal_dims: list[int] | None = None
     # With goal_dims: the goal to act toward, in the data's units (None: where the data's
     # reward was earned).
@@ -153,11 +119,11 @@ class HDTConfig(SequenceConfig):
         defaults become: batches of 64, learning rate 1e-4 and 20-token sequences (the HDT
         paper, section 5), the original DT's model and schedule for the rest, the paper's
         reward-rate sub-goals, absolute and whole, and every later option off. Use it as
-        ``HDTAgent(dataset, **dataclasses.asdict(HDTConfig.paper()))``.
+        ``HDTAgent(dataset, config=HDTConfig.paper())``.
 
         :param overrides: fields to change, e.g. ``warmup_steps`` for a short budget.
         """
-        paper = dict(batch_size=64, learning_rate=1e-4, context_length=20,
+        paper: dict[str, Any] = dict(batch_size=64, learning_rate=1e-4, context_length=20,
                      weight_decay=1e-4, warmup_steps=10_000, decay_steps=None, grad_clip=0.25,
                      sampling="length", max_timestep=None, ema_decay=0.0, embed_dim=128,
                      n_layers=3, n_heads=1, dropout=0.1, past_actions="keep",
@@ -192,24 +158,30 @@ def rewarded_goal(data: TrajectoryDataset, dims: list[int]) -> list[float]:
     return reached[:, dims].mean(axis=0).tolist()
 
 
-class HDTAgent(SequenceAgent):
+class HDTAgent(SequenceAgent[HDTConfig]):
     """Hierarchical Decision Transformer with Stable-Baselines3's verbs.
 
     :param dataset: demonstrations (Minari id or dataset, :class:`TrajectoryDataset`, or
         imitation-style trajectories); rewards are used only to label sub-goals.
     :param env: evaluation env; ``None`` recovers the Minari dataset's eval env.
+    :param config: an :class:`HDTConfig` (e.g. :meth:`HDTConfig.paper`); ``None``: the
+        defaults. Keyword hyper-parameters given beside it override its fields (the object
+        itself is not changed); another agent's config (a ``DTConfig``) is a ``TypeError``.
     :param seed: random seed.
     :param device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
     :param verbose: 1 prints training logs.
     :param tensorboard_log: TensorBoard folder.
     :param hyperparameters: fields of :class:`HDTConfig` (``batch_size``, ``context_length``,
-        ``learning_rate``, ``warmup_steps``, ``embed_dim``, ``subgoal_method``, ...).
+        ``learning_rate``, ``warmup_steps``, ``embed_dim``, ``subgoal_method``, ...), alone or
+        over ``config``'s. The other options are :class:`~hdt_agent.base.OfflineAgent`'s.
 
     Example::
 
         agent = HDTAgent.from_minari("hdt/pointmaze/umaze-v0", seed=0, warmup_steps=500)
         agent.learn(5_000, progress_bar=True)
         mean, std = evaluate_policy(agent, agent.get_env(), n_eval_episodes=20)
+
+        paper = HDTAgent(dataset, config=HDTConfig.paper(), seed=0)  # the paper's HDT
     """
 
     config_class = HDTConfig
@@ -291,7 +263,7 @@ class HDTAgent(SequenceAgent):
     def _goal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
         return None if self.config.goal_dims is None else data.subgoal_indices("final")
 
-    def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> DataStats:
+    def _data_stats(self, data: TrajectoryDataset, config: HDTConfig, env: Any) -> DataStats:
         stats = dataclasses.replace(
             super()._data_stats(data, config, env),
             varied_reward_share=varied_reward_share(data.rewards),
@@ -323,7 +295,7 @@ class HDTAgent(SequenceAgent):
              "action": batch.actions}, training)
         return {
             "high_level": LevelBatch(
-                {k: high_inputs[k] for k in self.networks["high_level"].token_names},
+                {k: high_inputs[k] for k in self._token_model("high_level").token_names},
                 timesteps, subgoals, high_mask, batch.mask),
             "low_level": LevelBatch(low_inputs, timesteps, batch.actions, batch.mask,
                                     batch.mask),
@@ -338,18 +310,17 @@ class HDTAgent(SequenceAgent):
         inputs["action"] = self._past_actions(fields["action"], training)
         if self.config.relative_subgoal:
             inputs["subgoal"] = fields["subgoal"] - self._subgoal_part(fields["state"])
-        return {k: inputs[k] for k in self.networks["low_level"].token_names}
+        return {k: inputs[k] for k in self._token_model("low_level").token_names}
 
     def _in_subgoal(self, state_dims: list[int]) -> list[int]:
         """Where the state dimensions ``state_dims`` lie in a sub-goal vector."""
         dims = self.config.subgoal_dims
         return list(state_dims) if dims is None else [dims.index(d) for d in state_dims]
 
-    def _snapped(self, states: torch.Tensor, subgoal: torch.Tensor,
-                 goal_offset: torch.Tensor) -> torch.Tensor:
-        """``subgoal`` (n, subgoal_dim) with its ``goal_dims`` set to the goal's where the goal
-        lies nearer the state than the proposal does (distances in the data's units)."""
-        dims = self.config.goal_dims
+    def _snapped(self, states: torch.Tensor, subgoal: torch.Tensor, goal_offset: torch.Tensor,
+                 dims: list[int]) -> torch.Tensor:
+        """``subgoal`` (n, subgoal_dim) with its goal dimensions ``dims`` set to the goal's where
+        the goal lies nearer the state than the proposal does (distances in the data's units)."""
         where = self._in_subgoal(dims)
         std = self.state_std[dims]
         proposal_offset = subgoal[:, where] - states[:, dims]
@@ -384,15 +355,15 @@ class HDTAgent(SequenceAgent):
         fields = {"state": states}
         if returns_to_go is not None:
             fields["rtg"] = returns_to_go
-        if self.config.goal_dims is not None:
-            dims = self.config.goal_dims
+        dims = self.config.goal_dims
+        if dims is not None:
             goal = torch.as_tensor(self.data_stats.goal, device=states.device)
             goal = (goal - self.state_mean[dims]) / self.state_std[dims]
             fields["goal"] = self._goal_offset(states, goal.expand(len(states), -1))
         context.push(**fields)
         subgoal = self._predict_current("high_level", context, context.fields)
-        if self.config.snap_to_goal:
-            subgoal = self._snapped(states, subgoal, fields["goal"])
+        if self.config.snap_to_goal and dims is not None:  # HDTConfig: snapping needs goal_dims
+            subgoal = self._snapped(states, subgoal, fields["goal"], dims)
         context.set_last("subgoal", subgoal)
         return subgoal
 
@@ -431,5 +402,5 @@ class HDTAgent(SequenceAgent):
         subgoal, context, batched = self._advance(observation, state, episode_start,
                                                   self._propose_subgoal)
         std, mean = self._subgoal_part(self.state_std), self._subgoal_part(self.state_mean)
-        subgoal = (subgoal * std + mean).cpu().numpy()
-        return (subgoal if batched else subgoal[0]), context
+        subgoals = (subgoal * std + mean).cpu().numpy()
+        return (subgoals if batched else subgoals[0]), context

@@ -24,6 +24,7 @@ from hdt_agent.config import (
     MAX_SEED,
     AgentSpec,
     DataStats,
+    OfflineConfig,
     check_context_keep,
     check_seed,
     make_config,
@@ -32,14 +33,14 @@ from hdt_agent.data import WindowSampler
 from hdt_agent.save_format import AgentFileError
 from hdt_agent.spaces import flat_dim, space_from_json, space_to_json
 
-__all__ = ["AgentFile", "agent_metadata", "parse_metadata", "torch_rng_states",
+__all__ = ["AgentFile", "ResumeRng", "agent_metadata", "parse_metadata", "torch_rng_states",
            "restore_torch_rng"]
 
 
 class AgentFile(NamedTuple):
     """The typed metadata of an agent file."""
 
-    config: Any  # the agent's config dataclass
+    config: OfflineConfig  # the agent's config dataclass
     spec: AgentSpec
     context_keep: int | None
     num_timesteps: int
@@ -48,7 +49,7 @@ class AgentFile(NamedTuple):
     torch_rng: dict[str, torch.Tensor] | None  # "cpu" (and "cuda") RNG states
 
 
-def agent_metadata(algorithm: str, config: Any, spec: AgentSpec, context_keep: int | None,
+def agent_metadata(algorithm: str, config: OfflineConfig, spec: AgentSpec, context_keep: int | None,
                    num_timesteps: int, n_updates: int, sampler_rng: dict[str, Any] | None,
                    torch_rng: dict[str, torch.Tensor]) -> dict[str, Any]:
     """The JSON metadata of an agent file (see :class:`AgentFile` for the fields)."""
@@ -83,6 +84,40 @@ def restore_torch_rng(states: Mapping[str, torch.Tensor], device: torch.device) 
     torch.set_rng_state(states["cpu"])
     if device.type == "cuda" and "cuda" in states:
         torch.cuda.set_rng_state(states["cuda"], device)
+
+
+class ResumeRng:
+    """The RNG states a loaded agent continues its run from, each handed over once: the
+    sampler's to the first dataset it is given, torch's (dropout) when training starts. Until
+    then a file saved from the agent keeps them, so that a run resumes exactly where it stopped.
+
+    :param sampler: :meth:`WindowSampler.get_rng_state` of the saved run (``None``: none).
+    :param torch_states: :func:`torch_rng_states` of the saved run (``None``: none).
+    """
+
+    def __init__(self, sampler: dict[str, Any] | None = None,
+                 torch_states: dict[str, torch.Tensor] | None = None) -> None:
+        self.sampler = sampler
+        self.torch = torch_states
+
+    def to_sampler(self, sampler: WindowSampler) -> None:
+        """Give ``sampler`` the saved state, if it has not gone to another one."""
+        if self.sampler is not None:
+            sampler.set_rng_state(self.sampler)
+            self.sampler = None
+
+    def to_torch(self, device: torch.device) -> None:
+        """Restore torch's saved RNG states, if not done yet."""
+        if self.torch is not None:
+            restore_torch_rng(self.torch, device)
+            self.torch = None
+
+    def states(self, sampler: WindowSampler | None,
+               device: torch.device) -> tuple[dict[str, Any] | None, dict[str, torch.Tensor]]:
+        """The states to save now: ``sampler``'s (else the saved one) and torch's (the saved
+        ones while they wait to be restored, else the current ones)."""
+        sampler_rng = sampler.get_rng_state() if sampler is not None else self.sampler
+        return sampler_rng, self.torch or torch_rng_states(device)
 
 
 def encode_torch_rng(states: Mapping[str, torch.Tensor]) -> dict[str, str]:
@@ -137,14 +172,15 @@ def _vector(path: str | Path, metadata: Mapping[str, Any], key: str, length: int
     return array
 
 
-def parse_metadata(cls: type, path: str | Path, metadata: Mapping[str, Any],
-                   device: torch.device) -> AgentFile:
-    """The typed contents of an agent file's metadata, for agent class ``cls`` on ``device``;
-    any bad field is an :class:`AgentFileError` naming it, so nothing malformed reaches torch."""
+def parse_metadata(algorithm_name: str, config_class: type[OfflineConfig], path: str | Path,
+                   metadata: Mapping[str, Any], device: torch.device) -> AgentFile:
+    """The typed contents of an agent file's metadata, for the agent class named
+    ``algorithm_name`` with hyper-parameters ``config_class``, on ``device``; any bad field is
+    an :class:`AgentFileError` naming it, so nothing malformed reaches torch."""
     algorithm = metadata.get("algorithm")
-    if algorithm != cls.__name__:
+    if algorithm != algorithm_name:
         raise AgentFileError(f"{path} holds a {algorithm!r} agent; load it with that class, "
-                             f"not {cls.__name__}")
+                             f"not {algorithm_name}")
     if not isinstance(metadata.get("config"), dict):
         raise _metadata_error(path, "config", "a mapping of hyper-parameters",
                               metadata.get("config"))
@@ -154,7 +190,7 @@ def parse_metadata(cls: type, path: str | Path, metadata: Mapping[str, Any],
     if not isinstance(acting, dict) or set(acting) != {"context_keep"}:
         raise _metadata_error(path, "acting", "a mapping with context_keep", acting)
     try:
-        config = make_config(cls.config_class, hyperparameters)
+        config = make_config(config_class, hyperparameters)
         context_keep = check_context_keep(acting["context_keep"], config.context_length)
     except (TypeError, ValueError) as error:
         raise AgentFileError(f"{path}: metadata 'config' is invalid: {error}") from None

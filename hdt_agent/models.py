@@ -27,6 +27,7 @@ costs a few tokens instead of K steps.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import torch
@@ -241,11 +242,11 @@ class CausalTransformer(nn.Module):
             kv: list[LayerKV] | None = None) -> torch.Tensor:
         """The blocks on ``tokens`` under an additive (B, 1, L, L or S) mask, optionally through
         per-layer caches ``kv`` (then the mask's columns are the cache's slots)."""
-        kv = kv or [None] * len(self.blocks)
+        layers: list[LayerKV | None] = [*kv] if kv else [None] * len(self.blocks)
         x = self.drop(tokens)
-        for block, layer_kv in zip(self.blocks[:-1], kv[:-1], strict=True):
+        for block, layer_kv in zip(self.blocks[:-1], layers[:-1], strict=True):
             x = block(x, attn_mask, kv=layer_kv)
-        return self.ln_f(self.blocks[-1](x, attn_mask, rows, kv[-1]))
+        return self.ln_f(self.blocks[-1](x, attn_mask, rows, layers[-1]))
 
 
 def masked_mse(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -259,15 +260,23 @@ def register_bounds(module: nn.Module, out_low: torch.Tensor | None,
     """Let :func:`squash_to_bounds` map ``module``'s outputs into ``[out_low, out_high]``: the
     buffers ``out_centre`` and ``out_half_range`` (saved with the weights); none when the
     bounds are ``None``."""
-    module.squash = out_low is not None
-    if module.squash:
+    if (out_low is None) != (out_high is None):
+        raise ValueError("give both out_low and out_high, or neither")
+    # torch types Module.__setattr__ for tensors and modules, but any plain attribute works.
+    module.squash = out_low is not None  # type: ignore[assignment]
+    if out_low is not None and out_high is not None:
         module.register_buffer("out_centre", (out_high + out_low) / 2)
         module.register_buffer("out_half_range", (out_high - out_low) / 2)
 
 
 def squash_to_bounds(module: nn.Module, out: torch.Tensor) -> torch.Tensor:
     """``out`` through tanh into the bounds :func:`register_bounds` gave ``module``, if any."""
-    return module.out_centre + module.out_half_range * torch.tanh(out) if module.squash else out
+    if not module.squash:
+        return out
+    # The buffers register_bounds made (Module.__getattr__ is typed Tensor | Module).
+    centre, half_range = cast(torch.Tensor, module.out_centre), cast(torch.Tensor,
+                                                                      module.out_half_range)
+    return centre + half_range * torch.tanh(out)
 
 
 class TokenSequenceModel(nn.Module):

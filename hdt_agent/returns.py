@@ -12,12 +12,12 @@ then keeps it at its last value and warns once (:class:`hdt_agent.sequence.Seque
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-__all__ = ["RewardMemory", "resolve_target_return", "return_stats"]
+__all__ = ["ReturnStats", "RewardMemory", "resolve_target_return", "return_stats"]
 
 
 class RewardMemory(VecEnvWrapper):
@@ -53,8 +53,15 @@ def resolve_target_return(target: float | str, max_return: float) -> float:
     raise ValueError(f"target_return must be a number, 'max' or 'half', got {target!r}")
 
 
+class ReturnStats(TypedDict):
+    """The :class:`~hdt_agent.config.DataStats` fields of a return-conditioned agent."""
+
+    target_return: float
+    rtg_scale: float
+
+
 def return_stats(target_return: float | str, rtg_scale: float | None,
-                 max_return: float) -> dict[str, float]:
+                 max_return: float) -> ReturnStats:
     """The target return and the returns-to-go scale, resolved against the dataset.
 
     :param target_return: a number, ``"max"`` or ``"half"``.

@@ -7,7 +7,9 @@ the recent steps as left-padded tensors, and each network's key/value cache.
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -17,6 +19,8 @@ from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from hdt_agent.config import AgentSpec
+from hdt_agent.data import DatasetLike, TrajectoryDataset
 from hdt_agent.models import KVCache
 from hdt_agent.spaces import (
     actions_within,
@@ -28,8 +32,9 @@ from hdt_agent.spaces import (
 )
 
 __all__ = ["ActFunction", "RolloutContext", "as_vec_env", "check_spaces", "choose_context",
-           "env_actions", "episode_starts", "flatten_nested", "flatten_observation", "nested_dict",
-           "normalised_states", "same_spaces", "start_episodes"]
+           "data_and_env", "env_actions", "episode_starts", "flatten_nested",
+           "flatten_observation", "nested_dict", "normalised_states", "same_spaces",
+           "recovered_env", "start_episodes"]
 
 
 class RolloutContext:
@@ -169,9 +174,9 @@ def start_episodes(context: RolloutContext, episode_start: Any, max_timestep: in
 def env_actions(actions: torch.Tensor, action_space: spaces.Box, n_envs: int) -> np.ndarray:
     """The networks' ``actions`` as the envs take them: ``(n_envs, *action_space.shape)`` of
     the space's dtype, clipped to its bounds."""
-    actions = actions.cpu().numpy().astype(action_space.dtype)
-    actions = np.clip(actions, action_space.low, action_space.high)
-    return actions.reshape(n_envs, *action_space.shape)
+    array = np.clip(actions.cpu().numpy().astype(action_space.dtype), action_space.low,
+                    action_space.high)
+    return array.reshape(n_envs, *action_space.shape)
 
 
 def episode_starts(episode_start: Any, n: int) -> np.ndarray:
@@ -233,8 +238,8 @@ def normalised_states(space: spaces.Space, observation: Any, state_mean: torch.T
     :param state_std: their standard deviation (> 0).
     """
     flat, batched = flatten_observation(space, observation)
-    flat = torch.as_tensor(flat, device=state_mean.device)
-    return (flat - state_mean) / state_std, batched
+    states = torch.as_tensor(flat, device=state_mean.device)
+    return (states - state_mean) / state_std, batched
 
 
 def as_vec_env(env: gym.Env | VecEnv) -> VecEnv:
@@ -248,6 +253,35 @@ def as_vec_env(env: gym.Env | VecEnv) -> VecEnv:
         return env
     env = flatten_nested(env)
     return DummyVecEnv([lambda: Monitor(env)])
+
+
+def recovered_env(dataset: Any) -> gym.Env:
+    """A Minari dataset's evaluation env. gymnasium-robotics' mazes write their model file to
+    the temp root and never remove it; MuJoCo has read it once the env is made, so it goes."""
+    env = dataset.recover_environment(eval_env=True)
+    model_file = getattr(env.unwrapped, "tmp_xml_file_path", None)
+    if isinstance(model_file, str) and Path(model_file).parent == Path(tempfile.gettempdir()):
+        Path(model_file).unlink(missing_ok=True)
+    return env
+
+
+def data_and_env(dataset: DatasetLike, env: gym.Env | VecEnv | None
+                 ) -> tuple[TrajectoryDataset, gym.Env | VecEnv | None]:
+    """The demonstrations and the evaluation env an agent is built on. A given env's spaces
+    are the agent's: trajectories are read in them, a dataset with spaces of its own (inferred
+    from arrays, say) is checked against them. Without an env, a Minari dataset's evaluation
+    env is recovered (``None`` for other data)."""
+    vec_env = None if env is None else as_vec_env(env)
+    data = TrajectoryDataset.from_any(dataset, getattr(vec_env, "observation_space", None),
+                                      getattr(vec_env, "action_space", None))
+    if vec_env is None:
+        source = data.source
+        recover = hasattr(source, "recover_environment")
+        return data, recovered_env(source) if recover else None
+    if not same_spaces(vec_env.observation_space, vec_env.action_space, data.observation_space,
+                       data.action_space):
+        data = data.with_spaces(vec_env.observation_space, vec_env.action_space)
+    return data, vec_env
 
 
 def flatten_nested(env: gym.Env) -> gym.Env:
@@ -267,7 +301,7 @@ def same_spaces(observation_space: spaces.Space, action_space: spaces.Space,
     return observations_equal and action_space == own_action_space
 
 
-def check_spaces(spec: Any, observation_space: spaces.Space, action_space: spaces.Space,
+def check_spaces(spec: AgentSpec, observation_space: spaces.Space, action_space: spaces.Space,
                  what: str) -> None:
     """Refuse spaces (of ``what``: an env, a dataset) the agent of ``spec`` cannot act in:
     observations of another layout (:func:`~hdt_agent.spaces.same_layout`; dtypes and bounds

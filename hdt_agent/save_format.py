@@ -339,11 +339,11 @@ def check_optimizer(
     for key, value in tensors.items():
         if not key.startswith(prefix):
             continue
-        index, _, field = key[len(prefix):].partition(".")
-        if not index.isdigit() or int(index) >= len(shapes) or not field:
+        param, _, field = key[len(prefix):].partition(".")
+        if not param.isdigit() or int(param) >= len(shapes) or not field:
             raise fail(f"tensor {key!r} names no parameter of the model")
         # Per-parameter state is either a scalar (Adam's step) or shaped like the parameter.
-        shape = () if value.dim() == 0 else shapes[int(index)]
+        shape = () if value.dim() == 0 else shapes[int(param)]
         problem = _tensor_problem(key, value, shape, None)
         if problem is None and not value.is_floating_point():
             problem = f"{key} has dtype {value.dtype}, not a floating-point type"

@@ -7,11 +7,11 @@ sampled :class:`Batch` into each network's :class:`LevelBatch` (inputs, timestep
 mask), so that training and :func:`hdt_agent.diagnostics.input_reliance` read the very same
 tensors. HDT and DT are short subclasses that name their tokens and targets.
 
-**Past actions.** A policy that sees its own previous actions can copy them: on maze data whose
-actions have lag-1 correlation 0.87, HDT's low level learnt to repeat its last action and
-ignored the sub-goal (shuffling the sub-goal left its loss unchanged). ``past_actions="remove"``
-drops the action tokens, so the state and the sub-goal (or return) must explain the action;
-``action_dropout=p`` keeps them but zeroes each past action with probability p in training.
+**Past actions.** A policy that sees its own previous actions can copy them instead of reading
+the state and the sub-goal, above all where actions change slowly from step to step (measured
+in ``zoo/results/hierarchy/``). ``past_actions="remove"`` drops the action tokens, so the state
+and the sub-goal (or return) must explain the action; ``action_dropout=p`` keeps them but
+zeroes each past action with probability p in training.
 
 **Timesteps.** ``timestep_mode="episode"`` (the original DT's) embeds the step index within
 the episode, clamped to the longest training episode: an evaluation episode longer than all
@@ -26,20 +26,21 @@ from __future__ import annotations
 import dataclasses
 import warnings
 import weakref
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
+import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent.base import OfflineAgent
 from hdt_agent.config import DataStats, OfflineConfig
-from hdt_agent.data import Batch, TrajectoryDataset
-from hdt_agent.models import TrunkConfig, masked_mse
+from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
+from hdt_agent.models import TokenSequenceModel, TrunkConfig, masked_mse
 from hdt_agent.returns import RewardMemory, return_stats
 from hdt_agent.rollout import RolloutContext
 
-__all__ = ["LevelBatch", "SequenceAgent", "SequenceConfig"]
+__all__ = ["LevelBatch", "SequenceAgent", "SequenceConfig", "SequenceConfigT"]
 
 PAST_ACTIONS = ("keep", "remove")
 TIMESTEP_MODES = ("episode", "window")
@@ -79,6 +80,9 @@ class SequenceConfig(OfflineConfig):
         super().__post_init__()
 
 
+SequenceConfigT = TypeVar("SequenceConfigT", bound=SequenceConfig)
+
+
 class LevelBatch(NamedTuple):
     """What one network trains on: its token inputs, timesteps, target and loss mask."""
 
@@ -89,7 +93,7 @@ class LevelBatch(NamedTuple):
     padding: torch.Tensor  # (B, K) bool, True on real steps (what attention may see)
 
 
-class SequenceAgent(OfflineAgent):
+class SequenceAgent(OfflineAgent[SequenceConfigT]):
     """An :class:`OfflineAgent` made of :class:`~hdt_agent.models.TokenSequenceModel` networks.
 
     Subclasses implement :meth:`_level_batches` (and :meth:`_subgoal_labels` when they learn
@@ -111,12 +115,28 @@ class SequenceAgent(OfflineAgent):
         """Whether the policy is conditioned on returns-to-go (``config.use_returns``)."""
         return self.config.use_returns
 
-    def _data_stats(self, data: TrajectoryDataset, config: Any, env: Any) -> DataStats:
+    def _data_stats(self, data: TrajectoryDataset, config: SequenceConfigT,
+                    env: Any) -> DataStats:
         stats = super()._data_stats(data, config, env)
         return dataclasses.replace(stats, **return_stats(config.target_return, config.rtg_scale,
                                                          stats.max_return))
 
-    def wrap_env(self, env: Any) -> VecEnv:
+    def _subgoal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
+        """Each step's sub-goal row in ``data.observations`` (``None``: no sub-goals)."""
+        return None
+
+    def _goal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
+        """Each step's goal row in ``data.observations`` (``None``: no goals)."""
+        return None
+
+    def _make_sampler(self, data: TrajectoryDataset, **labels: Any) -> WindowSampler:
+        """Windows with the agent's sub-goal and goal labels, and returns-to-go scaled by the
+        data statistics' ``rtg_scale``."""
+        return super()._make_sampler(data, subgoal_indices=self._subgoal_labels(data),
+                                     goal_indices=self._goal_labels(data),
+                                     rtg_scale=self.data_stats.rtg_scale or 1.0, **labels)
+
+    def wrap_env(self, env: gym.Env | VecEnv) -> VecEnv:
         """As :meth:`OfflineAgent.wrap_env`; the VecEnv also keeps its last rewards for
         :meth:`predict`."""
         wrapped = super().wrap_env(env)
@@ -144,7 +164,10 @@ class SequenceAgent(OfflineAgent):
 
     def _next_returns_to_go(self, context: RolloutContext) -> torch.Tensor:
         """(n, 1) scaled returns-to-go for the step about to be pushed into ``context``."""
-        target = self.data_stats.target_return / self.data_stats.rtg_scale
+        target_return, scale = self.data_stats.target_return, self.data_stats.rtg_scale
+        if target_return is None or scale is None:  # set for every SequenceAgent's data
+            raise RuntimeError("returns-to-go need data_stats.target_return and rtg_scale")
+        target = target_return / scale
         previous = context.fields["rtg"][:, -1]
         fresh = ~context.mask.any(dim=1, keepdim=True)
         if self._pending_rewards is None:
@@ -157,7 +180,7 @@ class SequenceAgent(OfflineAgent):
             earned = torch.zeros_like(previous)
         else:
             earned = torch.as_tensor(self._pending_rewards, device=previous.device).reshape(-1, 1)
-            earned = earned / self.data_stats.rtg_scale
+            earned = earned / scale
         return torch.where(fresh, torch.full_like(previous, target), previous - earned)
 
     def _trunk_config(self) -> TrunkConfig:
@@ -209,9 +232,18 @@ class SequenceAgent(OfflineAgent):
             logs[f"{name}_grad_norm"] = self._update(name, loss)
         return logs
 
+    def _token_model(self, name: str, acting: bool = False) -> TokenSequenceModel:
+        """Network ``name`` (with ``acting``: as it acts, see :meth:`_acting_network`), which in
+        a sequence agent is a :class:`~hdt_agent.models.TokenSequenceModel`."""
+        net = self._acting_network(name) if acting else self.networks[name]
+        if not isinstance(net, TokenSequenceModel):
+            raise TypeError(f"{type(self).__name__}'s network {name!r} is a "
+                            f"{type(net).__name__}, not a TokenSequenceModel")
+        return net
+
     def _predict_current(self, name: str, context: RolloutContext,
                          inputs: dict[str, torch.Tensor]) -> torch.Tensor:
-        net = self._acting_network(name)
+        net = self._token_model(name, acting=True)
         if name not in context.caches:
             context.caches[name] = net.new_cache(context.n_envs, context.mask.shape[1])
         inputs = {k: inputs[k] for k in net.token_names}

@@ -24,15 +24,17 @@ __all__ = ["flatten_batch", "flat_dim", "flat_column_names", "batch_size_of", "s
 ACTION_TOLERANCE = 1e-4
 
 
-def check_action_space(space: spaces.Space, what: str = "the action space") -> None:
+def check_action_space(space: spaces.Space, what: str = "the action space") -> spaces.Box:
     """Refuse anything but a Box: the policies' heads are continuous.
 
+    :return: ``space``, a Box.
     :raises TypeError: naming the space.
     """
     if not isinstance(space, spaces.Box):
         raise TypeError(f"{what} is {space}: hdt-agent's policies predict continuous actions "
                         "and need a Box action space; Discrete and MultiDiscrete actions are not "
                         "supported")
+    return space
 
 
 def same_layout(a: spaces.Space, b: spaces.Space) -> bool:
@@ -208,10 +210,11 @@ def space_to_json(space: spaces.Space) -> dict[str, Any]:
     raise TypeError(f"cannot describe space {space} as JSON: only Box and Dict are supported")
 
 
-def space_from_json(data: Mapping[str, Any]) -> spaces.Space:
+def space_from_json(data: Any) -> spaces.Space:
     """Rebuild a space written by :func:`space_to_json`.
 
-    :param data: the description (e.g. read from an agent file's metadata).
+    :param data: the description (e.g. read from an agent file's metadata; any JSON value,
+        checked).
     :raises ValueError: if the description is malformed.
     """
     try:

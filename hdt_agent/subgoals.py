@@ -19,7 +19,6 @@ sweep with a stack labels a whole episode in O(T) amortised time instead of the 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Protocol
 
 import numpy as np
 
@@ -39,10 +38,9 @@ __all__ = [
 ]
 
 
-class SubgoalSelector(Protocol):
-    """A sub-goal selector: ``(rewards, **options) -> indices`` with indices in ``(i, T]``."""
-
-    def __call__(self, rewards: np.ndarray, **options) -> np.ndarray: ...
+# A sub-goal selector: ``(rewards, **options) -> indices`` with indices in ``(i, T]``. Each
+# selector takes its own keyword options, which no Protocol can list for all of them.
+SubgoalSelector = Callable[..., np.ndarray]
 
 
 def _steepest_successors(rewards: np.ndarray) -> np.ndarray:
@@ -116,8 +114,8 @@ def reward_rate_hindsight(rewards: np.ndarray, *, fallback: str | int = "final",
                           seed: int | Sequence[int] = 0) -> np.ndarray:
     """The paper's rule where reward is still to come, a hindsight state where none is.
 
-    On sparse data most steps have no reward ahead (86% of the episodes of the maze datasets),
-    and there the paper's rule gives every step the next state: a label that says nothing.
+    On sparse data most steps have no reward ahead (``zoo/results/hierarchy/``), and there
+    the paper's rule gives every step the next state: a label that says nothing.
     This selector keeps :func:`reward_rate`'s label on every step whose reward-to-go
     ``sum(rewards[i:])`` is positive and gives the others a state the episode really reached:
     its final observation (``fallback="final"``; in D4RL maze2d data, the planner's own target),
@@ -187,7 +185,7 @@ SELECTORS: dict[str, SubgoalSelector] = {
 }
 
 
-def resolve_selector(method: str | Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+def resolve_selector(method: str | SubgoalSelector) -> SubgoalSelector:
     """The selector ``method`` names (a key of :data:`SELECTORS`), or ``method`` if callable.
 
     :raises ValueError: for an unknown name, listing the known ones.
@@ -238,10 +236,9 @@ def label_subgoals(
 # earn the same (a maze's 0 away from the goal) and some earn more, get the maze recipe's
 # labels; dense ones (a locomotion task's, a kitchen's count of tasks done) and data without a
 # positive reward (demonstrations without rewards, penalties until the goal) labels a fixed
-# number of steps ahead. Measured in zoo/results/defaults/: the paper's reward-rate labels on
-# dense rewards lie near the episode's end, where the reward per step is highest (Hopper: 183
-# steps ahead on average, and the low level ignores them), and fixed-horizon labels on a maze
-# point nowhere.
+# number of steps ahead. Measured in zoo/results/defaults/ and zoo/results/locomotion/: the
+# paper's reward-rate labels on dense rewards lie near the episode's end, where the reward per
+# step is highest, and fixed-horizon labels on a maze point nowhere.
 SPARSE_SHARE = 0.5  # below this share of varied steps, the rewards are sparse
 AUTO_LABELS: dict[str, tuple[str, dict[str, int], str]] = {
     # (subgoal_method, subgoal_options, high_level_steps)

@@ -139,6 +139,41 @@ def test_label_statistics_by_hand():
     assert stats["mean_segment"] == pytest.approx(8 / 4)
 
 
+def test_a_given_dataset_is_read_as_the_agent_reads_its_own(umaze_dataset):
+    """The documented ``dataset=`` path: the agent's own training data given again, as the
+    Minari dataset, its id or a TrajectoryDataset, gives exactly the default's numbers."""
+    agent = HDTAgent(umaze_dataset, seed=0, **{**TINY, "subgoal_method": "reward_rate"})
+    agent.learn(5)
+    reliance, labels = input_reliance(agent, n_windows=128), label_statistics(agent)
+    assert labels["next_state"] > 0  # the paper's labels on sparse data: something to count
+    for given in (umaze_dataset, "test/pointmaze/umaze-v0",
+                  TrajectoryDataset.from_any(umaze_dataset)):
+        assert input_reliance(agent, dataset=given, n_windows=128) == reliance
+        assert label_statistics(agent, dataset=given) == labels
+
+
+def test_a_given_dataset_must_fit_the_agent_and_a_loaded_agent_needs_one(tmp_path):
+    data = dataset(toward_goal, n_episodes=5)
+    agent = HDTAgent(data, seed=0, **TINY)
+    agent.learn(5)
+    held_out = dataset(toward_goal, n_episodes=5, seed=1)
+    assert set(input_reliance(agent, dataset=held_out, n_windows=64)) == {"high_level",
+                                                                         "low_level"}
+    # "final" labels of 12-step episodes lie 12 - t steps ahead: 6.5 on average.
+    assert label_statistics(agent, dataset=held_out)["mean_ahead"] == pytest.approx(6.5)
+    wider = TrajectoryDataset.from_arrays(np.zeros((24, 3)), np.zeros((24, 2)), np.zeros(24),
+                                          terminations=np.arange(24) % 12 == 11,
+                                          action_space=spaces.Box(-1, 1, (2,)))
+    with pytest.raises(ValueError, match="the dataset does not match the agent"):
+        input_reliance(agent, dataset=wider)
+    loaded = HDTAgent.load(agent.save(tmp_path / "agent"))
+    for diagnosis in (input_reliance, label_statistics):
+        with pytest.raises(ValueError, match="pass dataset="):
+            diagnosis(loaded)
+    assert input_reliance(loaded, dataset=data, n_windows=64) == input_reliance(agent,
+                                                                                n_windows=64)
+
+
 def test_reward_ahead_by_hand():
     """Two episodes, rewards [0 1 0 0 | 0 0 1]: by hand, 5 of 7 steps have reward ahead in their
     episode; in the stream the next reward lies 1, 0, 4, 3, 2, 1, 0 steps on."""

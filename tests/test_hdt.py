@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from hdt_agent.zoo.agents import BCAgent, BCConfig, DTAgent, DTConfig
 from hdt_agent.zoo.datasets.pointmaze import make_env
 from hdt_agent.zoo.evaluation import evaluate_agent, evaluation_env
 from hdt_agent.zoo.identity import unnamed_defaults
@@ -18,6 +19,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hdt_agent import AgentFileError, HDTAgent, HDTConfig, TrajectoryDataset
 from hdt_agent.diagnostics import OracleSubgoalPolicy
+from hdt_agent.sequence import SequenceConfig
 
 # Small and fast: the learning test must finish in well under a minute on 2 cores.
 FAST = dict(batch_size=32, context_length=10, embed_dim=64, n_layers=2, dropout=0.0,
@@ -546,6 +548,67 @@ def test_the_papers_config_is_one_call_and_the_defaults_of_before(umaze_dataset)
     assert agent.num_timesteps == 2
     with pytest.raises(TypeError):
         HDTConfig.paper(subgoal_horizon=5)
+
+
+def assert_same_weights(a, b):
+    assert a.networks.keys() == b.networks.keys()
+    for name, net in a.networks.items():
+        theirs = b.networks[name].state_dict()
+        for key, value in net.state_dict().items():
+            assert torch.equal(value, theirs[key]), f"{name}.{key}"
+
+
+def test_config_first_construction_trains_as_the_keyword_route(random_dataset):
+    """``HDTAgent(data, config=HDTConfig.paper())``, d3rlpy's config-first style, is the agent
+    the same values make as keywords: the same config and, with the same seed, the same
+    weights and predictions after training (each agent built and trained in turn, as both draw
+    from torch's global RNG)."""
+    paper = HDTConfig.paper()
+    observations = np.random.default_rng(1).normal(size=(4, 3)).astype(np.float32)
+    agents = []
+    for kwargs in ({"config": paper}, dataclasses.asdict(paper)):
+        agent = HDTAgent(random_dataset(), seed=0, **kwargs)
+        assert agent.config == paper
+        agent.learn(3)
+        agents.append(agent)
+    by_config, by_keywords = agents
+    assert by_config.config is not paper  # the agent owns a copy
+    assert_same_weights(by_config, by_keywords)
+    np.testing.assert_array_equal(by_config.predict(observations)[0],
+                                  by_keywords.predict(observations)[0])
+
+
+def test_keywords_override_the_config_and_a_wrong_config_is_refused(random_dataset):
+    paper = HDTConfig.paper()
+    agent = HDTAgent(random_dataset(), config=paper, seed=0, warmup_steps=5, embed_dim=32)
+    assert agent.config == dataclasses.replace(paper, warmup_steps=5, embed_dim=32)
+    assert paper == HDTConfig.paper()  # the given object is unchanged and not shared
+    assert agent.config.subgoal_options is not paper.subgoal_options
+    # Keywords over a config are checked as keywords alone are.
+    with pytest.raises(TypeError, match="wrong type for HDTConfig: batch_size='64'"):
+        HDTAgent(random_dataset(), config=paper, batch_size="64")
+    with pytest.raises(ValueError, match="warmup_steps must be >= 0"):
+        HDTAgent(random_dataset(), config=paper, warmup_steps=-1)
+    with pytest.raises(TypeError, match=r"unknown hyper-parameters \['lr'\]"):
+        HDTAgent(random_dataset(), config=paper, lr=1e-3)
+    for wrong in (DTConfig(), SequenceConfig(), {"batch_size": 64}):
+        with pytest.raises(TypeError, match="config must be an instance of HDTConfig, got "
+                                            f"{type(wrong).__name__}"):
+            HDTAgent(random_dataset(), config=wrong)
+
+
+@pytest.mark.parametrize("agent_class, config_class", [(DTAgent, DTConfig), (BCAgent, BCConfig)])
+def test_the_zoo_agents_take_their_config_too(random_dataset, agent_class, config_class):
+    config = config_class(batch_size=16, context_length=2, warmup_steps=5)
+    agent = agent_class(random_dataset(), config=config, seed=0, learning_rate=3e-4)
+    assert agent.config == dataclasses.replace(config, learning_rate=3e-4)
+    agent.learn(2)
+    same = agent_class(random_dataset(), seed=0,
+                       **{**dataclasses.asdict(config), "learning_rate": 3e-4})
+    same.learn(2)
+    assert_same_weights(agent, same)
+    with pytest.raises(TypeError, match=f"instance of {config_class.__name__}, got HDTConfig"):
+        agent_class(random_dataset(), config=HDTConfig())
 
 
 def test_auto_labels_follow_the_datas_rewards(umaze_dataset, random_dataset, tmp_path):

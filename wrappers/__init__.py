@@ -9,12 +9,12 @@
 - :class:`SubGoalEnvFactory`: a picklable factory for ``SubprocVecEnv`` workers.
 """
 
-from hdt_agent.wrappers.bonus import SubGoalBonus
-from hdt_agent.wrappers.factory import SubGoalEnvFactory
-from hdt_agent.wrappers.high_level import HighLevel, SubGoalFunction
-from hdt_agent.wrappers.layout import SubGoalLayout
-from hdt_agent.wrappers.subgoal import SubGoalObservationWrapper
-from hdt_agent.wrappers.vec_env import SubGoalVecEnvWrapper
+from .bonus import SubGoalBonus
+from .factory import SubGoalEnvFactory
+from .high_level import HighLevel, SubGoalFunction
+from .layout import SubGoalLayout
+from .subgoal import SubGoalObservationWrapper
+from .vec_env import SubGoalVecEnvWrapper
 
 __all__ = [
     "SubGoalObservationWrapper", "SubGoalVecEnvWrapper", "SubGoalEnvFactory",

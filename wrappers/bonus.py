@@ -23,7 +23,7 @@ __all__ = ["BONUS_KEY", "SubGoalBonus", "bonus_from_info", "flat_indices_of"]
 BONUS_KEY = "subgoal_bonus"
 
 
-def flat_indices_of(space: spaces.Space, key: str) -> np.ndarray:
+def flat_indices_of(space: spaces.Dict, key: str) -> np.ndarray:
     """The entries of the flat observation vector that hold Dict key ``key``.
 
     :param space: a Dict space (flattened in its key order, as :mod:`hdt_agent.spaces` does).
@@ -49,7 +49,7 @@ class SubGoalBonus:
     """
 
     def __init__(self, env_space: spaces.Space, scale: float = 0.0, threshold: float = 0.5,
-                 indices: Sequence[int] | None = None) -> None:
+                 indices: Sequence[int] | np.ndarray | None = None) -> None:
         if threshold < 0:
             raise ValueError(f"bonus_threshold must be >= 0, got {threshold}")
         self.scale = float(scale)

@@ -14,7 +14,8 @@ from typing import Any
 
 import gymnasium as gym
 import torch
-from hdt_agent.wrappers.subgoal import SubGoalObservationWrapper
+
+from .subgoal import SubGoalObservationWrapper
 
 __all__ = ["SubGoalEnvFactory"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 import os
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from gymnasium import spaces
@@ -18,13 +18,27 @@ from gymnasium import spaces
 from hdt_agent import HDTAgent
 from hdt_agent.spaces import flat_dim, same_layout
 
-__all__ = ["HighLevel", "HighLevelLike", "SubGoalFunction"]
+__all__ = ["HighLevel", "HighLevelLike", "SubGoalAgent", "SubGoalFunction"]
 
 #: ``(observation, state, episode_start) -> (subgoals, state)``, like
 #: :meth:`hdt_agent.HDTAgent.predict_subgoal`: batched observations in, ``(n, d)`` out; called
 #: with ``state=None`` first, it must return a fresh state.
 SubGoalFunction = Callable[[Any, Any, np.ndarray], tuple[np.ndarray, Any]]
-HighLevelLike = HDTAgent | str | os.PathLike | SubGoalFunction
+
+
+@runtime_checkable
+class SubGoalAgent(Protocol):
+    """What the wrappers use of an agent such as :class:`~hdt_agent.HDTAgent`."""
+
+    observation_space: spaces.Space
+
+    def reset(self) -> None: ...
+
+    def predict_subgoal(self, observation: Any, state: Any = None,
+                        episode_start: np.ndarray | None = None) -> tuple[np.ndarray, Any]: ...
+
+
+HighLevelLike = HDTAgent | SubGoalAgent | str | os.PathLike[str] | SubGoalFunction
 
 
 class HighLevel:
@@ -33,10 +47,11 @@ class HighLevel:
     An agent is used through a shallow copy, so the wrapper's history never touches the agent's
     own context (the one ``agent.predict(obs)`` uses); the networks are shared, not copied.
 
-    :param high_level: an object with ``predict_subgoal`` and ``observation_space`` (an
-        :class:`~hdt_agent.HDTAgent`), a path to a saved ``HDTAgent`` (loaded on CPU here, so in
-        the process that steps the env), or a :data:`SubGoalFunction`. A callable's
-        ``observation_space`` attribute, when it has one, is checked like an agent's.
+    :param high_level: a :class:`SubGoalAgent`, an object with ``predict_subgoal``, ``reset``
+        and ``observation_space`` (an :class:`~hdt_agent.HDTAgent`), a path to a saved
+        ``HDTAgent`` (loaded on CPU here, so in the process that steps the env), or a
+        :data:`SubGoalFunction`. A callable's ``observation_space`` attribute, when it has
+        one, is checked like an agent's.
     :param env_space: the observation space of the env being wrapped.
     :raises ValueError: if the high level was trained on observations of another layout
         (:func:`~hdt_agent.spaces.same_layout`).
@@ -44,9 +59,10 @@ class HighLevel:
     """
 
     def __init__(self, high_level: HighLevelLike, env_space: spaces.Space) -> None:
+        trained_on: spaces.Space | None
         if isinstance(high_level, (str, os.PathLike)):
-            high_level = HDTAgent.load(high_level, device="cpu")
-        if hasattr(high_level, "predict_subgoal"):
+            high_level = HDTAgent.load(os.fspath(high_level), device="cpu")
+        if isinstance(high_level, SubGoalAgent):
             agent = copy.copy(high_level)
             agent.reset()  # the copy starts without the agent's own context
             self.function: SubGoalFunction = agent.predict_subgoal

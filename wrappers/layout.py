@@ -25,8 +25,10 @@ def _unbounded(dim: int) -> spaces.Box:
     return spaces.Box(-np.inf, np.inf, (dim,), np.float32)
 
 
-def _appended(box: spaces.Box, dim: int) -> spaces.Box:
+def _appended(box: spaces.Space, dim: int) -> spaces.Box:
     """``box`` flattened with ``dim`` unbounded entries after it, in a dtype that holds both."""
+    if not isinstance(box, spaces.Box):
+        raise TypeError(f"'concat' mode appends the sub-goal to a Box, not to {box}")
     dtype = np.result_type(box.dtype, np.float32)
     low = np.concatenate([box.low.reshape(-1).astype(dtype), np.full(dim, -np.inf, dtype)])
     high = np.concatenate([box.high.reshape(-1).astype(dtype), np.full(dim, np.inf, dtype)])
@@ -51,15 +53,16 @@ class SubGoalLayout:
         self.subgoal_dim = subgoal_dim
         self.mode = mode
         self.subgoal_key = subgoal_key
-        is_dict = isinstance(env_space, spaces.Dict)
+        self.observation_space: spaces.Dict | spaces.Box
         if mode == "dict":
-            own = list(env_space.spaces.items()) if is_dict else [("observation", env_space)]
+            own = (list(env_space.spaces.items()) if isinstance(env_space, spaces.Dict)
+                   else [("observation", env_space)])
             if subgoal_key in dict(own):
                 raise ValueError(f"the observation already has a key {subgoal_key!r}; pass "
                                  "another subgoal_key")
             # A list of pairs keeps the env's key order (a plain dict would be sorted).
             self.observation_space = spaces.Dict(own + [(subgoal_key, _unbounded(subgoal_dim))])
-        elif is_dict and "observation" in env_space.spaces:
+        elif isinstance(env_space, spaces.Dict) and "observation" in env_space.spaces:
             self.observation_space = spaces.Dict([
                 (k, _appended(child, subgoal_dim) if k == "observation" else child)
                 for k, child in env_space.spaces.items()
@@ -77,17 +80,17 @@ class SubGoalLayout:
         """
         subgoals = np.asarray(subgoals, dtype=np.float32)
         space = self.observation_space
-        if self.mode == "dict":
+        if isinstance(space, spaces.Dict) and self.mode == "dict":
             own = (observations if isinstance(observations, Mapping)
                    else {"observation": observations})
             merged = {k: own[k] for k in space.spaces if k != self.subgoal_key}
             merged[self.subgoal_key] = subgoals
             return merged
-        if isinstance(space, spaces.Dict):
+        if isinstance(space, spaces.Dict):  # "concat" onto the Dict's observation key
             merged = {k: observations[k] for k in space.spaces}
-            own = np.asarray(merged["observation"])
+            observation = np.asarray(merged["observation"])
             merged["observation"] = np.concatenate(
-                [own.reshape(len(own), -1), subgoals], axis=1,
+                [observation.reshape(len(observation), -1), subgoals], axis=1,
             ).astype(space["observation"].dtype, copy=False)
             return merged
         if isinstance(self.env_space, spaces.Box):

@@ -13,11 +13,12 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
-from hdt_agent.wrappers.bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
-from hdt_agent.wrappers.high_level import HighLevel, HighLevelLike
-from hdt_agent.wrappers.layout import SubGoalLayout
 
 from hdt_agent.spaces import batch_of_one, flatten_batch
+
+from .bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
+from .high_level import HighLevel, HighLevelLike
+from .layout import SubGoalLayout
 
 __all__ = ["SubGoalObservationWrapper"]
 

@@ -13,13 +13,14 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from hdt_agent.wrappers.bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
-from hdt_agent.wrappers.high_level import HighLevel, HighLevelLike
-from hdt_agent.wrappers.layout import SubGoalLayout
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from hdt_agent.spaces import flatten_batch
+
+from .bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
+from .high_level import HighLevel, HighLevelLike
+from .layout import SubGoalLayout
 
 __all__ = ["SubGoalVecEnvWrapper"]
 
@@ -86,9 +87,9 @@ class SubGoalVecEnvWrapper(VecEnvWrapper):
         if len(ended):
             # Before step(), which advances the histories that peek() copies.
             terminal_subgoals = self.high_level.peek(reached, self.num_envs)
-            for i in ended:
-                infos[i]["terminal_observation"] = self.layout.merge_one(
-                    infos[i]["terminal_observation"], terminal_subgoals[i])
+            for env in ended:
+                infos[env]["terminal_observation"] = self.layout.merge_one(
+                    infos[env]["terminal_observation"], terminal_subgoals[env])
         self._subgoals = self.high_level.step(observations, dones)
         for i, info in enumerate(infos):
             info.update({"subgoal": pursued[i], "subgoal_distance": float(distances[i]),

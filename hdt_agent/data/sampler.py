@@ -9,7 +9,7 @@ states, actions, sub-goals, returns-to-go and timesteps are zero there and ``mas
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, Literal, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -53,7 +53,7 @@ class WindowSampler:
         subgoal_indices: np.ndarray | None = None,
         goal_indices: np.ndarray | None = None,
         rtg_scale: float = 1.0,
-        sampling: Literal["length", "uniform"] = "length",
+        sampling: str = "length",
         seed: int | None = None,
         device: torch.device | str = "cpu",
     ) -> None:
@@ -123,7 +123,7 @@ class WindowSampler:
 
     def get_rng_state(self) -> dict[str, Any]:
         """The state of the sampler's generator, as plain JSON data (to resume training)."""
-        return self.rng.bit_generator.state
+        return dict(self.rng.bit_generator.state)  # a fresh dict (numpy types it a Mapping)
 
     @staticmethod
     def check_rng_state(state: Any) -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias
 
 import numpy as np
 from gymnasium import spaces
@@ -32,7 +32,16 @@ from hdt_agent.spaces import (
 )
 from hdt_agent.subgoals import label_subgoals, resolve_selector
 
-__all__ = ["Episode", "TrajectoryDataset", "load_minari_dataset"]
+if TYPE_CHECKING:  # Minari is imported only when a dataset is read from it
+    from minari import MinariDataset
+
+__all__ = ["DatasetLike", "Episode", "TrajectoryDataset", "load_minari_dataset"]
+
+#: What the agents accept as demonstrations (:meth:`TrajectoryDataset.from_any`): a
+#: :class:`TrajectoryDataset`, a local Minari dataset id or a ``minari.MinariDataset``, or a
+#: list of imitation-style trajectories (objects or dicts with ``obs``, ``acts``, ``rews``,
+#: ``terminal``).
+DatasetLike: TypeAlias = "TrajectoryDataset | MinariDataset | str | Sequence[Any]"
 
 _NORM_EPS = 1e-6
 
@@ -47,7 +56,7 @@ class Episode(NamedTuple):
     truncations: np.ndarray  # (T,) bool
 
 
-def load_minari_dataset(dataset_id: str):
+def load_minari_dataset(dataset_id: str) -> MinariDataset:
     """Load a Minari dataset that is on disk, with an offline-friendly error when it is not.
 
     :param dataset_id: e.g. ``"hdt/pointmaze/medium-v0"`` or ``"D4RL/pointmaze/medium-v2"``.
@@ -189,7 +198,12 @@ class TrajectoryDataset:
         ``terminations`` / ``truncations`` (T, default all False)."""
         if len(episodes) == 0:
             raise ValueError("the dataset is empty: it needs at least one episode")
-        obs, acts, rews, terms, truncs, lengths = [], [], [], [], [], []
+        obs: list[np.ndarray] = []
+        acts: list[np.ndarray] = []
+        rews: list[np.ndarray] = []
+        terms: list[np.ndarray] = []
+        truncs: list[np.ndarray] = []
+        lengths: list[int] = []
         for index, episode in enumerate(episodes):
             rewards = np.asarray(episode["rewards"], dtype=np.float32).reshape(-1)
             T = len(rewards)
@@ -228,7 +242,7 @@ class TrajectoryDataset:
         )
 
     @classmethod
-    def from_any(cls, dataset: Any, observation_space: spaces.Space | None = None,
+    def from_any(cls, dataset: DatasetLike, observation_space: spaces.Space | None = None,
                  action_space: spaces.Box | None = None) -> TrajectoryDataset:
         """``dataset`` itself, or one read from a Minari dataset id, a ``MinariDataset`` or a
         list of imitation-style trajectories: what the agents accept as demonstrations.
@@ -246,7 +260,7 @@ class TrajectoryDataset:
                         "a MinariDataset, a TrajectoryDataset or a list of trajectories")
 
     @classmethod
-    def from_minari(cls, dataset: Any) -> TrajectoryDataset:
+    def from_minari(cls, dataset: MinariDataset | str) -> TrajectoryDataset:
         """Build from a local Minari dataset id or a ``minari.MinariDataset``; the arrays are
         cached after the first read (:mod:`hdt_agent.data.cache`).
 
@@ -348,13 +362,13 @@ class TrajectoryDataset:
         """
         observations = np.asarray(observations, dtype=np.float32)
         n = len(observations)
+        if n == 0:
+            raise ValueError("the dataset is empty: it needs at least one step")
         if action_space is None:
-            action_space = infer_action_space(actions) if n else None
+            action_space = infer_action_space(actions)
         terminations = _as_flags("terminations", terminations)
         truncations = (np.zeros(n, bool) if truncations is None
                        else _as_flags("truncations", truncations))
-        if n == 0:
-            raise ValueError("the dataset is empty: it needs at least one step")
         for name, array in (("actions", actions), ("rewards", rewards),
                             ("terminations", terminations), ("truncations", truncations),
                             ("next_observations", next_observations)):
@@ -398,7 +412,7 @@ class TrajectoryDataset:
         :raises ValueError: for another layout or shape, or an action outside the bounds,
             naming its episode and step.
         """
-        check_action_space(action_space, "the env's action space")
+        action_space = check_action_space(action_space, "the env's action space")
         if not same_layout(observation_space, self.observation_space):
             raise ValueError(f"the env's observation space {observation_space} does not fit the "
                              f"data's observations ({self.observation_space})")
