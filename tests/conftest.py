@@ -1,9 +1,12 @@
-"""Shared fixtures: a private Minari root, a small real PointMaze dataset and a small random
-one."""
+"""Shared fixtures: a private Minari root, a private temp root that every test leaves as it
+found it, a small real PointMaze dataset and a small random one."""
 
 import contextlib
 import itertools
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 import minari
 import numpy as np
@@ -21,11 +24,16 @@ torch.set_num_threads(1)  # tests run side by side under xdist; one thread each 
 def postgres_server(tmp_path_factory):
     """A real PostgreSQL server (pgserver's wheel ships PostgreSQL 16) in a fresh folder,
     started once per test process and stopped at its end."""
-    pgserver = pytest.importorskip(
-        "pgserver", reason="pgserver is in the dev extra: pip install -e '.[dev]'")
-    server = pgserver.get_server(tmp_path_factory.mktemp("postgres"), cleanup_mode="stop")
-    yield server
-    server.cleanup()
+    # Its lock file and socket go to the user's runtime folder (read when pgserver is
+    # imported), the temp root's runtime-UID where there is none: give it one of its own.
+    runtime = tmp_path_factory.mktemp("runtime")
+    runtime.chmod(0o700)  # as XDG requires, else it is passed over
+    with environment("XDG_RUNTIME_DIR", str(runtime)):
+        pgserver = pytest.importorskip(
+            "pgserver", reason="pgserver is in the dev extra: pip install -e '.[dev]'")
+        server = pgserver.get_server(tmp_path_factory.mktemp("postgres"), cleanup_mode="stop")
+        yield server
+        server.cleanup()
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
@@ -73,6 +81,41 @@ def dataset_cache(tmp_path_factory):
     root = tmp_path_factory.mktemp("hdt-cache")
     with environment("HDT_AGENT_CACHE", str(root)):
         yield root
+
+
+@pytest.fixture(scope="session", autouse=True)
+def temp_root(tmp_path_factory):
+    """Each test process keeps its temporary files (``tempfile``'s, SB3's loggers', and its
+    subprocesses' through ``TMPDIR``) in a folder of its own, so that a test that leaves one
+    behind is caught without seeing the files of the tests running beside it."""
+    root = tmp_path_factory.mktemp("temp-root")
+    previous = tempfile.tempdir
+    tempfile.tempdir = str(root)
+    # torch makes its compile cache in the temp root when it first builds an optimizer, and
+    # keeps it there on purpose, as a cache: it goes beside the temp root.
+    inductor = str(tmp_path_factory.mktemp("torchinductor"))
+    try:
+        with environment("TMPDIR", str(root)), environment("TORCHINDUCTOR_CACHE_DIR", inductor):
+            yield root
+    finally:
+        tempfile.tempdir = previous
+
+
+@pytest.fixture(autouse=True)
+def leaves_the_temp_root_clean(temp_root: Path):
+    """Fails a test that leaves anything in the temp root, as a user's temp folder would keep
+    it; what it left is removed, so the next test starts clean."""
+    before = set(temp_root.iterdir())
+    yield
+    # multiprocessing's own folder lives as long as the test process and goes with it.
+    left = sorted(path for path in set(temp_root.iterdir()) - before
+                  if not path.name.startswith("pymp-"))
+    for path in left:
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    assert not left, f"the test left {[path.name for path in left]} in the temp root"
 
 
 @pytest.fixture(scope="session")

@@ -15,6 +15,7 @@ from hdt_agent.zoo.policies import StoredPolicy, export_policy, policy_stem
 from hdt_agent.zoo.policies.rollout import run_episodes
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecNormalize
 
 
@@ -41,6 +42,7 @@ def test_stored_policy_acts_as_sb3(tmp_path, algorithm):
     else:
         model = SAC("MlpPolicy", venv, learning_starts=50, batch_size=32, seed=0,
                     policy_kwargs={"net_arch": [32, 32]})
+    model.set_logger(Logger(None, []))  # SB3's default logger leaves a folder in the temp root
     model.learn(192)
     export_policy(model, tmp_path / "pendulum", "Pendulum-v1",
                   venv if algorithm == "PPO" else None)

@@ -4,7 +4,8 @@ Each notebook runs in a fresh kernel of *this* interpreter (a kernelspec written
 folder points at ``sys.executable``, so neither a registered ``python3`` kernel nor ``PATH``
 decides which Python runs), with ``HDT_NOTEBOOK_BUDGET=small``, its own empty Minari root and
 the notebooks folder as working directory. At the small budget the notebooks write their
-figures to a temporary folder, never over the committed ones in ``notebooks/figures/``.
+figures to a temporary folder, never over the committed ones in ``notebooks/figures/``; the
+kernel's temporary folder is the test's own.
 """
 
 import json
@@ -57,10 +58,13 @@ def _kernel_manager(folder: Path, env: dict[str, str]) -> KernelManager:
 def test_notebook_runs_at_small_budget(path, tmp_path):
     notebook = nbformat.read(path, as_version=4)
     env = {"HDT_NOTEBOOK_BUDGET": "small", "MINARI_DATASETS_PATH": str(tmp_path / "minari"),
-           "MUJOCO_GL": "egl"}
+           "MUJOCO_GL": "egl", "TMPDIR": str(tmp_path / "temp")}  # the kernel's scratch
     (tmp_path / "minari").mkdir()
+    (tmp_path / "temp").mkdir()
+    km = _kernel_manager(tmp_path, env)
+    km.connection_file = str(tmp_path / "kernel.json")  # else a tmp*.json in the temp root
     client = nbclient.NotebookClient(
-        notebook, km=_kernel_manager(tmp_path, env), timeout=CELL_TIMEOUT_S,
+        notebook, km=km, timeout=CELL_TIMEOUT_S,
         resources={"metadata": {"path": str(NOTEBOOKS_DIR)}})
     committed = {figure: figure.stat().st_mtime_ns for figure in FIGURES_DIR.glob("*")}
     start = time.perf_counter()

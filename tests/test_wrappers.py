@@ -12,6 +12,7 @@ from hdt_agent.zoo.datasets.pointmaze import make_env
 from stable_baselines3 import PPO, SAC, HerReplayBuffer
 from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from hdt_agent import HDTAgent, TrajectoryDataset
@@ -193,6 +194,7 @@ def test_ppo_multi_input_policy_learns_on_the_wrapped_vec_env(agent):
     env = SubGoalVecEnvWrapper(make_vec_env(umaze, n_envs=4, seed=0), agent, bonus_scale=0.01)
     model = PPO("MultiInputPolicy", env, n_steps=256, batch_size=256, n_epochs=2, seed=0,
                 policy_kwargs=dict(net_arch=[32, 32]))
+    model.set_logger(Logger(None, []))  # SB3's default logger leaves a folder in the temp root
     model.learn(2048)
     assert model.num_timesteps == 2048
     assert "subgoal" in model.policy.observation_space.spaces
@@ -207,6 +209,7 @@ def test_sac_with_her_learns_on_the_wrapped_goal_env(agent):
                 replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future",
                                           copy_info_dict=True),
                 learning_starts=200, batch_size=64, seed=0, policy_kwargs=dict(net_arch=[32, 32]))
+    model.set_logger(Logger(None, []))
     model.learn(2000)
     assert model.num_timesteps == 2000
     batch = model.replay_buffer.sample(64, env=None)

@@ -36,6 +36,7 @@ from stable_baselines3 import A2C, PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
 __all__ = ["CONFIG_PATH", "EVAL_SEED", "LEVELS", "SnapshotCallback", "load_config", "main",
@@ -210,6 +211,8 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
         max_seconds=None if max_minutes is None else 60 * max_minutes)
     print(f"training {config['algo']} on {env_id} for up to {steps:,} steps "
           f"(medium return {medium_return:.0f}); snapshots in {run_dir}", flush=True)
+    # The run's losses beside its snapshots (SB3's default would be a folder in the temp root).
+    model.set_logger(configure(str(run_dir), ["csv"]))
     model.learn(steps, callback=callback)
 
     snapshots = callback.snapshots

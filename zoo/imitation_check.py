@@ -26,6 +26,7 @@ from hdt_agent.zoo.config import load_budget, load_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
 from hdt_agent.zoo.datasets.commands import ensure_dataset
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -58,7 +59,8 @@ def train_imitation_bc(data: TrajectoryDataset, steps: int, batch_size: int,
                     rng=np.random.default_rng(seed), policy=policy,
                     demonstrations=imitation_transitions(data), batch_size=batch_size,
                     optimizer_kwargs={"lr": learning_rate},
-                    custom_logger=imitation_logger.configure(format_strs=[]))
+                    # No folder: imitation's configure() would leave one in the temp root.
+                    custom_logger=imitation_logger.HierarchicalLogger(Logger(None, []), []))
     trainer.train(n_batches=steps, log_interval=max(steps, 1), progress_bar=False)
     return trainer.policy
 
