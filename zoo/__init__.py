@@ -7,8 +7,9 @@ FrankaKitchen-v1 work on new mujoco versions.
 
 def _drop_adroit_notice() -> None:
     """gymnasium-robotics prints, on import, a notice about the reward versions of its Adroit
-    envs (from ``farama_notifications``): on every zoo command, though the zoo makes no Adroit
-    env. Drop exactly that notice before the first import; any other stays."""
+    envs (from ``farama_notifications``): on every zoo command, though it concerns only the
+    Dense reward versions, which the zoo never makes. Drop exactly that notice before the
+    first import; any other stays."""
     try:
         from farama_notifications import notifications
     except ImportError:

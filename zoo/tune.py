@@ -120,8 +120,7 @@ def _tune_worker(settings: dict[str, Any], worker: int) -> None:
     pruner = settings["pruner"]
     if isinstance(pruner, str):
         # Only in the second half of a run, where the objective is measured: earlier
-        # evaluations swing too much (a DT trial pruned at 6.1 after 1k steps had a twin, the
-        # same parameters and seed, that went on to 57.3 after 3k steps).
+        # evaluations swing too much to prune on (zoo/results/tuning/README.md).
         steps = settings["budget"] or load_budget(ALGOS[algo].config_name, dataset)["total_steps"]
         pruner = (optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=steps // 2)
                   if pruner == "median" else optuna.pruners.NopPruner())

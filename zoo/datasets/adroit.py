@@ -100,9 +100,9 @@ ADROIT_TASKS = {
                        HumanStyle(noise=(0.01, 0.05))),
     "hammer": AdroitTask("AdroitHandHammer-v1", 200, "hammer:HammerExpert", 452, 165,
                          HumanStyle(noise=(0.01, 0.05))),
-    # Pen's planner cannot turn the pen at a slow pace (speed 0.6: 1 success in 4): its
-    # demonstrations vary by noise and pauses, and hold the pose after success. It plans for
-    # ~60 ms a step, so its reference scores average 20 episodes.
+    # Pen's planner cannot turn the pen at a slow pace (zoo/results/adroit/README.md): its
+    # demonstrations vary by noise and pauses, and hold the pose after success. It plans
+    # slowly, so its reference scores average 20 episodes.
     "pen": AdroitTask("AdroitHandPen-v1", 100, "pen:PenExpert", 200, 25,
                       HumanStyle(speed=(0.9, 1.2)), reference_episodes=20),
     "relocate": AdroitTask("AdroitHandRelocate-v1", 200, "relocate:RelocateExpert", 398, 68,

@@ -23,12 +23,10 @@ Because it replans from the simulation every step, it recovers from action noise
 pauses (repeated actions) by itself. ``speed`` limits how far each actuator target may move per
 step (:data:`MAX_STEP` times ``speed``), in the rollouts as well as in the action sent.
 
-Measured (``python -m hdt_agent.zoo.datasets.adroit pen``: reset seeds 0..99 of
-``AdroitHandPen-v1`` with ``max_episode_steps=100``, D4RL's pen horizon): success at
-some step in 82% of the episodes (first at step 25 on average), still at the last step in 46%,
-mean return 2907. About 60 ms of CPU per step (7 s per 100-step episode on a shared core).
-Failures: the pen rolls off the fingers while being turned (never reoriented), or slides out
-of the 0.075 m ball after success (the planner's 0.2 s horizon sees the slip too late).
+It fails when the pen rolls off the fingers while being turned, or slides out of the success
+ball after success (the planner's 0.2 s horizon sees the slip too late). Its success rates and
+cost per step (``python -m hdt_agent.zoo.datasets.adroit pen``) are in
+``zoo/results/adroit/README.md``.
 """
 
 from __future__ import annotations
@@ -90,8 +88,7 @@ def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 class PenExpert:
     """Predictive-sampling controller for ``AdroitHandPen-v1`` (see the module docstring):
     each step, sample action sequences around the last plan, roll them out on a copy of the
-    sim, send the first action of the best. Success at some step in 82% of seeds 0..99 within
-    100 steps, held to the last step in 46%.
+    sim, send the first action of the best.
 
     Stateful: call :meth:`reset` after each ``env.reset``.
 
