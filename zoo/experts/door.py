@@ -29,7 +29,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 from hdt_agent.zoo.experts.hand import THUMB_OPEN, THUMB_OPPOSED, Hand
-from hdt_agent.zoo.experts.stage import Stage
+from hdt_agent.zoo.experts.stage import Stage, StagedExpert, grasp_stages
 
 __all__ = ["CLEAR_AHEAD", "CLEAR_RADIUS", "DoorExpert", "LATCH_OPEN", "RELEASE_ANGLE"]
 
@@ -68,7 +68,7 @@ def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * cross @ cross
 
 
-class DoorExpert:
+class DoorExpert(StagedExpert):
     """Scripted controller for ``AdroitHandDoor-v1`` (see the module docstring).
 
     Its success, at its own pace, slower and under action noise, is measured in
@@ -80,6 +80,8 @@ class DoorExpert:
     :param speed: pace of the palm and the lever's turn (1 = normal); the pull keeps its pace.
     :param seed: unused (the expert has no randomness); kept for the common interface.
     """
+
+    held_in = ("turn", "pull")  # a lever slipping out of the hand then starts the plan over
 
     def __init__(self, env: gym.Env, speed: float = 1.0, seed: int | None = None) -> None:
         self.hand = Hand(env)
@@ -93,7 +95,7 @@ class DoorExpert:
 
     def reset(self) -> None:
         """Start the plan over (after ``env.reset``)."""
-        self.stage_index, self.stage_steps = 0, 0
+        super().reset()
         self.targets = self.hand.joints()
         self.roll_target = 0.0
 
@@ -129,21 +131,16 @@ class DoorExpert:
         grasp = self.hand.site("S_grasp")
         return np.array([hinge[0] + CLEAR_AHEAD, hinge[1] - CLEAR_RADIUS, grasp[2]])
 
-    def _holding(self) -> bool:
+    def holding(self) -> bool:
         """Whether the lever is still in the hand (its site within 4 cm of the grasp site)."""
         return bool(np.linalg.norm(self.hand.site("S_handle") - self.hand.site("S_grasp")) < 0.04)
 
     def _plan(self) -> list[Stage]:
-        near = lambda goal, tolerance: (  # noqa: E731
-            lambda: bool(np.linalg.norm(goal() - self.hand.site("S_grasp")) < tolerance))
         above = lambda: self._grasp_point() + ABOVE * self._palm()[:, 1]  # noqa: E731
+        grasp_site = lambda: self.hand.site("S_grasp")  # noqa: E731
         return [
-            Stage("above", above, CURL_OPEN, THUMB_OPEN, near(above, 0.02), max_steps=60,
-                  max_step=MAX_STEP),
-            Stage("onto", self._grasp_point, CURL_OPEN, THUMB_OPEN,
-                  near(self._grasp_point, 0.01), max_steps=25, max_step=MAX_STEP),
-            Stage("close", self._grasp_point, CURL_CLOSED, THUMB_OPPOSED, lambda: True,
-                  max_steps=8, min_steps=8, max_step=MAX_STEP),
+            *grasp_stages(above, self._grasp_point, grasp_site, CURL_OPEN, CURL_CLOSED,
+                          close_steps=8, max_step=MAX_STEP),
             Stage("turn", lambda: self._along_arc("latch", TURN_LEAD), CURL_CLOSED,
                   THUMB_OPPOSED, lambda: self.latch() > LATCH_OPEN, max_steps=80,
                   max_step=MAX_STEP),
@@ -156,28 +153,11 @@ class DoorExpert:
 
     # ------------------------------------------------------------------ control
 
-    @property
-    def stage(self) -> Stage:
-        """The stage being driven."""
-        return self.stages[self.stage_index]
-
-    def _advance(self) -> None:
-        stage = self.stage
-        pace = self.speed if stage.paced else 1.0
-        if stage.name in ("turn", "pull") and not self._holding():
-            self.stage_index, self.stage_steps = 0, 0  # the lever slipped out: start over
-            return
-        if ((stage.until() and self.stage_steps >= stage.min_steps / pace)
-                or self.stage_steps >= stage.max_steps / pace):
-            self.stage_index, self.stage_steps = self.stage_index + 1, 0
-
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The action (28 values in [-1, 1]) for the env's state; ``observation`` is not needed,
         the expert reads the simulation."""
-        self._advance()
-        stage = self.stage
-        self.stage_steps += 1
-        pace = self.speed if stage.paced else 1.0
+        stage = self._step_stage()
+        pace = self.pace(stage)
         hand = self.hand
         targets = hand.reach(self.targets, "S_grasp", stage.goal(), self._arm,
                              max_step=stage.max_step * pace, gain=GAIN)

@@ -43,13 +43,11 @@ stage's pace, the strike's too (a slower strike still drives the nail: the arm p
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import gymnasium as gym
 import mujoco
 import numpy as np
 from hdt_agent.zoo.experts.hand import FLEXION, THUMB, Hand
-from hdt_agent.zoo.experts.stage import Stage
+from hdt_agent.zoo.experts.stage import Stage, StagedExpert, near
 
 __all__ = ["BACK_OFF", "DEPTH", "DRIVEN", "HammerExpert", "point_step"]
 
@@ -135,7 +133,7 @@ def point_step(hand: Hand, targets: np.ndarray, point: np.ndarray, goal: np.ndar
     return moved
 
 
-class HammerExpert:
+class HammerExpert(StagedExpert):
     """Scripted controller for ``AdroitHandHammer-v1`` (see the module docstring).
 
     Its success, at its own pace, slower and under action noise, is measured in
@@ -147,6 +145,8 @@ class HammerExpert:
     :param speed: pace of every stage (1 = normal, 0.5 = half as fast).
     :param seed: unused (the expert has no randomness); kept for the common interface.
     """
+
+    held_in = ("aim", "strike", "hold")  # the hammer falling then starts the plan over
 
     def __init__(self, env: gym.Env, speed: float = 1.0, seed: int | None = None) -> None:
         self.hand = Hand(env)
@@ -161,7 +161,7 @@ class HammerExpert:
 
     def reset(self) -> None:
         """Start the plan over (after ``env.reset``)."""
-        self.stage_index, self.stage_steps = 0, 0
+        super().reset()
         self.targets = self.hand.joints()
         self.strikes = 0
         self._last_face = self.face()
@@ -197,9 +197,6 @@ class HammerExpert:
         return bool(self.face_speed < STOPPED)
 
     def _plan(self) -> list[Stage]:
-        def near(goal: Callable[[], np.ndarray], tolerance: float) -> Callable[[], bool]:
-            return lambda: bool(np.linalg.norm(goal() - self.face()) < tolerance)
-
         def aim() -> np.ndarray:
             return self.nail_face() - BACK_OFF * self.nail_axis()
 
@@ -218,7 +215,7 @@ class HammerExpert:
                   max_step=AIM_RATE, posture=down),
             Stage("lift", None, CURL, THUMB_UNDER, never, max_steps=15, max_step=LIFT_RATE,
                   posture={**down, "ARRx": LIFT_ARRX}),
-            Stage("aim", aim, CURL, THUMB_UNDER, near(aim, 0.015), max_steps=60,
+            Stage("aim", aim, CURL, THUMB_UNDER, near(aim, self.face, 0.015), max_steps=60,
                   max_step=AIM_RATE),
             Stage("strike", through, CURL, THUMB_UNDER, self._stopped, max_steps=40,
                   min_steps=10, max_step=STRIKE_RATE),
@@ -227,33 +224,18 @@ class HammerExpert:
 
     # ------------------------------------------------------------------ control
 
-    @property
-    def stage(self) -> Stage:
-        """The stage being driven."""
-        return self.stages[self.stage_index]
-
-    def _go_to(self, name: str) -> None:
-        self.stage_index = [stage.name for stage in self.stages].index(name)
-        self.stage_steps = 0
-
-    def _advance(self) -> None:
-        stage = self.stage
-        if self.stage_index >= self._index("aim") and not self.holding():
-            self._go_to("reach")  # the hammer fell: pick it up again
-            return
+    def _jump(self, stage: Stage) -> int | None:
+        """To *hold* once the nail is driven, from *aim* or *strike*."""
         if stage.name in ("aim", "strike") and self.nail_left() < DRIVEN:
-            self._go_to("hold")
-            return
-        if ((stage.until() and self.stage_steps >= stage.min_steps / self.speed)
-                or self.stage_steps >= stage.max_steps / self.speed):
-            if stage.name == "strike":
-                self.strikes += 1
-                self._go_to("aim")  # draw back and strike again
-            else:
-                self._go_to(self.stages[self.stage_index + 1].name)
+            return self._index("hold")
+        return None
 
-    def _index(self, name: str) -> int:
-        return [stage.name for stage in self.stages].index(name)
+    def _next(self, stage: Stage) -> int:
+        """After a *strike*, *aim* again (counting the strike); else the next stage."""
+        if stage.name == "strike":
+            self.strikes += 1
+            return self._index("aim")  # draw back and strike again
+        return super()._next(stage)
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The action (26 values in [-1, 1]) for the env's state; ``observation`` is not needed,
@@ -261,9 +243,7 @@ class HammerExpert:
         face = self.face()
         self.face_speed = float((face - self._last_face) @ self.nail_axis())
         self._last_face = face
-        self._advance()
-        stage = self.stage
-        self.stage_steps += 1
+        stage = self._step_stage()
         rate = stage.max_step * self.speed
         targets = self.targets
         if stage.goal is not None:

@@ -36,8 +36,8 @@ from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
-from hdt_agent.zoo.experts.hand import THUMB_OPEN, THUMB_OPPOSED, Hand
-from hdt_agent.zoo.experts.stage import Stage
+from hdt_agent.zoo.experts.hand import THUMB_OPPOSED, Hand
+from hdt_agent.zoo.experts.stage import Stage, StagedExpert, grasp_stages
 
 __all__ = ["GRASP_BEHIND", "HOLD_RADIUS", "LIFT_HEIGHT", "RelocateExpert"]
 
@@ -70,7 +70,7 @@ GAIN = 0.5
 CARRY_PITCH = 0.1
 
 
-class RelocateExpert:
+class RelocateExpert(StagedExpert):
     """Scripted controller for ``AdroitHandRelocate-v1`` (see the module docstring).
 
     Its success, at its own pace, slower and under action noise, is measured in
@@ -82,6 +82,8 @@ class RelocateExpert:
     :param speed: pace of the palm and of the stages' step counts (1 = normal).
     :param seed: unused (the expert has no randomness); kept for the common interface.
     """
+
+    held_in = ("lift", "carry")  # the ball falling out of the hand then starts the plan over
 
     def __init__(self, env: gym.Env, speed: float = 1.0, seed: int | None = None) -> None:
         self.hand = Hand(env)
@@ -101,7 +103,7 @@ class RelocateExpert:
 
     def reset(self) -> None:
         """Start the plan over (after ``env.reset``)."""
-        self.stage_index, self.stage_steps = 0, 0
+        super().reset()
         self.targets = self.hand.joints()
 
     # ------------------------------------------------------------------ the scene
@@ -128,17 +130,12 @@ class RelocateExpert:
         return bool(np.linalg.norm(self.ball() - self.hand.site("S_grasp")) < HOLD_RADIUS)
 
     def _plan(self) -> list[Stage]:
-        near = lambda goal, tolerance: (  # noqa: E731
-            lambda: bool(np.linalg.norm(goal() - self.hand.site("S_grasp")) < tolerance))
         above: Callable[[], np.ndarray] = lambda: (  # noqa: E731
             self._grasp_point() + np.array([0.0, 0.0, ABOVE]))
+        grasp_site = lambda: self.hand.site("S_grasp")  # noqa: E731
         return [
-            Stage("above", above, CURL_OPEN, THUMB_OPEN, near(above, 0.02), max_steps=60,
-                  max_step=MAX_STEP),
-            Stage("onto", self._grasp_point, CURL_OPEN, THUMB_OPEN,
-                  near(self._grasp_point, 0.01), max_steps=25, max_step=MAX_STEP),
-            Stage("close", self._grasp_point, CURL_CLOSED, THUMB_OPPOSED, lambda: True,
-                  max_steps=CLOSE_STEPS, min_steps=CLOSE_STEPS, max_step=MAX_STEP),
+            *grasp_stages(above, self._grasp_point, grasp_site, CURL_OPEN, CURL_CLOSED,
+                          close_steps=CLOSE_STEPS, max_step=MAX_STEP),
             Stage("lift", self._lift_point, CURL_CLOSED, THUMB_OPPOSED,
                   lambda: self.ball()[2] > LIFT_HEIGHT, max_steps=40, max_step=MAX_STEP),
             Stage("carry", self._carry_point, CURL_CLOSED, THUMB_OPPOSED, lambda: False,
@@ -146,20 +143,6 @@ class RelocateExpert:
         ]
 
     # ------------------------------------------------------------------ control
-
-    @property
-    def stage(self) -> Stage:
-        """The stage being driven."""
-        return self.stages[self.stage_index]
-
-    def _advance(self) -> None:
-        stage = self.stage
-        if stage.name in ("lift", "carry") and not self.holding():
-            self.stage_index, self.stage_steps = 0, 0  # the ball fell out: start over
-            return
-        if ((stage.until() and self.stage_steps >= stage.min_steps / self.speed)
-                or self.stage_steps >= stage.max_steps / self.speed):
-            self.stage_index, self.stage_steps = self.stage_index + 1, 0
 
     def _servo(self, joint: int, error: float) -> float:
         """The target that moves ``joint`` by :data:`GAIN` of ``error`` (rad) this step."""
@@ -170,9 +153,7 @@ class RelocateExpert:
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The action (30 values in [-1, 1]) for the env's state; ``observation`` is not needed,
         the expert reads the simulation."""
-        self._advance()
-        stage = self.stage
-        self.stage_steps += 1
+        stage = self._step_stage()
         hand = self.hand
         carrying = stage.name in ("lift", "carry")  # the wrist then levels the palm instead
         targets = hand.reach(self.targets, "S_grasp", stage.goal(),
