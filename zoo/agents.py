@@ -40,6 +40,7 @@ class DTAgent(SequenceAgent):
     :mod:`hdt_agent.returns`), in a plain loop pass ``predict(obs, reward=r)``.
 
     :param dataset: demonstrations (as for :class:`~hdt_agent.HDTAgent`).
+    :param config: a :class:`DTConfig`, whose fields the keyword hyper-parameters override.
     :param hyperparameters: fields of :class:`DTConfig`.
 
     Example::
@@ -114,6 +115,7 @@ class BCAgent(OfflineAgent):
     """Behavioural cloning (the paper's BC baseline) with the same verbs as HDTAgent.
 
     :param dataset: demonstrations (as for :class:`~hdt_agent.HDTAgent`).
+    :param config: a :class:`BCConfig`, whose fields the keyword hyper-parameters override.
     :param hyperparameters: fields of :class:`BCConfig`.
     """
 
