@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -179,6 +180,19 @@ def test_diagnose_needs_a_trained_run(tmp_path):
 
     with pytest.raises(FileNotFoundError, match="no final_model.zip: train it first"):
         diagnose_run(tmp_path)
+
+
+def test_quickstart_makes_its_data_trains_and_plays_beside_random(tmp_path, monkeypatch,
+                                                                   capsys):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))  # made here
+    zoo_main(["quickstart", "--steps", "20", "--dataset-steps", "2000", "--episodes", "2",
+              "--out", str(tmp_path / "out")])
+    out = capsys.readouterr().out
+    assert "making hdt/pointmaze/umaze-goal-v0 (2,000 steps)" in out
+    assert re.search(r"^  HDT     return \d\.\d\d ± \d\.\d\d   normalized score", out, re.M)
+    assert re.search(r"^  random  return \d\.\d\d ± \d\.\d\d   normalized score", out, re.M)
+    saved = HDTAgent.load(tmp_path / "out" / "hdt_umaze_goal.zip")
+    assert saved.num_timesteps == 20
 
 
 # ------------------------------------------------------------------ run identity (issue 30)
