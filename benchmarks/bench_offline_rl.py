@@ -1,43 +1,42 @@
 """Gradient steps per second of the value-based offline methods users would pick instead of HDT
-(d3rlpy's IQL, TD3+BC, CQL, ReBRAC), beside the zoo's HDT and DT, on one zoo dataset.
+(IQL, TD3+BC, CQL, ReBRAC), beside the zoo's HDT and DT, on one zoo dataset.
 
-    EXTRAS=dev scripts/install.sh          # puts d3rlpy 2.8.1 in without its pins
+    EXTRAS=peers scripts/install.sh        # puts d3rlpy 2.8.1 in without its pins
     .venv/bin/python -m benchmarks.bench_offline_rl [--dataset hdt/hopper/medium-v0]
-        [--steps 300] [--rounds 3] [--threads 1]
+        [--steps 300] [--rounds 3] [--threads 1] [--d3rlpy-fit]
 
 The question it answers: what budget is fair, in steps, for an MLP method beside a transformer
-(issue 43). d3rlpy's methods run their own ``fit`` loop (sampling, update, no evaluation or
-logging) with the sizes of their configs' defaults, which follow their papers' D4RL settings
-(256-unit MLPs; batch 256, ReBRAC's 1024); HDT and DT are the zoo's agents with the dataset's
-config entry (``HDTAgent.learn``, ``DTAgent.learn`` on the same data). The learners run in
-``--rounds`` rounds, each round every learner once, and each one's speed is the median of its
-rounds: this machine's speed drifts too much between minutes for learners timed minutes apart
-to compare. Prints steps/s and each learner's speed relative to HDT's.
+(issue 43). Every learner is a zoo algorithm with its config entry for the dataset, trained by
+its ``learn`` on the same data: ``hdt``, ``dt`` and the peers ``iql``, ``td3bc``, ``cql``,
+``rebrac`` (zoo/peers.py: d3rlpy's updates on the zoo's transition sampler). ``--d3rlpy-fit``
+adds d3rlpy's own ``fit`` loop for the four (its Python-loop replay buffer, its configs'
+defaults), the reference the zoo's peers are compared with. The learners run in ``--rounds``
+rounds, each round every learner once, and each one's speed is the median of its rounds: this
+machine's speed drifts too much between minutes for learners timed minutes apart to compare.
+Prints steps/s and each learner's speed relative to HDT's.
 """
 
 from __future__ import annotations
 
 import argparse
-import logging
 import statistics
 import time
 from collections.abc import Callable
 
 import torch
 
-PEERS = ("IQL", "TD3+BC", "CQL", "ReBRAC")
+PEERS = ("iql", "td3bc", "cql", "rebrac")
+D3RLPY_CONFIGS = {"iql": "IQLConfig", "td3bc": "TD3PlusBCConfig", "cql": "CQLConfig",
+                  "rebrac": "ReBRACConfig"}
 
 
 def d3rlpy_learner(name: str, data: object, seed: int) -> Callable[[int], None]:
-    """A function that trains d3rlpy's ``name`` for a number of gradient steps."""
-    import d3rlpy
-    import structlog
+    """A function that trains d3rlpy's ``name`` with its own ``fit`` for a number of steps."""
+    from hdt_agent.zoo.peers import d3rlpy_module
 
-    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
+    d3rlpy = d3rlpy_module("the d3rlpy reference rows")
     d3rlpy.seed(seed)
-    configs = {"IQL": d3rlpy.algos.IQLConfig, "TD3+BC": d3rlpy.algos.TD3PlusBCConfig,
-               "CQL": d3rlpy.algos.CQLConfig, "ReBRAC": d3rlpy.algos.ReBRACConfig}
-    algo = configs[name]().create(device="cpu:0")
+    algo = getattr(d3rlpy.algos, D3RLPY_CONFIGS[name])().create(device="cpu:0")
     algo.build_with_dataset(data)
 
     def train(steps: int) -> None:
@@ -65,6 +64,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--d3rlpy-fit", action="store_true",
+                        help="also time d3rlpy's own fit loop for the four peers")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -73,10 +74,12 @@ def main() -> None:
 
     from hdt_agent import TrajectoryDataset
 
-    data = d3rlpy_dataset(TrajectoryDataset.from_minari(load_dataset(args.dataset)))
-    learners = {"HDT": zoo_learner("hdt", args.dataset, args.seed),
-                "DT": zoo_learner("dt", args.dataset, args.seed),
-                **{name: d3rlpy_learner(name, data, args.seed) for name in PEERS}}
+    learners = {algo: zoo_learner(algo, args.dataset, args.seed)
+                for algo in ("hdt", "dt", *PEERS)}
+    if args.d3rlpy_fit:
+        data = d3rlpy_dataset(TrajectoryDataset.from_minari(load_dataset(args.dataset)))
+        learners.update({f"{name} (fit)": d3rlpy_learner(name, data, args.seed)
+                         for name in PEERS})
     for train in learners.values():
         train(10)  # warm-up: first-step allocations and lazy imports
     rates: dict[str, list[float]] = {name: [] for name in learners}
@@ -85,13 +88,13 @@ def main() -> None:
             start = time.perf_counter()
             train(args.steps)
             rates[name].append(args.steps / (time.perf_counter() - start))
-    hdt = statistics.median(rates["HDT"])
+    hdt = statistics.median(rates["hdt"])
     print(f"{args.dataset}, {args.steps} steps x {args.rounds} rounds, {args.threads} torch "
           f"thread(s), torch {torch.__version__}")
-    print(f"{'learner':8s} {'steps/s':>9s} {'min':>8s} {'max':>8s} {'x HDT':>7s}")
+    print(f"{'learner':12s} {'steps/s':>9s} {'min':>8s} {'max':>8s} {'x HDT':>7s}")
     for name, values in rates.items():
         median = statistics.median(values)
-        print(f"{name:8s} {median:9.1f} {min(values):8.1f} {max(values):8.1f} "
+        print(f"{name:12s} {median:9.1f} {min(values):8.1f} {max(values):8.1f} "
               f"{median / hdt:7.2f}")
 
 

@@ -226,6 +226,12 @@ class OfflineAgent(abc.ABC, Generic[ConfigT]):
         return WindowSampler(data, self.config.context_length, sampling=self.config.sampling,
                              seed=self.seed, device=self.device, **labels)
 
+    def _sample_batch(self) -> Batch:
+        """One training batch: ``batch_size`` windows of the sampler (an agent that trains on
+        another kind of batch, e.g. the zoo's transition-based peers, overrides it)."""
+        assert self.sampler is not None  # learn() checks it first
+        return self.sampler.sample(self.config.batch_size)
+
     @abc.abstractmethod
     def _train_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One gradient step on ``batch``; returns the values to log (``train/<key>``), as
@@ -353,7 +359,7 @@ class OfflineAgent(abc.ABC, Generic[ConfigT]):
             net.train()
         sums = LogSums()
         while self.num_timesteps < total_timesteps:
-            logs = self._train_step(self.sampler.sample(self.config.batch_size))
+            logs = self._train_step(self._sample_batch())
             self.num_timesteps += 1
             self._n_updates += 1
             if self.average is not None:

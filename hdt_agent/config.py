@@ -42,7 +42,7 @@ class OfflineConfig:
     # Cosine decay after the warm-up to a tenth of learning_rate at this many gradient steps
     # (then held there); None: constant after the warm-up, as the original DT.
     decay_steps: int | None = None
-    grad_clip: float = 0.25  # max gradient norm per network
+    grad_clip: float | None = 0.25  # max gradient norm per network (None: no clipping)
     sampling: str = "length"  # "length": episodes in proportion to length; or "uniform"
     # Episode steps the timestep embedding covers; None: the longest of the data's episodes,
     # the env's time limit and 1000 (the original DT's max_ep_len).
@@ -53,7 +53,8 @@ class OfflineConfig:
 
     def __post_init__(self) -> None:
         positive = {"batch_size": self.batch_size, "context_length": self.context_length,
-                    "learning_rate": self.learning_rate, "grad_clip": self.grad_clip}
+                    "learning_rate": self.learning_rate,
+                    **({} if self.grad_clip is None else {"grad_clip": self.grad_clip})}
         non_negative = {"weight_decay": self.weight_decay, "warmup_steps": self.warmup_steps}
         problems = [f"{k} must be > 0, got {v!r}" for k, v in positive.items() if not v > 0]
         problems += [f"{k} must be >= 0, got {v!r}" for k, v in non_negative.items()

@@ -5,6 +5,7 @@ and the losses it logs kept on the device between dumps."""
 
 from __future__ import annotations
 
+import math
 import numbers
 import sys
 from collections.abc import Iterable, Mapping
@@ -86,7 +87,8 @@ def make_optimizers(networks: Mapping[str, torch.nn.Module], learning_rate: floa
 
 
 def clipped_step(optimizer: torch.optim.Optimizer, parameters: Iterable[torch.nn.Parameter],
-                 loss: torch.Tensor, learning_rate: float, grad_clip: float) -> torch.Tensor:
+                 loss: torch.Tensor, learning_rate: float,
+                 grad_clip: float | None) -> torch.Tensor:
     """Backward ``loss``, clip the gradient norm of ``parameters`` to ``grad_clip`` and step
     ``optimizer`` at ``learning_rate``.
 
@@ -94,7 +96,7 @@ def clipped_step(optimizer: torch.optim.Optimizer, parameters: Iterable[torch.nn
     :param parameters: one network's parameters.
     :param loss: a scalar that depends on them.
     :param learning_rate: this step's learning rate (the warm-up schedule's).
-    :param grad_clip: the largest gradient norm.
+    :param grad_clip: the largest gradient norm (``None``: no clipping).
     :return: the gradient norm before clipping, a tensor on the device (reading it would wait
         for the device).
     """
@@ -102,7 +104,7 @@ def clipped_step(optimizer: torch.optim.Optimizer, parameters: Iterable[torch.nn
         group["lr"] = learning_rate
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
-    norm = torch.nn.utils.clip_grad_norm_(parameters, grad_clip)
+    norm = torch.nn.utils.clip_grad_norm_(parameters, math.inf if grad_clip is None else grad_clip)
     optimizer.step()
     return norm
 

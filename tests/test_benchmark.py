@@ -13,6 +13,7 @@ from hdt_agent.zoo.__main__ import main as zoo_main
 from hdt_agent.zoo.agents import BCConfig, DTConfig
 from hdt_agent.zoo.evaluation import read_evaluations
 from hdt_agent.zoo.identity import RunIdentityError, RunSpec, unnamed_defaults
+from hdt_agent.zoo.peers import PeerAgent
 from hdt_agent.zoo.records import collect_results
 from hdt_agent.zoo.report import summarize
 from hdt_agent.zoo.runs import evaluate_run, finished_result, relabel_run, run_dir, train_run
@@ -30,7 +31,9 @@ def tiny_configs(monkeypatch):
     small = {"batch_size": 8, "context_length": 4, "embed_dim": 16, "n_layers": 1,
              "warmup_steps": 1}
     for name, variant in list(ALGOS.items()):
-        extra = {"hidden_size": 16, "batch_size": 8} if name == "bc" else small
+        extra = ({"hidden_size": 16, "batch_size": 8} if name == "bc"
+                 else {"hidden_sizes": [16], "batch_size": 8}
+                 if issubclass(variant.agent_class, PeerAgent) else small)
         monkeypatch.setitem(ALGOS, name, dataclasses.replace(
             variant, overrides={**variant.overrides, **extra}))
 

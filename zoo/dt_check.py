@@ -1,6 +1,6 @@
 """Our DT checked against a well-known one: d3rlpy's ``DecisionTransformer`` on the same data.
 
-    EXTRAS=dev scripts/install.sh          # puts d3rlpy 2.8.1 in without its pins
+    EXTRAS=peers scripts/install.sh        # puts d3rlpy 2.8.1 in without its pins
     .venv/bin/python -m hdt_agent.zoo dt-check --dataset hdt/hopper/medium-v0 [--steps 1200]
 
 Both learners get the same transitions and the zoo's DT hyper-parameters for the dataset
@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import logging
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ from hdt_agent.zoo.arguments import add_command, command_line, positive_int
 from hdt_agent.zoo.config import load_budget, load_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
 from hdt_agent.zoo.datasets.commands import ensure_dataset
+from hdt_agent.zoo.peers import d3rlpy_module
 
 from hdt_agent import TrajectoryDataset
 from hdt_agent.rollout import flatten_observation
@@ -39,20 +39,10 @@ __all__ = ["d3rlpy_dataset", "d3rlpy_dt", "train_d3rlpy_dt", "play_episodes", "a
 Policy = Callable[[np.ndarray, float, bool], np.ndarray]
 
 
-def _d3rlpy() -> Any:
-    try:
-        import d3rlpy
-    except ImportError:
-        raise ImportError("the DT cross-check needs d3rlpy: EXTRAS=dev scripts/install.sh, or "
-                          ".venv/bin/python -m pip install --no-deps d3rlpy==2.8.1 gym==0.26.2 "
-                          "(see scripts/install.sh for its small dependencies)") from None
-    return d3rlpy
-
-
 def d3rlpy_dataset(data: TrajectoryDataset) -> Any:
     """Every episode of ``data`` as a ``d3rlpy.dataset.MDPDataset`` (flat observations); an
     episode that ends neither terminated nor truncated counts as truncated."""
-    d3rlpy = _d3rlpy()
+    d3rlpy = d3rlpy_module("the DT cross-check")
     ends = np.zeros(len(data), dtype=bool)
     ends[data.step_starts[1:] - 1] = True
     timeouts = (data.truncations | ends) & ~data.terminations
@@ -66,10 +56,7 @@ def d3rlpy_dt(config: Any, rtg_scale: float, max_timestep: int, seed: int,
               device: str = "cpu:0") -> Any:
     """d3rlpy's DT with the hyper-parameters of our ``config`` (a :class:`DTConfig`, or any
     config with its fields), not yet built."""
-    import structlog  # d3rlpy's logger: keep its per-step info lines out of the output
-
-    d3rlpy = _d3rlpy()
-    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
+    d3rlpy = d3rlpy_module("the DT cross-check")
     d3rlpy.seed(seed)
     optimizer = d3rlpy.optimizers.GPTAdamWFactory(
         weight_decay=config.weight_decay, clip_grad_norm=config.grad_clip,
@@ -91,7 +78,7 @@ def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale:
                     max_timestep: int, seed: int) -> Any:
     """:func:`d3rlpy_dt` trained ``steps`` gradient steps on ``data`` on CPU; returns the
     algorithm."""
-    d3rlpy = _d3rlpy()
+    d3rlpy = d3rlpy_module("the DT cross-check")
     algo = d3rlpy_dt(config, rtg_scale, max_timestep, seed)
     algo.fit(d3rlpy_dataset(data), n_steps=steps, n_steps_per_epoch=steps, show_progress=False,
              logger_adapter=d3rlpy.logging.NoopAdapterFactory(), save_interval=steps + 1)
@@ -136,7 +123,7 @@ def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
     :return: ``{"ours": returns, "d3rlpy": returns, "config": DTConfig as a dict}``, one
         return per episode.
     """
-    _d3rlpy()
+    d3rlpy_module("the DT cross-check")
     table = {**load_hyperparameters("dt", dataset), **hyperparameters}
     steps = steps or load_budget("dt", dataset).get("total_steps", 10_000)
     source = load_dataset(dataset)

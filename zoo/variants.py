@@ -1,8 +1,9 @@
 """The zoo's algorithms and their variants, read from ``configs/variants.yml``.
 
-Each entry names a base agent family (``hdt``, ``dt``, ``bc``: the agent class and its config
-file), the hyper-parameters it puts over that file's entry for a dataset, one line of why, and
-the results folder that measured it; ``datasets`` pins, per dataset, what that dataset's entry
+Each entry names a base agent family (``hdt``, ``dt``, ``bc``, or one of the offline RL peers
+``iql``, ``td3bc``, ``rebrac``, ``cql``: the agent class and its config file), the
+hyper-parameters it puts over that file's entry for a dataset, one line of why, and the
+results folder that measured it; ``datasets`` pins, per dataset, what that dataset's entry
 said when the variant was measured, where the entry has changed since.
 :func:`load_variants` reads the file with ``yaml.safe_load`` and checks it: an unknown key,
 base or option is a :class:`ValueError` naming the entry.
@@ -19,6 +20,7 @@ from typing import Any
 import yaml
 from hdt_agent.zoo.agents import BCAgent, DTAgent
 from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.peers import CQLAgent, IQLAgent, ReBRACAgent, TD3BCAgent
 
 from hdt_agent import HDTAgent, OfflineAgent
 
@@ -26,7 +28,9 @@ __all__ = ["ALGOS", "BASES", "VARIANTS_FILE", "Variant", "load_variants", "agent
 
 #: base name -> (agent class, config file stem under ``configs/``).
 BASES: dict[str, tuple[type[OfflineAgent], str]] = {
-    "hdt": (HDTAgent, "hdt"), "dt": (DTAgent, "dt"), "bc": (BCAgent, "bc")}
+    "hdt": (HDTAgent, "hdt"), "dt": (DTAgent, "dt"), "bc": (BCAgent, "bc"),
+    "iql": (IQLAgent, "iql"), "td3bc": (TD3BCAgent, "td3bc"), "rebrac": (ReBRACAgent, "rebrac"),
+    "cql": (CQLAgent, "cql")}
 VARIANTS_FILE = Path(__file__).parent / "configs" / "variants.yml"
 _ENTRY_KEYS = {"base", "overrides", "datasets", "why", "results", "entry"}
 _REQUIRED_KEYS = {"base", "why"}

@@ -1,5 +1,6 @@
 # Every algorithm the zoo runs (`hdt-zoo algos` lists them). Each entry names
-#   base:      the agent family, hdt, dt or bc: its class and its config file <base>.yml,
+#   base:      the agent family, hdt, dt, bc or a peer (iql, td3bc, rebrac, cql): its class
+#              and its config file <base>.yml,
 #              whose entry for the dataset the run starts from;
 #   overrides: hyper-parameters put over that entry (a dotted key sets one field of a dict
 #              option: `subgoal_options.fallback: 25` keeps the other subgoal_options);
@@ -278,6 +279,25 @@ bc-trial6:
   results: zoo/results/tuning/hopper
   overrides: {learning_rate: 1.505145935574016e-3, hidden_size: 128,
               dropout: 0.03802514656971636, batch_size: 256, ema_decay: 0.99}
+
+# The offline RL methods users would pick instead (zoo/peers.py: d3rlpy's algorithms), each
+# with its paper's settings per task family in its config file.
+iql:
+  base: iql
+  why: "implicit Q-learning, d3rlpy's (zoo/configs/iql.yml)"
+  results: zoo/results/peers
+td3bc:
+  base: td3bc
+  why: "TD3+BC, d3rlpy's (zoo/configs/td3bc.yml)"
+  results: zoo/results/peers
+rebrac:
+  base: rebrac
+  why: "ReBRAC, d3rlpy's (zoo/configs/rebrac.yml)"
+  results: zoo/results/peers
+cql:
+  base: cql
+  why: "conservative Q-learning, d3rlpy's (zoo/configs/cql.yml)"
+  results: zoo/results/peers
 
 # Toward defaults that work without a config: one task family's recipe on the agent's own
 # defaults, tried on the others (zoo/results/defaults/).

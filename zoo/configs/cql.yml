@@ -1,0 +1,42 @@
+# CQL (zoo/peers.py: d3rlpy's) per zoo dataset. `default` is d3rlpy's D4RL reproduction
+# (reproductions/offline/cql.py): 256-unit MLPs, batch 256, actor rate 1e-4, critic 3e-4,
+# 10 sampled actions, the penalty's weight tuned by a Lagrange multiplier (start e, threshold
+# 10), conservative weight 5, and 10 on the "medium" locomotion sets as that script does.
+# The budgets give every peer the wall-clock of HDT's training run.
+# why: zoo/results/peers/README.md#the-budget
+default:
+  total_steps: 100000
+  eval_freq: 1000
+  eval_episodes: 100
+
+hdt/pointmaze/umaze-v0: &cql_maze
+  total_steps: 5000
+  eval_freq: 1000
+  eval_episodes: 50
+hdt/pointmaze/medium-v0: *cql_maze
+hdt/pointmaze/large-v0: *cql_maze
+
+hdt/halfcheetah/medium-v0: &cql_locomotion
+  conservative_weight: 10.0
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 20
+hdt/hopper/medium-v0:
+  <<: *cql_locomotion
+  total_steps: 600
+  eval_freq: 200
+hdt/walker2d/medium-v0: *cql_locomotion
+hdt/ant/medium-v0: *cql_locomotion
+
+hdt/kitchen/complete-v0: &cql_kitchen
+  total_steps: 6000
+  eval_freq: 1000
+  eval_episodes: 20
+D4RL/kitchen/complete-v2: *cql_kitchen
+hdt/door/human-v0: &cql_adroit
+  <<: *cql_kitchen
+  total_steps: 3000
+  eval_freq: 500
+hdt/hammer/human-v0: *cql_adroit
+hdt/pen/human-v0: *cql_adroit
+hdt/relocate/human-v0: *cql_adroit

@@ -1,0 +1,40 @@
+# TD3+BC (zoo/peers.py: d3rlpy's) per zoo dataset. `default` is the paper's, one setting for
+# every task (d3rlpy's reproductions/offline/td3_plus_bc.py): 256-unit MLPs, batch 256, rates
+# 3e-4, alpha 2.5, target noise 0.2 clipped at 0.5, the actor updated every second step,
+# standardised states. The budgets give every peer the wall-clock of HDT's training run.
+# why: zoo/results/peers/README.md#the-budget
+default:
+  total_steps: 100000
+  eval_freq: 1000
+  eval_episodes: 100
+
+hdt/pointmaze/umaze-v0: &td3bc_maze
+  total_steps: 5000
+  eval_freq: 1000
+  eval_episodes: 50
+hdt/pointmaze/medium-v0: *td3bc_maze
+hdt/pointmaze/large-v0: *td3bc_maze
+
+hdt/halfcheetah/medium-v0: &td3bc_locomotion
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 20
+hdt/hopper/medium-v0:
+  <<: *td3bc_locomotion
+  total_steps: 6600
+  eval_freq: 2200
+hdt/walker2d/medium-v0: *td3bc_locomotion
+hdt/ant/medium-v0: *td3bc_locomotion
+
+hdt/kitchen/complete-v0: &td3bc_kitchen
+  total_steps: 6000
+  eval_freq: 1000
+  eval_episodes: 20
+D4RL/kitchen/complete-v2: *td3bc_kitchen
+hdt/door/human-v0: &td3bc_adroit
+  <<: *td3bc_kitchen
+  total_steps: 3000
+  eval_freq: 500
+hdt/hammer/human-v0: *td3bc_adroit
+hdt/pen/human-v0: *td3bc_adroit
+hdt/relocate/human-v0: *td3bc_adroit
