@@ -94,6 +94,9 @@ def test_interrupted_run_resumes_from_its_latest_checkpoint(umaze_dataset, tmp_p
     assert result["steps"] == 8
     # Resumed from the step-2 checkpoint: the evaluation past it was dropped and made again.
     assert [step for step, _ in result["curve"]] == [2, 4, 6, 8]
+    # Its wall time covers steps 3-8 only, so the tables show none for it.
+    assert json.loads((folder / "timings.json").read_text())["resumed_at"] == 2
+    assert "train_seconds" not in result
 
 
 def test_summary_table_and_curves(umaze_dataset, tmp_path):
@@ -389,7 +392,7 @@ def test_run_records_remake_the_table_without_the_runs(umaze_dataset, tmp_path, 
               str(tmp_path / "copied")])
     assert "2 run records copied" in capsys.readouterr().out
     assert {p.name for p in run_dir(records, "bc", DATASET, 0).iterdir()} == {
-        "config.json", "result.json", "evaluations.jsonl"}
+        "config.json", "result.json", "evaluations.jsonl", "timings.json"}
     recorded = json.loads((run_dir(records, "bc", DATASET, 0) / "result.json").read_text())
     assert recorded["data"]["episodes"] == 40 and recorded["reference_scores"] is None
     shutil.rmtree(root)

@@ -145,4 +145,6 @@ def test_each_peer_runs_through_the_benchmark(umaze_dataset, tmp_path, monkeypat
         assert [len(e["returns"]) for e in evaluations] == [2, 2]
         named = json.loads((folder / "config.json").read_text())["hyperparameters"]
         assert {key: named[key] for key in SMALL} == SMALL
-        assert f"| {DATASET} | {name} | 1 | 4 |" in table
+        seconds = json.loads((folder / "timings.json").read_text())["train"]
+        assert f"| {DATASET} | {name} | 1 | 4 | {seconds:.0f} |" in table
+    assert "| seeds | steps | train s | best return |" in table

@@ -1,7 +1,8 @@
 """A run's record: the few kB of it that its table needs, and the folders that keep them.
 
 A finished run's record is its ``config.json`` (identity), ``result.json`` (best and final
-evaluation, the learning curve, the dataset's facts) and ``evaluations.jsonl`` (every episode).
+evaluation, the learning curve, the dataset's facts), ``evaluations.jsonl`` (every episode) and,
+where the run wrote one, ``timings.json`` (its wall seconds: the tables' training wall-clock).
 :func:`export_records` copies records to a folder that can be committed, with the commands that
 made them (``commands.txt``), and :func:`collect_results` reads them back on any machine, so
 ``zoo summarize`` remakes a table without the runs' models or datasets.
@@ -26,10 +27,11 @@ from hdt_agent.zoo.identity import (
 from hdt_agent.data import TrajectoryDataset
 
 __all__ = ["RECORD_FILES", "dataset_facts", "record_command", "recorded_commands",
-           "collect_results", "export_records", "with_local_facts"]
+           "collect_results", "export_records", "with_local_facts", "with_train_seconds"]
 
-#: What a run's record keeps (:func:`export_records`): its identity, result and evaluations.
-RECORD_FILES = ("config.json", "result.json", "evaluations.jsonl")
+#: What a run's record keeps (:func:`export_records`): its identity, result, evaluations and
+#: wall times (runs recorded before timings.json have none).
+RECORD_FILES = ("config.json", "result.json", "evaluations.jsonl", "timings.json")
 COMMANDS_FILE = "commands.txt"
 
 
@@ -69,6 +71,17 @@ def recorded_commands(roots: Sequence[str | Path]) -> list[str]:
     return commands
 
 
+def with_train_seconds(result: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``result`` with the training wall seconds of the run in ``folder`` (``train_seconds``)
+    where it wrote a ``timings.json`` and was not resumed (a resumed run's cover its last part
+    only, so it has none)."""
+    path = folder / "timings.json"
+    timings = json.loads(path.read_text()) if path.exists() else {}
+    if "train" in timings and "resumed_at" not in timings:
+        result["train_seconds"] = timings["train"]
+    return result
+
+
 def _finished_runs(roots: Sequence[str | Path], algos: Sequence[str] | None,
                    datasets: Sequence[str] | None) -> Iterator[tuple[Path, Path, dict[str, Any]]]:
     """``(root, folder, result)`` of every finished run under ``roots``
@@ -101,7 +114,8 @@ def with_local_facts(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 def collect_results(roots: Sequence[str | Path], algos: Sequence[str] | None = None,
                     datasets: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """The results of every finished run under ``roots`` (``ROOT/ALGO/RUN/result.json``),
-    whichever command made it, each with the identity key its ``config.json`` records.
+    whichever command made it, each with the identity key its ``config.json`` records and,
+    where it has a ``timings.json``, its training wall seconds (``train_seconds``).
 
     :param roots: run roots (``--root`` of ``benchmark``) or records folders
         (:func:`export_records`).
@@ -113,7 +127,7 @@ def collect_results(roots: Sequence[str | Path], algos: Sequence[str] | None = N
         identity = recorded_identity(folder)
         if identity is not None:
             result["identity"] = identity_key(identity)
-        results.append(result)
+        results.append(with_train_seconds(result, folder))
     return results
 
 

@@ -119,6 +119,12 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
              "evaluation; `zoo/identity.py`'s `identity_key`).", "",
              "| dataset | algo | seeds | steps | best return | final return | best normalised "
              "| final normalised | identity |", "|---|---|---|---|---|---|---|---|---|"]
+    timed = any("train_seconds" in r for r in results)
+    if timed:  # runs that recorded their wall times: the training wall-clock beside the steps
+        rule, header = lines.pop(), lines.pop()
+        lines[-2] += (" Train s: the training wall-clock of a run, mean over seeds "
+                      "(evaluations excluded; `-` for runs recorded without it).")
+        lines += [header.replace("| steps |", "| steps | train s |"), rule + "---|"]
     for (dataset_id, algo), runs in sorted(rows.items()):
         best = np.array([r["best_return"] for r in runs])
         final = np.array([r["final_return"] for r in runs])
@@ -126,7 +132,11 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
         normalised = ("- | -" if norm_best is None or norm_final is None else
                       f"{norm_best.mean():.2f} ± {norm_best.std():.2f} | "
                       f"{norm_final.mean():.2f} ± {norm_final.std():.2f}")
-        lines.append(f"| {dataset_id} | {algo} | {len(runs)} | {runs[0]['steps']} | "
+        seconds = ([] if not timed else
+                   [f"{np.mean([r['train_seconds'] for r in runs]):.0f}"
+                    if all("train_seconds" in r for r in runs) else "-"])
+        lines.append(f"| {dataset_id} | {algo} | {len(runs)} | "
+                     f"{' | '.join([str(runs[0]['steps']), *seconds])} | "
                      f"{best.mean():.2f} ± {best.std():.2f} | {final.mean():.2f} ± "
                      f"{final.std():.2f} | {normalised} | {runs[0].get('identity', '-')} |")
     paper_tables = _paper_tables(groups)

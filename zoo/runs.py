@@ -39,7 +39,7 @@ from hdt_agent.zoo.identity import (
     recorded_identity,
     run_identity,
 )
-from hdt_agent.zoo.records import dataset_facts
+from hdt_agent.zoo.records import dataset_facts, with_train_seconds
 from hdt_agent.zoo.variants import ALGOS
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.logger import configure
@@ -65,8 +65,10 @@ def _holds_run(folder: Path) -> bool:
 
 
 def _read_result(folder: Path, identity: dict[str, Any]) -> dict[str, Any]:
-    """A finished run's ``result.json`` with the key of its identity."""
-    return {**json.loads((folder / "result.json").read_text()), "identity": identity_key(identity)}
+    """A finished run's ``result.json`` with the key of its identity and, from its
+    ``timings.json`` where it has one, its training wall seconds (``train_seconds``)."""
+    return with_train_seconds({**json.loads((folder / "result.json").read_text()),
+                               "identity": identity_key(identity)}, folder)
 
 
 def finished_result(spec: RunSpec, root: str | Path = "logs") -> dict[str, Any] | None:
@@ -117,7 +119,7 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     :param overwrite: discard a run of another identity found in the run's folder, instead of
         raising.
     :return: the run's result (also in ``result.json``), with its ``identity`` key (see
-        :func:`identity_key`).
+        :func:`identity_key`) and its training wall seconds (``train_seconds``).
     :raises RunIdentityError: when the folder holds a run of another identity (naming what
         differs) and ``overwrite`` is off.
     """
@@ -168,6 +170,8 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         records.append(evaluations.evaluate(agent))
     seconds["train"] = time.perf_counter() - clock - evaluations.seconds
     seconds["evaluate"] = evaluations.seconds
+    if latest is not None:  # its train seconds cover the steps after this one only
+        seconds["resumed_at"] = latest[1]
     clock = time.perf_counter()
     agent.save(folder / "final_model.zip")
     means = [float(np.mean(r["returns"])) for r in records]
@@ -182,12 +186,11 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         trained = [float(np.mean(r["returns_trained"])) for r in records]
         result.update(best_return_trained=max(trained), final_return_trained=trained[-1])
     (folder / "result.json").write_text(json.dumps(result, indent=2))
-    # Wall times apart from result.json, which stays a function of the seed alone; a resumed
-    # run's cover its last part.
+    # Wall times apart from result.json, which stays a function of the seed alone.
     seconds["write"] = time.perf_counter() - clock
     (folder / "timings.json").write_text(json.dumps(
         {k: round(v, 2) for k, v in seconds.items()}, indent=2))
-    return result
+    return _read_result(folder, identity)
 
 
 def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
