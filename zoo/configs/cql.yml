@@ -10,23 +10,37 @@ default:
   eval_episodes: 100
 
 hdt/pointmaze/umaze-v0: &cql_maze
-  total_steps: 5000
-  eval_freq: 1000
+  total_steps: 1000
+  eval_freq: 200
   eval_episodes: 50
-hdt/pointmaze/medium-v0: *cql_maze
-hdt/pointmaze/large-v0: *cql_maze
+hdt/pointmaze/medium-v0:
+  <<: *cql_maze
+  total_steps: 1500
+  eval_freq: 300
+hdt/pointmaze/large-v0:
+  <<: *cql_maze
+  total_steps: 1500
+  eval_freq: 300
 
 hdt/halfcheetah/medium-v0: &cql_locomotion
   conservative_weight: 10.0
-  total_steps: 3000
-  eval_freq: 1000
+  total_steps: 1500
+  eval_freq: 500
   eval_episodes: 20
 hdt/hopper/medium-v0:
   <<: *cql_locomotion
   total_steps: 600
   eval_freq: 200
-hdt/walker2d/medium-v0: *cql_locomotion
-hdt/ant/medium-v0: *cql_locomotion
+hdt/walker2d/medium-v0:
+  <<: *cql_locomotion
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 6000
+  eval_freq: 1000
+hdt/ant/medium-v0:
+  <<: *cql_locomotion
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 3000
+  eval_freq: 1000
 
 hdt/kitchen/complete-v0: &cql_kitchen
   total_steps: 6000

@@ -12,24 +12,38 @@ default:
 # PointMaze (maze2d's layout): IQL's paper has no maze2d rows; CORL's maze2d runs keep the
 # locomotion values and the rewards as they are.
 hdt/pointmaze/umaze-v0: &iql_maze
-  total_steps: 5000
-  eval_freq: 1000
+  total_steps: 8000
+  eval_freq: 1600
   eval_episodes: 50
-hdt/pointmaze/medium-v0: *iql_maze
-hdt/pointmaze/large-v0: *iql_maze
+hdt/pointmaze/medium-v0:
+  <<: *iql_maze
+  total_steps: 9500
+  eval_freq: 1900
+hdt/pointmaze/large-v0:
+  <<: *iql_maze
+  total_steps: 9500
+  eval_freq: 1900
 
 # Locomotion: rewards times 1000 / (largest - smallest episode return), the paper's.
 hdt/halfcheetah/medium-v0: &iql_locomotion
   reward_normalisation: returns
-  total_steps: 3000
-  eval_freq: 1000
+  total_steps: 11100
+  eval_freq: 3700
   eval_episodes: 20
 hdt/hopper/medium-v0:
   <<: *iql_locomotion
-  total_steps: 4500
-  eval_freq: 1500
-hdt/walker2d/medium-v0: *iql_locomotion
-hdt/ant/medium-v0: *iql_locomotion
+  total_steps: 5100
+  eval_freq: 1700
+hdt/walker2d/medium-v0:
+  <<: *iql_locomotion
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 6000
+  eval_freq: 1000
+hdt/ant/medium-v0:
+  <<: *iql_locomotion
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 3000
+  eval_freq: 1000
 
 # Kitchen and Adroit: the paper's values there (beta 0.5, dropout 0.1 in the policy).
 hdt/kitchen/complete-v0: &iql_kitchen

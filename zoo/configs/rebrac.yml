@@ -10,11 +10,17 @@ default:
   eval_episodes: 100
 
 hdt/pointmaze/umaze-v0: &rebrac_maze
-  total_steps: 5000
-  eval_freq: 1000
+  total_steps: 2500
+  eval_freq: 500
   eval_episodes: 50
-hdt/pointmaze/medium-v0: *rebrac_maze
-hdt/pointmaze/large-v0: *rebrac_maze
+hdt/pointmaze/medium-v0:
+  <<: *rebrac_maze
+  total_steps: 2500
+  eval_freq: 500
+hdt/pointmaze/large-v0:
+  <<: *rebrac_maze
+  total_steps: 2500
+  eval_freq: 500
 
 hdt/halfcheetah/medium-v0: &rebrac_locomotion
   actor_beta: 0.001
@@ -32,10 +38,16 @@ hdt/walker2d/medium-v0:
   <<: *rebrac_locomotion
   actor_beta: 0.05
   critic_beta: 0.1
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 6000
+  eval_freq: 1000
 hdt/ant/medium-v0:
   <<: *rebrac_locomotion
   actor_beta: 0.01
   critic_beta: 0.01
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 3000
+  eval_freq: 1000
 
 hdt/kitchen/complete-v0: &rebrac_kitchen
   total_steps: 6000

@@ -9,22 +9,36 @@ default:
   eval_episodes: 100
 
 hdt/pointmaze/umaze-v0: &td3bc_maze
-  total_steps: 5000
-  eval_freq: 1000
+  total_steps: 11500
+  eval_freq: 2300
   eval_episodes: 50
-hdt/pointmaze/medium-v0: *td3bc_maze
-hdt/pointmaze/large-v0: *td3bc_maze
+hdt/pointmaze/medium-v0:
+  <<: *td3bc_maze
+  total_steps: 13000
+  eval_freq: 2600
+hdt/pointmaze/large-v0:
+  <<: *td3bc_maze
+  total_steps: 13000
+  eval_freq: 2600
 
 hdt/halfcheetah/medium-v0: &td3bc_locomotion
-  total_steps: 3000
-  eval_freq: 1000
+  total_steps: 15600
+  eval_freq: 5200
   eval_episodes: 20
 hdt/hopper/medium-v0:
   <<: *td3bc_locomotion
   total_steps: 6600
   eval_freq: 2200
-hdt/walker2d/medium-v0: *td3bc_locomotion
-hdt/ant/medium-v0: *td3bc_locomotion
+hdt/walker2d/medium-v0:
+  <<: *td3bc_locomotion
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 6000
+  eval_freq: 1000
+hdt/ant/medium-v0:
+  <<: *td3bc_locomotion
+  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
+  total_steps: 3000
+  eval_freq: 1000
 
 hdt/kitchen/complete-v0: &td3bc_kitchen
   total_steps: 6000
