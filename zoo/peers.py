@@ -38,8 +38,7 @@ from hdt_agent.rollout import RolloutContext
 
 __all__ = ["d3rlpy_module", "PeerConfig", "PeerAgent", "TransitionSampler", "IQLConfig",
            "IQLAgent", "DelayedActorConfig", "TD3BCConfig", "TD3BCAgent", "ReBRACConfig",
-           "ReBRACAgent", "CQLConfig",
-           "CQLAgent"]
+           "ReBRACAgent", "CQLConfig", "CQLAgent"]
 
 
 def d3rlpy_module(purpose: str) -> Any:
