@@ -148,3 +148,8 @@ def test_each_peer_runs_through_the_benchmark(umaze_dataset, tmp_path, monkeypat
         seconds = json.loads((folder / "timings.json").read_text())["train"]
         assert f"| {DATASET} | {name} | 1 | 4 | {seconds:.0f} |" in table
     assert "| seeds | steps | train s | best return |" in table
+    # Their records copy and remake the same rows without the runs.
+    zoo_main(["summarize", str(tmp_path / "runs"), "--records", str(tmp_path / "records"),
+              "--results", str(tmp_path / "again")])
+    again = (tmp_path / "again" / "RESULTS.md").read_text()
+    assert all(row in again for row in table.splitlines() if row.startswith(f"| {DATASET} |"))

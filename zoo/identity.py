@@ -135,7 +135,8 @@ def recorded_identity(folder: str | Path) -> dict[str, Any] | None:
                                                     "eval_freq", "eval_episodes", "eval_envs",
                                                     "eval_context_keep")}}
     if spec["algo"] in ALGOS and isinstance(identity["hyperparameters"], dict):
-        unnamed = unnamed_defaults()[ALGOS[spec["algo"]].config_name]
+        # Agents added after identities named every field (the peers) have no entry.
+        unnamed = unnamed_defaults().get(ALGOS[spec["algo"]].config_name, {})
         identity["hyperparameters"] = {**unnamed, **identity["hyperparameters"]}
     return identity
 
