@@ -3,7 +3,8 @@
 A refactor of the agent layer is neutral only if every agent trains and acts exactly as before.
 ``tests/golden/agents.json`` holds, per agent, a hash of its weights, a hash of its optimizer
 state and 20 predicted actions, recorded on one machine. On a machine with the same
-fingerprint (CPU model, torch version) everything must match bit for bit; elsewhere matrix
+fingerprint (CPU model and generation, torch's vector instructions, torch version) everything
+must match bit for bit; elsewhere matrix
 kernels round differently, so only the actions are compared, to 1e-3.
 
 Rewrite the file (only for a change that is meant to alter training): ``HDT_WRITE_GOLDEN=1
@@ -47,13 +48,18 @@ RETURN_CONDITIONED = {"hdt-rtg", "dt"}
 
 
 def fingerprint() -> str:
+    """CPU model (with its family and model numbers: "AMD EPYC" names several generations),
+    the vector instructions torch's kernels use, and torch's version."""
     cpu = platform.processor()
     cpuinfo = Path("/proc/cpuinfo")
     if cpuinfo.exists():
-        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
-                 if line.startswith("model name")]
-        cpu = names[0] if names else cpu
-    return f"{cpu} | {platform.machine()} | torch {torch.__version__}"
+        fields: dict[str, str] = {}
+        for line in cpuinfo.read_text().splitlines():
+            key, _, value = line.partition(":")
+            fields.setdefault(key.strip(), value.strip())
+        cpu = " ".join(fields[k] for k in ("model name", "cpu family", "model") if k in fields)
+    return (f"{cpu} | {platform.machine()} | {torch.backends.cpu.get_cpu_capability()} | "
+            f"torch {torch.__version__}")
 
 
 def dataset() -> TrajectoryDataset:

@@ -29,6 +29,8 @@ def test_parallel_jobs_give_the_results_of_one_run_at_a_time(umaze_dataset, tmp_
         torch.set_num_threads(threads)
     together = train_runs(specs, tmp_path / "together", jobs=2)
     assert [r["algo"] for r in together] == ["bc", "dt", "hdt"]
+    # Everything but the wall seconds is a function of the seed.
+    assert all(r.pop("train_seconds") > 0 for r in [*together, *alone])
     assert together == alone
     for spec in specs:
         folder = run_dir(tmp_path / "together", spec.algo, spec.dataset, spec.seed)

@@ -48,7 +48,8 @@ def _write(tmp_path, entries):
 @pytest.mark.parametrize(("entry", "message"), [
     ({"base": "hdt", "why": "x", "overides": {}}, r"entry 'bad': unknown key\(s\) \['overides'\]"),
     ({"base": "hdt"}, r"entry 'bad': missing \['why'\]"),
-    ({"base": "hdx", "why": "x"}, r"entry 'bad': unknown base 'hdx'; choose from \['bc', 'dt'"),
+    ({"base": "hdx", "why": "x"},
+     r"entry 'bad': unknown base 'hdx'; choose from \['bc', 'cql', 'dt', 'hdt', 'iql'"),
     ({"base": "bc", "why": "x", "overrides": {"subgoal_method": "final"}},
      r"entry 'bad': BCAgent has no option\(s\) \['subgoal_method'\]"),
     ({"base": "hdt", "why": "x", "overrides": {"subgoal_optionz.fallback": 25}},
