@@ -33,18 +33,16 @@ hdt/hopper/medium-v0:
   eval_freq: 200
 hdt/walker2d/medium-v0:
   <<: *cql_locomotion
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 1800
+  eval_freq: 300
 hdt/ant/medium-v0:
   <<: *cql_locomotion
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 3000
-  eval_freq: 1000
+  total_steps: 1200
+  eval_freq: 400
 
 hdt/kitchen/complete-v0: &cql_kitchen
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 2400
+  eval_freq: 400
   eval_episodes: 20
 D4RL/kitchen/complete-v2: *cql_kitchen
 hdt/door/human-v0: &cql_adroit

@@ -36,21 +36,19 @@ hdt/hopper/medium-v0:
   eval_freq: 1700
 hdt/walker2d/medium-v0:
   <<: *iql_locomotion
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 18000
+  eval_freq: 3000
 hdt/ant/medium-v0:
   <<: *iql_locomotion
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 3000
-  eval_freq: 1000
+  total_steps: 8700
+  eval_freq: 2900
 
 # Kitchen and Adroit: the paper's values there (beta 0.5, dropout 0.1 in the policy).
 hdt/kitchen/complete-v0: &iql_kitchen
   weight_temp: 0.5
   actor_dropout: 0.1
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 14400
+  eval_freq: 2400
   eval_episodes: 20
 D4RL/kitchen/complete-v2: *iql_kitchen
 hdt/door/human-v0: &iql_adroit

@@ -38,20 +38,18 @@ hdt/walker2d/medium-v0:
   <<: *rebrac_locomotion
   actor_beta: 0.05
   critic_beta: 0.1
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 4800
+  eval_freq: 800
 hdt/ant/medium-v0:
   <<: *rebrac_locomotion
   actor_beta: 0.01
   critic_beta: 0.01
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 3000
-  eval_freq: 1000
+  total_steps: 2700
+  eval_freq: 900
 
 hdt/kitchen/complete-v0: &rebrac_kitchen
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 4200
+  eval_freq: 700
   eval_episodes: 20
 D4RL/kitchen/complete-v2: *rebrac_kitchen
 hdt/door/human-v0: &rebrac_adroit

@@ -31,18 +31,16 @@ hdt/hopper/medium-v0:
   eval_freq: 2200
 hdt/walker2d/medium-v0:
   <<: *td3bc_locomotion
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 23400
+  eval_freq: 3900
 hdt/ant/medium-v0:
   <<: *td3bc_locomotion
-  # HDT's own steps until this dataset's speeds are measured (zoo/results/peers/README.md)
-  total_steps: 3000
-  eval_freq: 1000
+  total_steps: 12300
+  eval_freq: 4100
 
 hdt/kitchen/complete-v0: &td3bc_kitchen
-  total_steps: 6000
-  eval_freq: 1000
+  total_steps: 22200
+  eval_freq: 3700
   eval_episodes: 20
 D4RL/kitchen/complete-v2: *td3bc_kitchen
 hdt/door/human-v0: &td3bc_adroit
