@@ -4,8 +4,8 @@ A refactor of the agent layer is neutral only if every agent trains and acts exa
 ``tests/golden/agents.json`` holds, per agent, a hash of its weights, a hash of its optimizer
 state and 20 predicted actions, recorded on one machine. On a machine with the same
 fingerprint (CPU model and generation, torch's vector instructions, torch version) everything
-must match bit for bit; elsewhere matrix
-kernels round differently, so only the actions are compared, to 1e-3.
+must match bit for bit; elsewhere matrix kernels round differently, so only the actions are
+compared, to 1e-3.
 
 Rewrite the file (only for a change that is meant to alter training): ``HDT_WRITE_GOLDEN=1
 python -m pytest tests/test_golden.py``.

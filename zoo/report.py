@@ -111,20 +111,19 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
     lines = ["# Results", "", f"Produced by `{command}`.", ""]
     if made_by:
         lines += ["The runs were trained by:", "", *[f"- `{c}`" for c in made_by], ""]
+    # Runs that recorded their wall times get the training wall-clock beside the steps.
+    timed = any("train_seconds" in r for r in results)
     lines += [
              "Best: the best evaluation during training (the paper's protocol); final: the last.",
              "Mean ± std over seeds; normalised with the dataset's reference scores (random 0, "
              "expert 1: `minari.get_normalized_score`'s formula). Identity: "
              "the seeds of a row share it (the same dataset files, hyper-parameters, budget and "
-             "evaluation; `zoo/identity.py`'s `identity_key`).", "",
-             "| dataset | algo | seeds | steps | best return | final return | best normalised "
-             "| final normalised | identity |", "|---|---|---|---|---|---|---|---|---|"]
-    timed = any("train_seconds" in r for r in results)
-    if timed:  # runs that recorded their wall times: the training wall-clock beside the steps
-        rule, header = lines.pop(), lines.pop()
-        lines[-2] += (" Train s: the training wall-clock of a run, mean over seeds "
-                      "(evaluations excluded; `-` for runs recorded without it).")
-        lines += [header.replace("| steps |", "| steps | train s |"), rule + "---|"]
+             "evaluation; `zoo/identity.py`'s `identity_key`)." +
+             (" Train s: the training wall-clock of a run, mean over seeds (evaluations "
+              "excluded; `-` for runs recorded without it)." if timed else ""), "",
+             f"| dataset | algo | seeds | steps | {'train s | ' if timed else ''}best return "
+             "| final return | best normalised | final normalised | identity |",
+             "|---|---|---|---|---|---|---|---|---|" + ("---|" if timed else "")]
     for (dataset_id, algo), runs in sorted(rows.items()):
         best = np.array([r["best_return"] for r in runs])
         final = np.array([r["final_return"] for r in runs])

@@ -190,7 +190,7 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     seconds["write"] = time.perf_counter() - clock
     (folder / "timings.json").write_text(json.dumps(
         {k: round(v, 2) for k, v in seconds.items()}, indent=2))
-    return _read_result(folder, identity)
+    return with_train_seconds(result, folder)
 
 
 def evaluate_run(folder: str | Path, n_episodes: int = 10, seed: int = 0,
