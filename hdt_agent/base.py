@@ -21,6 +21,8 @@ from typing import Any, ClassVar, Generic, cast
 import gymnasium as gym
 import numpy as np
 import torch
+import torch.nn.functional as F
+from gymnasium import spaces
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.utils import get_device, set_random_seed
@@ -43,6 +45,7 @@ from hdt_agent.config import (
 )
 from hdt_agent.data import Batch, DatasetLike, TrajectoryDataset, WindowSampler
 from hdt_agent.metadata import ResumeRng, agent_metadata, parse_metadata
+from hdt_agent.models import masked_cross_entropy, masked_mse
 from hdt_agent.rollout import (
     ActFunction,
     RolloutContext,
@@ -82,8 +85,10 @@ class OfflineAgent(abc.ABC, Generic[ConfigT]):
         dataset's evaluation env when there is one. A given env's spaces are the agent's:
         trajectories are read in them, and every recorded action must lie in its action space
         (the error names the first episode and step that does not). Without an env, spaces of
-        trajectories are inferred (:meth:`TrajectoryDataset.from_trajectories`). Only Box
-        actions are supported.
+        trajectories are inferred (:meth:`TrajectoryDataset.from_trajectories`). Box and
+        Discrete actions are supported: a Discrete policy predicts a logit per action, trains
+        with cross-entropy and acts with the most likely action (a sampled one with
+        ``predict(..., deterministic=False)``).
     :param config: the hyper-parameters as one object, an instance of the agent's
         :attr:`config_class` (e.g. ``HDTConfig.paper()``); ``None``: its defaults. Keyword
         hyper-parameters override its fields, the object itself unchanged:
@@ -111,6 +116,8 @@ class OfflineAgent(abc.ABC, Generic[ConfigT]):
 
     config_class: ClassVar[type[OfflineConfig]] = OfflineConfig
     default_log_name: ClassVar[str] = "Offline"
+    #: The networks whose target is the action: their loss and outputs follow the action space.
+    action_networks: ClassVar[tuple[str, ...]] = ("policy",)
     config: ConfigT
 
     def __init__(
@@ -166,6 +173,7 @@ class OfflineAgent(abc.ABC, Generic[ConfigT]):
         self.context_keep = context_keep
         self.precision = check_precision(precision)
         self.act_with_average = True  # with ema_decay: act with the average (class docstring)
+        self._deterministic = True  # the current predict()'s (Discrete actions: argmax)
         self.observation_space = spec.observation_space
         self.action_space = spec.action_space
         self.data_stats = spec.data_stats
@@ -225,6 +233,32 @@ class OfflineAgent(abc.ABC, Generic[ConfigT]):
         goal and returns-to-go options, see :class:`~hdt_agent.sequence.SequenceAgent`)."""
         return WindowSampler(data, self.config.context_length, sampling=self.config.sampling,
                              seed=self.seed, device=self.device, **labels)
+
+    @property
+    def discrete_actions(self) -> bool:
+        """Whether the agent acts in a Discrete action space (logits and cross-entropy)."""
+        return isinstance(self.action_space, spaces.Discrete)
+
+    def _action_loss(self, prediction: torch.Tensor, target: torch.Tensor,
+                     mask: torch.Tensor) -> torch.Tensor:
+        """An action network's loss on (B, K, width) predictions: the masked mean squared error
+        for Box actions, the masked cross-entropy of the logits against the one-hot actions
+        for Discrete ones."""
+        if self.discrete_actions:
+            return masked_cross_entropy(prediction, target, mask)
+        return masked_mse(prediction, target, mask)
+
+    def _chosen_actions(self, output: torch.Tensor) -> torch.Tensor:
+        """An action network's (n, width) output as the actions taken, in the data's form (what
+        the context keeps and :func:`~hdt_agent.rollout.env_actions` reads): Box actions as
+        they are; Discrete logits as the one-hot of the most likely action or, in a
+        ``predict(..., deterministic=False)``, of one drawn from their softmax."""
+        if not self.discrete_actions:
+            return output
+        logits = output.float()
+        choice = (logits.argmax(dim=-1) if self._deterministic
+                  else torch.multinomial(logits.softmax(dim=-1), 1)[:, 0])
+        return F.one_hot(choice, logits.shape[-1]).to(output.dtype)
 
     def _sample_batch(self) -> Batch:
         """One training batch: ``batch_size`` windows of the sampler (an agent that trains on
@@ -397,17 +431,22 @@ class OfflineAgent(abc.ABC, Generic[ConfigT]):
         :param state: the context returned by the previous call (``None``: the agent's own,
             cleared by :meth:`reset`).
         :param episode_start: per env, True where a new episode begins (clears its history).
-        :param deterministic: accepted for SB3 compatibility; the policies are deterministic.
-        :return: ``(actions, state)``; unbatched in, unbatched out.
+        :param deterministic: with Discrete actions, ``False`` draws each action from the
+            policy's softmax instead of taking the most likely one (torch's global generator,
+            which ``seed`` seeds); Box policies are deterministic either way.
+        :return: ``(actions, state)``; unbatched in, unbatched out. Box actions have the
+            space's shape, Discrete ones are integers (``(n,)`` batched, a 0-d array unbatched).
         """
-        return self._predict_with(self._act, observation, state, episode_start)
+        return self._predict_with(self._act, observation, state, episode_start, deterministic)
 
     def _predict_with(self, act: ActFunction, observation: Any, state: RolloutContext | None,
-                      episode_start: np.ndarray | None) -> tuple[np.ndarray, RolloutContext]:
+                      episode_start: np.ndarray | None,
+                      deterministic: bool = True) -> tuple[np.ndarray, RolloutContext]:
         """:meth:`predict` with ``act`` in place of :meth:`_act` (e.g. an oracle sub-goal)."""
+        self._deterministic = bool(deterministic)
         output, context, batched = self._advance(observation, state, episode_start, act)
         actions = env_actions(output, self.action_space, context.n_envs)
-        return (actions if batched else actions[0]), context
+        return (actions if batched else np.asarray(actions[0])), context
 
     def _advance(self, observation: Any, state: RolloutContext | None,
                  episode_start: np.ndarray | None,

@@ -22,6 +22,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hdt_agent.data import TrajectoryDataset
+from hdt_agent.spaces import ActionSpace
 
 __all__ = ["OfflineConfig", "ConfigT", "make_config", "config_from", "DataStats", "AgentSpec",
            "check_seed", "check_context_keep", "check_timestep_embedding", "data_stats_of",
@@ -182,7 +183,7 @@ class AgentSpec:
     """Everything but the hyper-parameters that an agent's networks are built for."""
 
     observation_space: spaces.Space
-    action_space: spaces.Box
+    action_space: ActionSpace
     state_mean: np.ndarray  # (obs_dim,) float32, of the flat observation
     state_std: np.ndarray  # (obs_dim,) float32, > 0
     data_stats: DataStats

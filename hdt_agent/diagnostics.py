@@ -68,12 +68,12 @@ def input_reliance(agent: SequenceAgent, dataset: DatasetLike | None = None,
     :param n_windows: windows in the fixed evaluation batch.
     :param seed: draws the windows and the permutations.
     :return: per network, ``{"loss": ..., "shuffled:<family>": ..., "copycat": ...}`` (copycat
-        for action networks only: the loss of predicting the previous action, over the steps
-        that have one in their window, beside ``"loss_with_previous"``, the network's loss on
-        those same steps). The high level's row also holds ``"label_changes"``: the share of
-        steps (with a previous one in their window) whose label differs from the previous
-        step's, and ``"changed"``, its loss and shuffled losses on those steps alone (absent
-        when no step of the windows changes label).
+        for the action networks of Box actions only: the loss of predicting the previous
+        action, over the steps that have one in their window, beside ``"loss_with_previous"``,
+        the network's loss on those same steps). The high level's row also holds
+        ``"label_changes"``: the share of steps (with a previous one in their window) whose
+        label differs from the previous step's, and ``"changed"``, its loss and shuffled
+        losses on those steps alone (absent when no step of the windows changes label).
     """
     sampler: WindowSampler = agent._make_sampler(_data(agent, dataset))
     sampler.rng = np.random.default_rng(seed)
@@ -87,13 +87,14 @@ def input_reliance(agent: SequenceAgent, dataset: DatasetLike | None = None,
         for name, level in agent._level_batches(batch, training=False).items():
             net = agent._acting_network(name)  # the weights that act, averaged or not
             prediction = net(level.inputs, level.timesteps, level.padding)
-            row = {"loss": float(masked_mse(prediction, level.target, level.mask))}
+            row = {"loss": float(agent._loss_function(name)(prediction, level.target,
+                                                            level.mask))}
             for family in [*level.inputs, "timesteps"]:
                 row[f"shuffled:{family}"] = float(
                     agent._level_loss(name, _shuffled(level, family, permutation), net))
             if name == "high_level":
                 row.update(_on_label_changes(agent, name, level, net, permutation))
-            if name in ACTION_TARGETS:
+            if name in ACTION_TARGETS and not agent.discrete_actions:
                 previous = level.mask[:, 1:] & level.mask[:, :-1]
                 row["loss_with_previous"] = float(masked_mse(
                     prediction[:, 1:], level.target[:, 1:], previous))
@@ -236,4 +237,5 @@ class OracleSubgoalPolicy:
                 episode_start: np.ndarray | None = None,
                 deterministic: bool = True) -> tuple[np.ndarray, RolloutContext]:
         """As :meth:`HDTAgent.predict`, with the oracle's sub-goals."""
-        return self.agent._predict_with(self._act, observation, state, episode_start)
+        return self.agent._predict_with(self._act, observation, state, episode_start,
+                                        deterministic)

@@ -26,7 +26,7 @@ from hdt_agent.data import Batch, TrajectoryDataset
 from hdt_agent.models import TokenSequenceModel
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import PAST_ACTIONS, LevelBatch, SequenceAgent, SequenceConfig
-from hdt_agent.spaces import action_bounds
+from hdt_agent.spaces import action_bounds, action_width
 from hdt_agent.subgoals import SELECTORS, auto_labels, varied_reward_share
 
 __all__ = ["HDTConfig", "HDTAgent", "rewarded_goal"]
@@ -186,6 +186,7 @@ class HDTAgent(SequenceAgent[HDTConfig]):
 
     config_class = HDTConfig
     default_log_name = "HDT"
+    action_networks = ("low_level",)
 
     @property
     def subgoal_dim(self) -> int:
@@ -202,7 +203,7 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         obs_dim = int(self.state_mean.shape[0])
         check_dims(self.config, obs_dim)
         goal_dim = self.subgoal_dim
-        act_dim = int(np.prod(self.action_space.shape))
+        act_dim = action_width(self.action_space)
         trunk = self._trunk_config()
         low_tokens = self._policy_tokens(self._context_widths())
         low_tokens.pop("goal", None)  # the goal is the high level's alone
@@ -343,7 +344,7 @@ class HDTAgent(SequenceAgent[HDTConfig]):
     def _context_widths(self) -> dict[str, int]:
         obs_dim = int(self.state_mean.shape[0])
         widths = {"rtg": 1, "subgoal": self.subgoal_dim, "state": obs_dim,
-                  "action": int(np.prod(self.action_space.shape))}
+                  "action": action_width(self.action_space)}
         if self.config.goal_dims is not None:
             widths["goal"] = len(self.config.goal_dims)
         return widths
@@ -375,8 +376,8 @@ class HDTAgent(SequenceAgent[HDTConfig]):
     def _follow_subgoal(self, context: RolloutContext) -> torch.Tensor:
         """The low level's actions for the current step, whose state and sub-goal are in
         ``context``; they are written into it."""
-        actions = self._predict_current("low_level", context,
-                                        self._low_level_inputs(self._at_rest(context.fields)))
+        actions = self._chosen_actions(self._predict_current(
+            "low_level", context, self._low_level_inputs(self._at_rest(context.fields))))
         context.set_last("action", actions)
         return actions
 

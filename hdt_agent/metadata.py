@@ -196,9 +196,13 @@ def parse_metadata(algorithm_name: str, config_class: type[OfflineConfig], path:
         raise AgentFileError(f"{path}: metadata 'config' is invalid: {error}") from None
     observation_space, action_space = (_space(path, metadata, key)
                                        for key in ("observation_space", "action_space"))
-    if not isinstance(action_space, spaces.Box):
-        raise _metadata_error(path, "action_space", "a Box space", metadata["action_space"])
-    obs_dim = flat_dim(observation_space)
+    if not isinstance(action_space, (spaces.Box, spaces.Discrete)):
+        raise _metadata_error(path, "action_space", "a Box or Discrete space",
+                              metadata["action_space"])
+    try:
+        obs_dim = flat_dim(observation_space)
+    except TypeError as error:
+        raise AgentFileError(f"{path}: metadata 'observation_space' is invalid: {error}") from None
     state_mean = _vector(path, metadata, "state_mean", obs_dim)
     state_std = _vector(path, metadata, "state_std", obs_dim, positive=True)
     data_stats = _data_stats(path, metadata.get("data_stats"))

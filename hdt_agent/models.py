@@ -35,7 +35,8 @@ import torch.nn.functional as F
 from torch import nn
 
 __all__ = ["TrunkConfig", "CausalTransformer", "TokenSequenceModel", "KVCache", "Dropout",
-           "gpt_init", "masked_mse", "register_bounds", "squash_to_bounds"]
+           "gpt_init", "masked_cross_entropy", "masked_mse", "register_bounds",
+           "squash_to_bounds"]
 
 
 @dataclass(frozen=True)
@@ -253,6 +254,14 @@ def masked_mse(prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tenso
     """Mean squared error over the masked steps of a batch of windows (0 when none is)."""
     squared = ((prediction - target) ** 2).mean(dim=-1)  # (B, K)
     return (squared * mask).sum() / mask.sum().clamp(min=1)
+
+
+def masked_cross_entropy(logits: torch.Tensor, target: torch.Tensor,
+                         mask: torch.Tensor) -> torch.Tensor:
+    """Mean cross-entropy of ``logits`` (B, K, n) against one-hot ``target`` rows (B, K, n) over
+    the masked steps of a batch of windows (0 when none is): a Discrete policy's loss."""
+    nll = -(target * logits.float().log_softmax(dim=-1)).sum(dim=-1)  # (B, K)
+    return (nll * mask).sum() / mask.sum().clamp(min=1)
 
 
 def register_bounds(module: nn.Module, out_low: torch.Tensor | None,

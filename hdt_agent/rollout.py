@@ -23,11 +23,13 @@ from hdt_agent.config import AgentSpec
 from hdt_agent.data import DatasetLike, TrajectoryDataset
 from hdt_agent.models import KVCache
 from hdt_agent.spaces import (
-    actions_within,
+    ActionSpace,
     batch_of_one,
     batch_size_of,
+    decode_actions,
     flat_dim,
     flatten_batch,
+    holds_actions,
     same_layout,
 )
 
@@ -171,12 +173,11 @@ def start_episodes(context: RolloutContext, episode_start: Any, max_timestep: in
         )
 
 
-def env_actions(actions: torch.Tensor, action_space: spaces.Box, n_envs: int) -> np.ndarray:
-    """The networks' ``actions`` as the envs take them: ``(n_envs, *action_space.shape)`` of
-    the space's dtype, clipped to its bounds."""
-    array = np.clip(actions.cpu().numpy().astype(action_space.dtype), action_space.low,
-                    action_space.high)
-    return array.reshape(n_envs, *action_space.shape)
+def env_actions(actions: torch.Tensor, action_space: ActionSpace, n_envs: int) -> np.ndarray:
+    """The networks' ``actions`` as the envs take them (:func:`~hdt_agent.spaces.decode_actions`):
+    a Box's ``(n_envs, *shape)`` of its dtype, clipped to its bounds; a Discrete's ``(n_envs,)``
+    integers."""
+    return decode_actions(action_space, actions.cpu().numpy(), n_envs)
 
 
 def episode_starts(episode_start: Any, n: int) -> np.ndarray:
@@ -306,17 +307,16 @@ def check_spaces(spec: AgentSpec, observation_space: spaces.Space, action_space:
     """Refuse spaces (of ``what``: an env, a dataset) the agent of ``spec`` cannot act in:
     observations of another layout (:func:`~hdt_agent.spaces.same_layout`; dtypes and bounds
     may differ, the networks read float32 vectors; a nested Dict's flattened space is the
-    agent's too), or an action space that is no Box of the agent's shape holding the agent's
-    bounds (every action the agent can output must be valid there)."""
+    agent's too), or an action space that does not hold every action the agent can output
+    (:func:`~hdt_agent.spaces.holds_actions`: a Box of the agent's shape holding its bounds, or
+    the agent's own Discrete space)."""
     problems = []
     own = spec.observation_space
     if not (same_layout(observation_space, own)
             or (nested_dict(own) and same_layout(observation_space, spaces.flatten_space(own)))):
         problems.append(f"observation space {observation_space} does not fit the agent's {own}")
     own_action = spec.action_space
-    bounds = np.stack([own_action.low.reshape(-1), own_action.high.reshape(-1)])
-    if not (isinstance(action_space, spaces.Box) and action_space.shape == own_action.shape
-            and actions_within(action_space, bounds).all()):
+    if not holds_actions(action_space, own_action):
         problems.append(f"action space {action_space} does not hold the agent's {own_action}")
     if problems:
         raise ValueError(f"{what} does not match the agent: " + "; ".join(problems))

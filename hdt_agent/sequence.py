@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 import weakref
+from collections.abc import Callable
 from typing import Any, NamedTuple, TypeVar
 
 import gymnasium as gym
@@ -215,13 +216,20 @@ class SequenceAgent(OfflineAgent[SequenceConfigT]):
         corruption such as action dropout)."""
         raise NotImplementedError
 
+    def _loss_function(self, name: str) -> Callable[[torch.Tensor, torch.Tensor, torch.Tensor],
+                                                    torch.Tensor]:
+        """Network ``name``'s loss ``(prediction, target, mask) -> loss``: an action network's
+        follows the action space (:meth:`~hdt_agent.base.OfflineAgent._action_loss`), any other
+        (HDT's high level) is the masked mean squared error."""
+        return self._action_loss if name in self.action_networks else masked_mse
+
     def _level_loss(self, name: str, level: LevelBatch,
                     network: torch.nn.Module | None = None) -> torch.Tensor:
-        """Network ``name``'s masked mean squared error on ``level`` (``network``: another
-        module in its place, e.g. its weight average)."""
+        """Network ``name``'s masked loss on ``level`` (``network``: another module in its
+        place, e.g. its weight average)."""
         network = self.networks[name] if network is None else network
         prediction = network(level.inputs, level.timesteps, level.padding)
-        return masked_mse(prediction, level.target, level.mask)
+        return self._loss_function(name)(prediction, level.target, level.mask)
 
     def _train_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         logs = {}

@@ -186,11 +186,25 @@ def test_a_discrete_action_space_in_a_minari_dataset():
         author="hdt-agent tests", author_email="tests@hdt-agent.invalid",
         code_permalink="tests/test_bad_inputs.py", description="random CartPole",
         data_format="hdf5")
-    with pytest.raises(TypeError, match=r"is Discrete\(2\).*need a Box action space; "
-                                        "Discrete and MultiDiscrete actions are not supported"):
-        HDTAgent(dataset, **TINY)
-    with pytest.raises(TypeError, match="need a Box action space"):
-        HDTAgent.from_minari("test/cartpole/random-v0", **TINY)
+    # Discrete actions are supported: the dataset's own space, one-hot rows, integer actions.
+    agent = HDTAgent(dataset, **TINY)
+    assert agent.action_space == spaces.Discrete(2)
+    np.testing.assert_array_equal(agent.dataset.actions.sum(axis=1), 1)
+    np.testing.assert_array_equal(agent.dataset.actions.argmax(axis=1),
+                                  np.concatenate([b.actions for b in buffers]))
+    action, _ = HDTAgent.from_minari("test/cartpole/random-v0", **TINY).predict(
+        np.zeros(4, np.float32))
+    assert action.shape == () and action.dtype == np.int64 and int(action) in (0, 1)
+    # An env of another Discrete space does not fit the data.
+    with pytest.raises(ValueError, match=r"the env's action space Discrete\(3\) is not the "
+                                         r"data's Discrete\(2\)"):
+        HDTAgent(dataset, env=_SpacesEnv(spaces.Box(-np.inf, np.inf, (4,)), spaces.Discrete(3)),
+                 **TINY)
+    with pytest.raises(ValueError, match=r"episode 0: action 2 at step 1 is not one of "
+                                         r"Discrete\(2\)'s actions \(0 to 1\)"):
+        TrajectoryDataset.from_episodes(
+            [{"observations": np.zeros((4, 4)), "actions": [0, 2, 1], "rewards": np.zeros(3)}],
+            env.observation_space, env.action_space)
 
 
 # ---------------------------------------------------------------- envs
@@ -213,9 +227,13 @@ def test_envs_that_do_not_match(box_agent, tmp_path):
         box_agent.set_env(DummyVecEnv([lambda: gym.make("CartPole-v1")]))
     with pytest.raises(ValueError, match="the env does not match the agent: observation space"):
         box_agent.set_env(DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
-    with pytest.raises(TypeError, match=r"the env's action space is Discrete\(2\).*not "
-                                        "supported"):
+    with pytest.raises(ValueError, match=r"the env's action space Discrete\(2\) is not the "
+                                         r"data's Box"):
         HDTAgent(box_data(), env=_SpacesEnv(box_obs, spaces.Discrete(2)), **TINY)
+    with pytest.raises(TypeError, match=r"the env's action space is MultiDiscrete\(\[2 3\]\): "
+                                        ".*MultiDiscrete, MultiBinary and composite actions are "
+                                        "not supported"):
+        HDTAgent(box_data(), env=_SpacesEnv(box_obs, spaces.MultiDiscrete([2, 3])), **TINY)
     with pytest.raises(TypeError, match=r"env must be a gymnasium.Env or a Stable-Baselines3 "
                                         r"VecEnv, got str: use gymnasium.make\('Pendulum-v1'\)"):
         box_agent.set_env("Pendulum-v1")

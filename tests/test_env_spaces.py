@@ -70,13 +70,21 @@ def test_imitations_own_rollouts_on_a_vec_env():
     assert np.isfinite(mean)
 
 
-def test_integer_actions_are_refused_at_construction(record_episodes):
+def test_integer_actions_are_a_discrete_space_with_or_without_the_env(record_episodes):
     trajectories = record_episodes(gym.make("CartPole-v1"), 3)
     assert trajectories[0]["acts"].dtype.kind == "i"
-    with pytest.raises(TypeError, match="Discrete and MultiDiscrete actions are not supported"):
-        HDTAgent(trajectories, **TINY)
-    with pytest.raises(TypeError, match="Discrete and MultiDiscrete actions are not supported"):
-        HDTAgent(trajectories, env=gym.make("CartPole-v1"), **TINY)
+    inferred = HDTAgent(trajectories, **TINY)
+    assert inferred.action_space == spaces.Discrete(2)
+    agent = HDTAgent(trajectories, env=gym.make("CartPole-v1"), seed=0, **TINY)
+    assert agent.action_space == spaces.Discrete(2)
+    agent.learn(5)
+    mean, _ = evaluate_policy(agent, agent.get_env(), n_eval_episodes=2)
+    assert mean >= 1
+    several = [{**t, "acts": np.stack([t["acts"], t["acts"]], axis=1)} for t in trajectories]
+    with pytest.raises(TypeError, match=r"the actions are int64 arrays of shape \(2,\) per step: "
+                                        ".*MultiDiscrete.*not supported; give one integer per "
+                                        "step for a Discrete space"):
+        HDTAgent(several, **TINY)
 
 
 def test_action_bounds_inferred_without_an_env():

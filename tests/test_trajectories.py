@@ -160,8 +160,11 @@ def test_bad_datasets_are_rejected_clearly():
         TrajectoryDataset.from_episodes([bad], obs_space, BOX)
     with pytest.raises(ValueError, match="rewards has 2 rows, observations has 3"):
         TrajectoryDataset.from_arrays(np.zeros((3, 1)), np.zeros((3, 1)), [0, 0], [0, 0, 1])
-    with pytest.raises(TypeError, match="Discrete actions are not supported"):
+    with pytest.raises(ValueError, match=r"episode 0: 3 actions of Discrete\(3\) must be 3 "
+                                         r"integers, got an array of shape \(3, 2\)"):
         TrajectoryDataset.from_episodes([random_episode(rng, 3)], obs_space, spaces.Discrete(3))
+    with pytest.raises(TypeError, match="MultiBinary"):
+        TrajectoryDataset.from_episodes([random_episode(rng, 3)], obs_space, spaces.MultiBinary(2))
     with pytest.raises(TypeError, match="Box or Dict-of-Box"):
         TrajectoryDataset.from_episodes([random_episode(rng, 3)], spaces.Discrete(4), BOX)
 

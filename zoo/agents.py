@@ -10,17 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 import torch
 from torch import nn
 
 from hdt_agent.base import OfflineAgent
 from hdt_agent.config import OfflineConfig
 from hdt_agent.data import Batch
-from hdt_agent.models import TokenSequenceModel, masked_mse, register_bounds, squash_to_bounds
+from hdt_agent.models import TokenSequenceModel, register_bounds, squash_to_bounds
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent, SequenceConfig
-from hdt_agent.spaces import action_bounds
+from hdt_agent.spaces import action_bounds, action_width
 
 __all__ = ["DTConfig", "DTAgent", "BCConfig", "BCAgent"]
 
@@ -55,7 +54,7 @@ class DTAgent(SequenceAgent):
 
     def _context_widths(self) -> dict[str, int]:
         widths = {"rtg": 1, "state": int(self.state_mean.shape[0]),
-                  "action": int(np.prod(self.action_space.shape))}
+                  "action": action_width(self.action_space)}
         if not self.uses_returns:
             del widths["rtg"]
         return widths
@@ -79,7 +78,8 @@ class DTAgent(SequenceAgent):
             context.push(state=states, rtg=self._next_returns_to_go(context))
         else:
             context.push(state=states)
-        actions = self._predict_current("policy", context, context.fields)
+        actions = self._chosen_actions(self._predict_current("policy", context,
+                                                             context.fields))
         context.set_last("action", actions)
         return actions
 
@@ -96,7 +96,8 @@ class BCConfig(OfflineConfig):
 
 
 class BCPolicy(nn.Module):
-    """MLP with two hidden layers; tanh to the action bounds when they are finite."""
+    """MLP with two hidden layers; tanh to the action bounds when they are finite (logits for
+    Discrete actions)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: int, dropout: float,
                  out_low: torch.Tensor | None, out_high: torch.Tensor | None) -> None:
@@ -127,15 +128,16 @@ class BCAgent(OfflineAgent):
 
     def _build_networks(self) -> dict[str, nn.Module]:
         return {"policy": BCPolicy(int(self.state_mean.shape[0]),
-                                   int(np.prod(self.action_space.shape)),
+                                   action_width(self.action_space),
                                    self.config.hidden_size, self.config.dropout,
                                    **action_bounds(self.action_space))}
 
     def _train_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         with self.autocast():
-            loss = masked_mse(self.networks["policy"](batch.states), batch.actions, batch.mask)
+            loss = self._action_loss(self.networks["policy"](batch.states), batch.actions,
+                                     batch.mask)
         return {"policy_loss": loss.detach(), "policy_grad_norm": self._update("policy", loss)}
 
     def _act(self, context: RolloutContext, states: torch.Tensor) -> torch.Tensor:
         context.push(state=states)
-        return self._acting_network("policy")(states)
+        return self._chosen_actions(self._acting_network("policy")(states))

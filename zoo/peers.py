@@ -29,6 +29,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 import torch
+from gymnasium import spaces
 from torch import nn
 
 from hdt_agent.base import OfflineAgent
@@ -245,6 +246,9 @@ class PeerAgent(OfflineAgent[PeerConfigT], abc.ABC):
         return self._parts(self._create_algorithm(torch.get_default_device()))[0]
 
     def _setup_networks(self) -> None:
+        if not isinstance(self.action_space, spaces.Box):
+            raise TypeError(f"{type(self).__name__} is d3rlpy's continuous-action algorithm and "
+                            f"needs a Box action space, got {self.action_space}")
         if not np.all(np.isfinite(self.action_space.low) & np.isfinite(self.action_space.high)):
             raise ValueError(f"{type(self).__name__} needs a bounded action space (its policy "
                              f"is squashed to it), got {self.action_space}")

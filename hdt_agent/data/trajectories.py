@@ -22,8 +22,11 @@ from gymnasium import spaces
 
 from hdt_agent.data.cache import ARRAYS, cache_folder, read_cached, write_cached
 from hdt_agent.spaces import (
+    ActionSpace,
+    action_width,
     actions_within,
     check_action_space,
+    encode_actions,
     flat_column_names,
     flat_dim,
     flatten_batch,
@@ -50,7 +53,7 @@ class Episode(NamedTuple):
     """One episode's view into a :class:`TrajectoryDataset` (no copies)."""
 
     observations: np.ndarray  # (T+1, obs_dim) float32, flattened
-    actions: np.ndarray  # (T, act_dim) float32
+    actions: np.ndarray  # (T, act_dim) float32; one-hot rows for a Discrete space
     rewards: np.ndarray  # (T,) float32
     terminations: np.ndarray  # (T,) bool
     truncations: np.ndarray  # (T,) bool
@@ -120,13 +123,14 @@ class TrajectoryDataset:
     them.
 
     :param observations: ``(sum(T_e + 1), obs_dim)`` float32, each episode's T+1 observations.
-    :param actions: ``(sum(T_e), act_dim)`` float32.
+    :param actions: ``(sum(T_e), act_dim)`` float32: a Box's flattened, a Discrete's one-hot
+        (``act_dim`` is :func:`~hdt_agent.spaces.action_width`).
     :param rewards: ``(sum(T_e),)`` float32; ``rewards[t]`` earned on ``s_t -> s_{t+1}``.
     :param terminations: ``(sum(T_e),)`` bool.
     :param truncations: ``(sum(T_e),)`` bool.
     :param episode_lengths: ``(E,)`` int64, the T of each episode (>= 1).
     :param observation_space: the original (possibly Dict) observation space.
-    :param action_space: a Box action space.
+    :param action_space: a Box or Discrete action space.
     :param source: what the data came from (a ``MinariDataset`` when it did), not saved.
     """
 
@@ -137,7 +141,7 @@ class TrajectoryDataset:
     truncations: np.ndarray
     episode_lengths: np.ndarray
     observation_space: spaces.Space
-    action_space: spaces.Box
+    action_space: ActionSpace
     source: Any = None
     step_starts: np.ndarray = field(init=False, repr=False)
     obs_starts: np.ndarray = field(init=False, repr=False)
@@ -153,7 +157,7 @@ class TrajectoryDataset:
             episode = int(np.flatnonzero(lengths < 1)[0])
             raise ValueError(f"episode {episode} has no steps (every episode needs T >= 1)")
         n_steps, n_obs = int(lengths.sum()), int(lengths.sum()) + len(lengths)
-        obs_dim, act_dim = flat_dim(self.observation_space), int(np.prod(self.action_space.shape))
+        obs_dim, act_dim = flat_dim(self.observation_space), action_width(self.action_space)
         expected = {
             "observations": (self.observations, (n_obs, obs_dim)),
             "actions": (self.actions, (n_steps, act_dim)),
@@ -178,6 +182,8 @@ class TrajectoryDataset:
                       else flat_column_names(self.observation_space))
         _check_finite("actions", self.actions, step_starts)
         _check_finite("rewards", self.rewards, step_starts)
+        if isinstance(self.action_space, spaces.Discrete):
+            self._check_actions_within(self.action_space, "the action space")
         mean = self.observations.mean(axis=0, dtype=np.float64)
         std = self.observations.std(axis=0, dtype=np.float64) + _NORM_EPS
         set_(self, "state_mean", mean.astype(np.float32))
@@ -190,12 +196,13 @@ class TrajectoryDataset:
         cls,
         episodes: Sequence[Mapping[str, Any]],
         observation_space: spaces.Space,
-        action_space: spaces.Box,
+        action_space: ActionSpace,
         source: Any = None,
     ) -> TrajectoryDataset:
         """Build from per-episode mappings with ``observations`` (T+1, raw: a Dict observation
-        is a mapping of arrays), ``actions`` (T), ``rewards`` (T) and optional
-        ``terminations`` / ``truncations`` (T, default all False)."""
+        is a mapping of arrays), ``actions`` (T; a Discrete space's as integers), ``rewards``
+        (T) and optional ``terminations`` / ``truncations`` (T, default all False)."""
+        action_space = check_action_space(action_space)
         if len(episodes) == 0:
             raise ValueError("the dataset is empty: it needs at least one episode")
         obs: list[np.ndarray] = []
@@ -211,13 +218,16 @@ class TrajectoryDataset:
                 flat = flatten_batch(observation_space, episode["observations"])
             except ValueError as error:
                 raise ValueError(f"episode {index}: {error}") from error
-            actions = np.asarray(episode["actions"], dtype=np.float32).reshape(T, -1) if T else None
-            if len(flat) != T + 1 or actions is None or len(actions) != T:
+            n_actions = len(np.asarray(episode["actions"]))
+            if len(flat) != T + 1 or n_actions != T or T == 0:
                 raise ValueError(
-                    f"episode {index} has {len(flat)} observations, "
-                    f"{0 if actions is None else len(actions)} actions and {T} rewards; expected "
-                    "T+1 observations for T actions and T rewards, with T >= 1"
+                    f"episode {index} has {len(flat)} observations, {n_actions} actions and {T} "
+                    "rewards; expected T+1 observations for T actions and T rewards, with T >= 1"
                 )
+            try:
+                actions = encode_actions(action_space, episode["actions"], T)
+            except ValueError as error:
+                raise ValueError(f"episode {index}: {error}") from error
             for name, out in (("terminations", terms), ("truncations", truncs)):
                 flags = episode.get(name)
                 flags = (np.zeros(T, bool) if flags is None
@@ -243,7 +253,7 @@ class TrajectoryDataset:
 
     @classmethod
     def from_any(cls, dataset: DatasetLike, observation_space: spaces.Space | None = None,
-                 action_space: spaces.Box | None = None) -> TrajectoryDataset:
+                 action_space: ActionSpace | None = None) -> TrajectoryDataset:
         """``dataset`` itself, or one read from a Minari dataset id, a ``MinariDataset`` or a
         list of imitation-style trajectories: what the agents accept as demonstrations.
 
@@ -293,20 +303,21 @@ class TrajectoryDataset:
         cls,
         trajectories: Sequence[Any],
         observation_space: spaces.Space | None = None,
-        action_space: spaces.Box | None = None,
+        action_space: ActionSpace | None = None,
     ) -> TrajectoryDataset:
         """Build from imitation-style trajectories (objects or dicts with ``obs`` (T+1),
         ``acts`` (T), ``rews`` (T), ``terminal``).
 
         ``terminal=True`` marks the last step as a termination. imitation also sets it on
         time-limit truncations, so treat it as "the episode ended" rather than a true terminal.
-        Without spaces, Box spaces are inferred from the data: unbounded float32
-        observations, and actions in ``[-1, 1]`` when they all lie there, else in their
-        observed range (:func:`~hdt_agent.spaces.infer_action_space`). An agent given an env
-        passes the env's spaces here. A given action space must hold every recorded action.
+        Without spaces, they are inferred from the data: unbounded float32 observations;
+        integer actions in a Discrete space, float ones in ``[-1, 1]`` when they all lie there,
+        else in their observed range (:func:`~hdt_agent.spaces.infer_action_space`). An agent
+        given an env passes the env's spaces here. A given action space must hold every
+        recorded action.
 
-        :raises TypeError: for integer actions (a Discrete env's) or a non-Box action space:
-            only Box actions are supported.
+        :raises TypeError: for actions that are neither a Box's nor a Discrete's (several
+            integers or booleans per step), or an action space of another kind.
         :raises ValueError: for an action outside a given action space, naming its episode and
             step.
         """
@@ -351,7 +362,7 @@ class TrajectoryDataset:
         truncations: np.ndarray | None = None,
         next_observations: np.ndarray | None = None,
         observation_space: spaces.Box | None = None,
-        action_space: spaces.Box | None = None,
+        action_space: ActionSpace | None = None,
     ) -> TrajectoryDataset:
         """Build from D4RL-style flat arrays, one row per step.
 
@@ -384,7 +395,8 @@ class TrajectoryDataset:
         obs_rows = np.insert(observations, ends + 1, finals, axis=0)
         if observation_space is None:
             observation_space = spaces.Box(-np.inf, np.inf, observations.shape[1:], np.float32)
-        actions = np.asarray(actions, dtype=np.float32).reshape(n, -1)
+        action_space = check_action_space(action_space)
+        actions = encode_actions(action_space, actions, n)
         return cls(
             observations=obs_rows.reshape(len(obs_rows), -1),
             actions=actions,
@@ -407,8 +419,8 @@ class TrajectoryDataset:
         :param observation_space: must flatten to the same slots as the data's
             (:func:`~hdt_agent.spaces.same_layout`: the same shape, or the same Dict keys).
         :param action_space: a Box of the data's action shape that holds every recorded action
-            (up to :data:`~hdt_agent.spaces.ACTION_TOLERANCE`).
-        :raises TypeError: for a non-Box action space.
+            (up to :data:`~hdt_agent.spaces.ACTION_TOLERANCE`), or the data's own Discrete space.
+        :raises TypeError: for an action space neither Box nor Discrete.
         :raises ValueError: for another layout or shape, or an action outside the bounds,
             naming its episode and step.
         """
@@ -416,6 +428,11 @@ class TrajectoryDataset:
         if not same_layout(observation_space, self.observation_space):
             raise ValueError(f"the env's observation space {observation_space} does not fit the "
                              f"data's observations ({self.observation_space})")
+        discrete = (isinstance(space, spaces.Discrete) for space in (action_space,
+                                                                     self.action_space))
+        if any(discrete) and action_space != self.action_space:
+            raise ValueError(f"the env's action space {action_space} is not the data's "
+                             f"{self.action_space}")
         if action_space.shape != self.action_space.shape:
             raise ValueError(f"the env's action space {action_space} has shape "
                              f"{action_space.shape}; the data's actions have shape "
@@ -425,15 +442,15 @@ class TrajectoryDataset:
                                  self.terminations, self.truncations, self.episode_lengths,
                                  observation_space, action_space, source=self.source)
 
-    def _check_actions_within(self, action_space: spaces.Box) -> None:
+    def _check_actions_within(self, action_space: ActionSpace,
+                              what: str = "the env's action space") -> None:
         outside = ~actions_within(action_space, self.actions)
         if outside.any():
             row = int(np.flatnonzero(outside)[0])
             episode = int(self.episode_of_step()[row])
             raise ValueError(
                 f"action {self.actions[row].tolist()} at episode {episode}, step "
-                f"{row - self.step_starts[episode]} lies outside the env's action space "
-                f"{action_space}")
+                f"{row - self.step_starts[episode]} lies outside {what} {action_space}")
 
     # ------------------------------------------------------------------ views
 
