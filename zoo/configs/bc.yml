@@ -78,3 +78,12 @@ D4RL/door/human-v2: *bc_adroit
 D4RL/hammer/human-v2: *bc_adroit
 D4RL/pen/human-v2: *bc_adroit
 D4RL/relocate/human-v2: *bc_adroit
+
+# MiniGrid (zoo/datasets/minigrid.py): the transformers' budget, learning rate and evaluation.
+hdt/minigrid/fourrooms-v0: &bc_minigrid
+  learning_rate: 1.0e-3
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 50
+hdt/minigrid/doorkey-8x8-v0: *bc_minigrid
+hdt/minigrid/multiroom-n4-s5-v0: *bc_minigrid

@@ -109,3 +109,20 @@ D4RL/door/human-v2: *dt_adroit
 D4RL/hammer/human-v2: *dt_adroit
 D4RL/pen/human-v2: *dt_adroit
 D4RL/relocate/human-v2: *dt_adroit
+
+# MiniGrid (zoo/datasets/minigrid.py): HDT's entry's model, schedule and budget, so the
+# comparison is like for like; the target return is the data's best (DT's default, "max").
+hdt/minigrid/fourrooms-v0: &dt_minigrid
+  batch_size: 64
+  context_length: 5
+  learning_rate: 1.0e-3
+  warmup_steps: 200
+  ema_decay: 0.99
+  embed_dim: 64
+  n_layers: 2
+  timestep_mode: window
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 50
+hdt/minigrid/doorkey-8x8-v0: *dt_minigrid
+hdt/minigrid/multiroom-n4-s5-v0: *dt_minigrid

@@ -161,3 +161,26 @@ D4RL/door/human-v2: *hdt_adroit
 D4RL/hammer/human-v2: *hdt_adroit
 D4RL/pen/human-v2: *hdt_adroit
 D4RL/relocate/human-v2: *hdt_adroit
+
+# MiniGrid (zoo/datasets/minigrid.py): Discrete(7) actions, the flat symbolic state, sparse
+# reward on reaching the goal, episodes of tens of steps. HDTAgent's own defaults (the values
+# that work across the zoo's tasks, zoo/results/defaults/), written out over the paper's; not
+# tuned here. A 3k-step budget, 50 evaluation episodes (short) every 1k.
+hdt/minigrid/fourrooms-v0: &hdt_minigrid
+  batch_size: 64
+  context_length: 5
+  learning_rate: 1.0e-3
+  warmup_steps: 200
+  ema_decay: 0.99
+  embed_dim: 64
+  n_layers: 2
+  past_actions: remove
+  timestep_mode: window
+  subgoal_method: auto
+  high_level_steps: auto
+  relative_subgoal: true
+  total_steps: 3000
+  eval_freq: 1000
+  eval_episodes: 50
+hdt/minigrid/doorkey-8x8-v0: *hdt_minigrid
+hdt/minigrid/multiroom-n4-s5-v0: *hdt_minigrid

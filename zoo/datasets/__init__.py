@@ -20,6 +20,7 @@ from hdt_agent.zoo.datasets import pointmaze
 from hdt_agent.zoo.datasets.adroit import ADROIT_DATASETS
 from hdt_agent.zoo.datasets.kitchen import KITCHEN_DATASETS
 from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS
+from hdt_agent.zoo.datasets.minigrid import MINIGRID_DATASETS
 from hdt_agent.zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
 from hdt_agent.zoo.envs import MAZE2D, d4rl_env_id
 from hdt_agent.zoo.experts.pointmaze import MazeExpert
@@ -88,8 +89,8 @@ def _pointmaze_d4rl_recipe(maze: str, reward_type: str, steps: int) -> DatasetRe
         default_steps=steps, make=make)
 
 
-# Every zoo dataset: the D4RL-style and goal-observed mazes here, locomotion, Kitchen and
-# Adroit in their modules.
+# Every zoo dataset: the D4RL-style and goal-observed mazes here, locomotion, Kitchen, Adroit
+# and MiniGrid in their modules.
 DATASETS: dict[str, DatasetRecipe] = {
     **{f"hdt/pointmaze/{maze}{'-dense' if reward_type == 'dense' else ''}-v0":
        _pointmaze_d4rl_recipe(maze, reward_type, 1_000_000)
@@ -100,6 +101,7 @@ DATASETS: dict[str, DatasetRecipe] = {
     **LOCOMOTION_DATASETS,
     **KITCHEN_DATASETS,
     **ADROIT_DATASETS,
+    **MINIGRID_DATASETS,
 }
 
 # Short names for every zoo dataset, `hdt/FAMILY/NAME-v0` as `FAMILY-NAME` (`pointmaze-medium`,
