@@ -58,6 +58,33 @@ def test_stored_policy_acts_as_sb3(tmp_path, algorithm):
     assert np.all(np.abs(sampled) <= 2.0)
 
 
+def test_stored_categorical_policy_acts_and_samples_as_sb3(tmp_path):
+    venv = make_vec_env("CartPole-v1", n_envs=2, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0,
+                policy_kwargs={"net_arch": [16, 16]})
+    model.set_logger(Logger(None, []))  # SB3's default logger leaves a folder in the temp root
+    model.learn(256)
+    with torch.no_grad():  # a policy this young is near even: make it prefer action 1
+        model.policy.action_net.bias += torch.tensor([0.0, 1.0])
+    export_policy(model, tmp_path / "cartpole", "CartPole-v1")
+    stored = StoredPolicy.load(tmp_path / "cartpole", seed=0)
+    assert stored.spec["architecture"]["kind"] == "categorical"
+
+    obs = _observations("CartPole-v1")
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(stored(obs), expected)
+    assert stored(obs[0]) == expected[0] and stored(obs).dtype == np.int64
+    # Sampling: each action as often as SB3's categorical gives it, on the observation whose
+    # actions are the least even.
+    with torch.no_grad():
+        distribution = model.policy.get_distribution(model.policy.obs_to_tensor(obs)[0])
+    probabilities = distribution.distribution.probs[:, 1].numpy()
+    row = int(np.argmax(np.abs(probabilities - 0.5)))
+    assert abs(probabilities[row] - 0.5) > 0.05
+    draws = stored(np.repeat(obs[row:row + 1], 20_000, axis=0), deterministic=False)
+    assert abs(draws.mean() - probabilities[row]) < 0.01
+
+
 def test_run_episodes_exact_budget_and_seeds():
     def zero(obs):
         return np.zeros((len(obs), 3), dtype=np.float32)

@@ -1,11 +1,12 @@
-"""Train the locomotion behaviour policies with SB3 and store them as small weight files.
+"""Train the behaviour policies (MuJoCo locomotion, CartPole) with SB3 and store them as small
+weight files.
 
 ``python -m hdt_agent.zoo.behaviour train Hopper-v5 --level medium`` trains the algorithm that
 ``configs/behaviour.yml`` names for the env. Every ``eval_freq`` steps the actor is written as
 a snapshot (the stored-policy format of :mod:`hdt_agent.zoo.policies`, a few hundred kB at
 most) under
 the run folder and evaluated on ``eval_episodes`` episodes, acting as the datasets will
-(sampling from the policy's Gaussian). At the end the chosen snapshots are evaluated on
+(sampling from the policy's distribution). At the end the chosen snapshots are evaluated on
 ``final_eval_episodes`` episodes and copied to ``zoo/policies/``:
 
 - ``medium``: the snapshot whose return is nearest the config's ``medium_return`` (the HDT
@@ -37,6 +38,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
+from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecNormalize
 
 __all__ = ["CONFIG_PATH", "EVAL_SEED", "LEVELS", "SnapshotCallback", "load_config", "main",
@@ -64,13 +66,21 @@ def load_config(env_id: str, path: Path | str = CONFIG_PATH) -> dict[str, Any]:
     return {**table.get("default", {}), **table[env_id]}
 
 
+def _schedule(value: Any) -> Any:
+    """rl-zoo3's ``"lin_X"`` (linear from X to 0 over the run) as SB3's schedule; any other
+    value as it is."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        return LinearSchedule(float(value.removeprefix("lin_")), 0.0, 1.0)
+    return value
+
+
 def make_model(env_id: str, config: dict[str, Any]) -> tuple[BaseAlgorithm, VecNormalize | None]:
     """Build the SB3 model and its (normalised) training VecEnv from a config.
 
     :param env_id: Gymnasium id.
     :param config: as returned by :func:`load_config`.
     """
-    hyperparams = dict(config.get("hyperparams") or {})
+    hyperparams = {k: _schedule(v) for k, v in (config.get("hyperparams") or {}).items()}
     policy_kwargs = dict(hyperparams.pop("policy_kwargs", None) or {})
     if "activation_fn" in policy_kwargs:
         policy_kwargs["activation_fn"] = ACTIVATIONS[policy_kwargs["activation_fn"]]
@@ -163,7 +173,7 @@ def _publish(snapshot: dict[str, Any], level: str, out_dir: Path, env_id: str,
     spec["evaluation"] = {
         "episodes": episodes, "seed": EVAL_SEED, "env_id": env_id,
         "mean_return": float(stochastic.mean()), "std_return": float(stochastic.std()),
-        "actions": "sampled from the policy's Gaussian, as the datasets are",
+        "actions": "sampled from the policy's distribution, as the datasets are",
         "deterministic_mean_return": float(deterministic.mean()),
         "deterministic_std_return": float(deterministic.std()),
     }

@@ -87,3 +87,6 @@ hdt/minigrid/fourrooms-v0: &bc_minigrid
   eval_episodes: 50
 hdt/minigrid/doorkey-8x8-v0: *bc_minigrid
 hdt/minigrid/multiroom-n4-s5-v0: *bc_minigrid
+hdt/cartpole/expert-v0:
+  <<: *bc_minigrid
+  eval_episodes: 20

@@ -67,3 +67,24 @@ Ant-v5:
       # healthy reward earns, so PPO first spends its budget shrinking the noise. rl-zoo3 starts
       # its tuned Ant (AntBulletEnv) at log-std -1 for the same reason.
       log_std_init: -1
+
+# CartPole (Discrete(2) actions), the first discrete task a new user tries: rl-zoo3's tuned PPO
+# for CartPole-v1, its values written out (`lin_X`: linear from X to 0 over the run, as
+# rl-zoo3 writes them), without observation normalisation (rl-zoo3 has none here).
+# `medium_return`: half of CartPole-v1's 500-step cap; `d4rl_expert_return`: the cap itself
+# (D4RL has no CartPole).
+CartPole-v1:
+  d4rl_expert_return: 500
+  medium_return: 250
+  normalize: null
+  timesteps: 100000
+  eval_freq: 10000
+  hyperparams:
+    n_steps: 32
+    batch_size: 256
+    gae_lambda: 0.8
+    gamma: 0.98
+    n_epochs: 20
+    ent_coef: 0.0
+    learning_rate: lin_0.001
+    clip_range: lin_0.2

@@ -126,3 +126,6 @@ hdt/minigrid/fourrooms-v0: &dt_minigrid
   eval_episodes: 50
 hdt/minigrid/doorkey-8x8-v0: *dt_minigrid
 hdt/minigrid/multiroom-n4-s5-v0: *dt_minigrid
+hdt/cartpole/expert-v0:
+  <<: *dt_minigrid
+  eval_episodes: 20

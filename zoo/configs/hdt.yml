@@ -184,3 +184,13 @@ hdt/minigrid/fourrooms-v0: &hdt_minigrid
   eval_episodes: 50
 hdt/minigrid/doorkey-8x8-v0: *hdt_minigrid
 hdt/minigrid/multiroom-n4-s5-v0: *hdt_minigrid
+
+# CartPole expert (zoo/datasets/locomotion.py): Discrete(2) actions, reward 1 every step. The
+# MiniGrid entry, with the labels of the dense tasks: "auto" would read a reward that never
+# varies as sparse and label by reward rate, which says nothing where every step pays the same.
+hdt/cartpole/expert-v0:
+  <<: *hdt_minigrid
+  subgoal_method: fixed_horizon
+  subgoal_options: {horizon: 10}
+  high_level_steps: all
+  eval_episodes: 20

@@ -1,10 +1,12 @@
-"""D4RL-style MuJoCo locomotion datasets, rolled out from the committed behaviour policies.
+"""D4RL-style datasets rolled out from the committed behaviour policies: MuJoCo locomotion and
+CartPole.
 
-``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``; ``medium`` and
-``expert``) holds ``steps`` transitions of the v5 env collected by the policy stored in
-``zoo/policies/<env>-<level>`` (trained by ``python -m hdt_agent.zoo.behaviour``). Actions are
-sampled from the policy's own Gaussian, as D4RL sampled its SAC behaviour policies; episodes still
-running when the step budget is spent end there, marked truncated. Sixteen envs are stepped
+``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``, ``cartpole``;
+``medium`` and ``expert``) holds ``steps`` transitions of the env collected by the policy stored
+in ``zoo/policies/<env>-<level>`` (trained by ``python -m hdt_agent.zoo.behaviour``). Actions are
+sampled from the policy's own distribution (its Gaussian, as D4RL sampled its SAC behaviour
+policies; CartPole's categorical); episodes still running when the step budget is spent end
+there, marked truncated. Sixteen envs are stepped
 side by side with one batched policy call per step, so 1M transitions take minutes.
 
 ``ref_min_score`` is the mean return of uniform random actions and ``ref_max_score`` that of
@@ -28,11 +30,14 @@ from hdt_agent.zoo.policies.rollout import Episode, evaluate, random_policy, run
 from hdt_agent.zoo.progress import progress
 from minari.data_collector import EpisodeBuffer
 
-__all__ = ["LOCOMOTION_DATASETS", "LOCOMOTION_ENVS", "REF_EPISODES", "make_locomotion_dataset",
-           "reference_scores"]
+__all__ = ["BEHAVIOUR_ENVS", "LOCOMOTION_DATASETS", "LOCOMOTION_ENVS", "REF_EPISODES",
+           "make_locomotion_dataset", "reference_scores"]
 
 LOCOMOTION_ENVS = {"hopper": "Hopper-v5", "halfcheetah": "HalfCheetah-v5",
                    "walker2d": "Walker2d-v5", "ant": "Ant-v5"}
+# Every env with behaviour policies, and the transitions its datasets hold by default.
+BEHAVIOUR_ENVS = {**{name: (env_id, 1_000_000) for name, env_id in LOCOMOTION_ENVS.items()},
+                  "cartpole": ("CartPole-v1", 100_000)}
 REF_EPISODES = 100
 
 
@@ -77,7 +82,7 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
     """Roll out the stored ``level`` policy for ``steps`` transitions into a Minari dataset.
 
     :param dataset_id: the id to write under the current Minari root.
-    :param env_id: Gymnasium id of the v5 env.
+    :param env_id: Gymnasium id of the env (MuJoCo's v5, CartPole-v1).
     :param level: which stored policy acts (``medium`` or ``expert``).
     :param steps: transitions to collect.
     :param seed: episode ``k`` resets with ``seed + k``; also seeds the action noise.
@@ -96,6 +101,8 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
                  f"return {returns.get('mean_return', float('nan')):.1f} over "
                  f"{returns.get('episodes', 0)} episodes)")
     command = make_command(dataset_id, steps, seed)
+    distribution = ("categorical" if spec["architecture"]["kind"] == "categorical"
+                    else "Gaussian (as D4RL's SAC policies)")
     dataset = minari.create_dataset_from_buffers(
         dataset_id, [_buffer(i, e) for i, e in enumerate(episodes)],
         env=env_id, eval_env=env_id,
@@ -104,7 +111,7 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
         code_permalink="zoo/datasets/locomotion.py",
         ref_min_score=ref_min, ref_max_score=ref_max,
         description=(f"{env_id} {level}: {steps:,} transitions of the behaviour {behaviour}, "
-                     "actions sampled from its Gaussian (as D4RL's SAC policies); episodes "
+                     f"actions sampled from its {distribution}; episodes "
                      "running at the step budget are truncated. ref_min_score: uniform random "
                      f"actions ({REF_EPISODES} episodes); ref_max_score: {ref_source}. "
                      f"Made by: {command} (seed {seed})."),
@@ -118,18 +125,18 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
     return dataset
 
 
-def _recipe(name: str, env_id: str, level: str) -> DatasetRecipe:
+def _recipe(name: str, env_id: str, level: str, steps: int) -> DatasetRecipe:
     def make(dataset_id: str, steps: int, seed: int) -> minari.MinariDataset:
         return make_locomotion_dataset(dataset_id, env_id, level, steps, seed)
 
     return DatasetRecipe(
         description=f"{env_id}, {level} SB3 behaviour policy (zoo/policies/{name}-{level})",
-        default_steps=1_000_000, make=make)
+        default_steps=steps, make=make)
 
 
 LOCOMOTION_DATASETS: dict[str, DatasetRecipe] = {
-    f"hdt/{name}/{level}-v0": _recipe(name, env_id, level)
-    for name, env_id in LOCOMOTION_ENVS.items() for level in ("medium", "expert")
+    f"hdt/{name}/{level}-v0": _recipe(name, env_id, level, steps)
+    for name, (env_id, steps) in BEHAVIOUR_ENVS.items() for level in ("medium", "expert")
     # Only levels whose policy is committed: the others cannot be made.
     if policy_stem(env_id, level).with_suffix(".json").exists()
 }

@@ -8,9 +8,10 @@ one small batched matrix product per layer, which is what makes roll-outs fast) 
 SB3 policy did (``predict(..., deterministic=True)``, equal to float32 rounding), or samples
 from the policy's own Gaussian when asked to be stochastic. Nothing is unpickled.
 
-Supported: SB3 ``PPO`` / ``A2C`` (``ActorCriticPolicy``: Gaussian with a state-independent
-log-std, actions clipped to the bounds) and ``SAC`` (state-dependent log-std, tanh squashing,
-rescaled to the bounds).
+Supported: SB3 ``PPO`` / ``A2C`` (``ActorCriticPolicy``: on a Box, a Gaussian with a
+state-independent log-std, actions clipped to the bounds; on a Discrete space, a categorical
+over the head's logits) and ``SAC`` (state-dependent log-std, tanh squashing, rescaled to the
+bounds).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from safetensors.numpy import load_file
 from safetensors.torch import save_file
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -70,7 +72,8 @@ def export_policy(model: BaseAlgorithm, stem: Path | str, env_id: str,
                   info: dict[str, Any] | None = None) -> Path:
     """Write ``model``'s actor as ``<stem>.safetensors`` + ``<stem>.json``; return the JSON path.
 
-    :param model: a trained SB3 PPO, A2C or SAC model with an MLP policy on a flat Box space.
+    :param model: a trained SB3 PPO, A2C or SAC model with an MLP policy on a flat Box
+        observation space (PPO and A2C: a Box or Discrete action space).
     :param stem: output path without suffix (e.g. :func:`policy_stem`'s).
     :param env_id: the Gymnasium id the policy acts in.
     :param vec_normalize: the ``VecNormalize`` wrapper it trained under, if any (its
@@ -78,12 +81,18 @@ def export_policy(model: BaseAlgorithm, stem: Path | str, env_id: str,
     :param info: extra JSON-serialisable fields (training steps, seed, returns, ...).
     """
     policy = model.policy
+    space = model.action_space
     if isinstance(policy, ActorCriticPolicy):
         if policy.use_sde:
             raise ValueError("gSDE policies are not supported by the stored-policy format")
-        kind, body = "gaussian", policy.mlp_extractor.policy_net
+        body = policy.mlp_extractor.policy_net
+        # The head's tensors keep the name "mean" for either kind (the format's first files).
         tensors = {"mean." + k: v for k, v in policy.action_net.state_dict().items()}
-        tensors["log_std"] = policy.log_std.detach()
+        if isinstance(space, spaces.Discrete):
+            kind = "categorical"
+        else:
+            kind = "gaussian"
+            tensors["log_std"] = policy.log_std.detach()
     elif isinstance(policy, SACPolicy):
         if policy.actor.use_sde:
             raise ValueError("gSDE policies are not supported by the stored-policy format")
@@ -102,16 +111,17 @@ def export_policy(model: BaseAlgorithm, stem: Path | str, env_id: str,
                     "var": vec_normalize.obs_rms.var.tolist(),
                     "epsilon": float(vec_normalize.epsilon),
                     "clip": float(vec_normalize.clip_obs)}
-    space = model.action_space
+    discrete = isinstance(space, spaces.Discrete)
     spec = {
         "format": FORMAT,
         "env_id": env_id,
         "algorithm": type(model).__name__,
         "architecture": {"kind": kind, "obs_dim": int(np.prod(model.observation_space.shape)),
-                         "act_dim": int(np.prod(space.shape)), "hidden": hidden,
-                         "activation": activation},
-        "action_low": space.low.tolist(),
-        "action_high": space.high.tolist(),
+                         "act_dim": int(space.n) if discrete else int(np.prod(space.shape)),
+                         "hidden": hidden, "activation": activation},
+        # A Discrete space's first and last actions.
+        "action_low": int(space.start) if discrete else space.low.tolist(),
+        "action_high": int(space.start + space.n - 1) if discrete else space.high.tolist(),
         "obs_normalization": obs_norm,
         **(info or {}),
     }
@@ -146,7 +156,7 @@ class StoredPolicy:
         self.mean_layer = (tensors["mean.weight"].T, tensors["mean.bias"])
         if self.kind == "gaussian":
             self.log_std = tensors["log_std"].astype(np.float64)
-        else:
+        elif self.kind == "squashed_gaussian":
             self.log_std_layer = (tensors["log_std_head.weight"].T, tensors["log_std_head.bias"])
         self.low = np.asarray(spec["action_low"], dtype=np.float32)
         self.high = np.asarray(spec["action_high"], dtype=np.float32)
@@ -186,8 +196,9 @@ class StoredPolicy:
         """Actions for one observation or a batch (same batching out as in).
 
         :param obs: raw env observation(s), shape ``(obs_dim,)`` or ``(n, obs_dim)``.
-        :param deterministic: the Gaussian's mean (as SB3's ``predict(deterministic=True)``);
-            otherwise a sample from the policy's Gaussian drawn with this policy's generator.
+        :param deterministic: the Gaussian's mean or the most likely of a categorical's
+            actions (as SB3's ``predict(deterministic=True)``); otherwise a sample from the
+            policy's distribution drawn with this policy's generator.
         """
         obs = np.asarray(obs)
         single = obs.ndim == 1
@@ -197,7 +208,16 @@ class StoredPolicy:
         for weight, bias in self.layers:
             latent = self.activation(latent @ weight + bias)
         mean = (latent @ self.mean_layer[0] + self.mean_layer[1]).astype(np.float64)
-        if self.kind == "gaussian":
+        if self.kind == "categorical":  # ``mean`` holds the logits
+            if deterministic:
+                choice = mean.argmax(axis=1)
+            else:
+                probabilities = np.exp(mean - mean.max(axis=1, keepdims=True))
+                cumulative = np.cumsum(probabilities, axis=1)
+                draws = self.rng.random((len(mean), 1)) * cumulative[:, -1:]
+                choice = (cumulative <= draws).sum(axis=1)
+            action = (choice + int(self.low)).astype(np.int64)
+        elif self.kind == "gaussian":
             action = mean if deterministic else (
                 mean + np.exp(self.log_std) * self.rng.standard_normal(mean.shape))
             action = np.clip(action.astype(np.float32), self.low, self.high)

@@ -44,11 +44,14 @@ class Episode:
         return float(sum(self.rewards))
 
 
-def random_policy(action_space: gym.spaces.Box, seed: int | None = None) -> Policy:
+def random_policy(action_space: gym.spaces.Box | gym.spaces.Discrete,
+                  seed: int | None = None) -> Policy:
     """Uniform random actions for a batch of observations (the ``ref_min_score`` policy)."""
     rng = np.random.default_rng(seed)
 
     def act(obs: np.ndarray) -> np.ndarray:
+        if isinstance(action_space, gym.spaces.Discrete):
+            return action_space.start + rng.integers(action_space.n, size=len(obs))
         return rng.uniform(action_space.low, action_space.high,
                            size=(len(obs), *action_space.shape)).astype(action_space.dtype)
 
