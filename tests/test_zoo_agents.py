@@ -139,3 +139,24 @@ def test_our_dt_and_d3rlpys_dt_both_learn_the_same_data(umaze_dataset):
     print(results)
     for name in ("ours", "d3rlpy"):
         assert len(results[name]) == 10 and np.mean(results[name]) >= 0.6, (name, results)
+
+
+@pytest.mark.slow
+def test_our_discrete_dt_and_d3rlpys_discrete_dt_both_learn_cartpole():
+    """The cross-check on a Discrete action space: d3rlpy's DiscreteDecisionTransformer reads
+    the one-hot actions as their integers, and on the zoo's CartPole expert data both learners
+    far outlast the random policy (about 20 steps)."""
+    pytest.importorskip("d3rlpy")
+    from hdt_agent.zoo.datasets import make_dataset
+    from hdt_agent.zoo.dt_check import compare_dt, d3rlpy_dataset
+
+    make_dataset("cartpole-expert", steps=5000, force=True)
+    data = TrajectoryDataset.from_minari("hdt/cartpole/expert-v0")
+    theirs = d3rlpy_dataset(data)
+    np.testing.assert_array_equal(theirs.episodes[0].actions.reshape(-1),
+                                  data.episode(0).actions.argmax(axis=1))
+    results = compare_dt("hdt/cartpole/expert-v0", steps=300, episodes=3, embed_dim=32,
+                         n_layers=1, warmup_steps=50, timestep_mode="episode")
+    print(results)
+    for name in ("ours", "d3rlpy"):
+        assert len(results[name]) == 3 and np.mean(results[name]) >= 100, (name, results)

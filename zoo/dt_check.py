@@ -11,6 +11,12 @@ eval env, in one plain loop that hands each the reward of its last step. d3rlpy'
 embedded by one linear layer (``VectorEncoderFactory([width], exclude_last_activation=True)``,
 as in d3rlpy's own DT reproduction), so the two differ only where the libraries do: trunk,
 initialisation, loss, padding and the optimizer's parameter groups.
+
+On a Discrete action space the check is against d3rlpy's ``DiscreteDecisionTransformer``
+(minGPT's Atari DT: cross-entropy, tanh on the embeddings), which warms its learning rate up
+over tokens rather than steps: ``warmup_steps * batch_size * context_length`` tokens, and no
+decay after (``final_tokens`` out of reach), as ours; timesteps as ours in episode mode
+(``PositionEncodingType.SIMPLE``); acting greedily, as ours does by default.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from hdt_agent.zoo.agents import DTAgent
 from hdt_agent.zoo.arguments import add_command, command_line, positive_int
 from hdt_agent.zoo.config import load_budget, load_hyperparameters
@@ -46,32 +53,43 @@ def d3rlpy_dataset(data: TrajectoryDataset) -> Any:
     ends = np.zeros(len(data), dtype=bool)
     ends[data.step_starts[1:] - 1] = True
     timeouts = (data.truncations | ends) & ~data.terminations
+    # A Discrete space's one-hot rows as the integers d3rlpy reads as discrete actions.
+    actions = (data.actions.argmax(axis=1) if isinstance(data.action_space, spaces.Discrete)
+               else data.actions)
     return d3rlpy.dataset.MDPDataset(
-        observations=data.observations[data.observation_rows()], actions=data.actions,
+        observations=data.observations[data.observation_rows()], actions=actions,
         rewards=data.rewards.astype(np.float32), terminals=data.terminations.astype(np.float32),
         timeouts=timeouts.astype(np.float32))
 
 
 def d3rlpy_dt(config: Any, rtg_scale: float, max_timestep: int, seed: int,
-              device: str = "cpu:0") -> Any:
-    """d3rlpy's DT with the hyper-parameters of our ``config`` (a :class:`DTConfig`, or any
-    config with its fields), not yet built."""
+              device: str = "cpu:0", discrete: bool = False) -> Any:
+    """d3rlpy's DT (with ``discrete``, its ``DiscreteDecisionTransformer``: the module's
+    docstring) with the hyper-parameters of our ``config`` (a :class:`DTConfig`, or any config
+    with its fields), not yet built."""
     d3rlpy = d3rlpy_module("the DT cross-check")
     d3rlpy.seed(seed)
-    optimizer = d3rlpy.optimizers.GPTAdamWFactory(
-        weight_decay=config.weight_decay, clip_grad_norm=config.grad_clip,
-        lr_scheduler_factory=d3rlpy.optimizers.WarmupSchedulerFactory(config.warmup_steps))
-    return d3rlpy.algos.DecisionTransformerConfig(
+    common = dict(
         batch_size=config.batch_size, learning_rate=config.learning_rate,
-        optim_factory=optimizer,
         encoder_factory=d3rlpy.models.VectorEncoderFactory([config.embed_dim],
                                                            exclude_last_activation=True),
         observation_scaler=d3rlpy.preprocessing.StandardObservationScaler(),
         reward_scaler=d3rlpy.preprocessing.MultiplyRewardScaler(1.0 / rtg_scale),
         context_size=config.context_length, max_timestep=max_timestep,
         num_heads=config.n_heads, num_layers=config.n_layers, attn_dropout=config.dropout,
-        resid_dropout=config.dropout, embed_dropout=config.dropout,
-    ).create(device=device)
+        resid_dropout=config.dropout, embed_dropout=config.dropout)
+    if discrete:
+        return d3rlpy.algos.DiscreteDecisionTransformerConfig(
+            **common, optim_factory=d3rlpy.optimizers.GPTAdamWFactory(
+                weight_decay=config.weight_decay, clip_grad_norm=config.grad_clip),
+            warmup_tokens=config.warmup_steps * config.batch_size * config.context_length,
+            final_tokens=2**62, position_encoding_type=d3rlpy.PositionEncodingType.SIMPLE,
+        ).create(device=device)
+    optimizer = d3rlpy.optimizers.GPTAdamWFactory(
+        weight_decay=config.weight_decay, clip_grad_norm=config.grad_clip,
+        lr_scheduler_factory=d3rlpy.optimizers.WarmupSchedulerFactory(config.warmup_steps))
+    return d3rlpy.algos.DecisionTransformerConfig(**common, optim_factory=optimizer).create(
+        device=device)
 
 
 def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale: float,
@@ -79,7 +97,8 @@ def train_d3rlpy_dt(data: TrajectoryDataset, steps: int, config: Any, rtg_scale:
     """:func:`d3rlpy_dt` trained ``steps`` gradient steps on ``data`` on CPU; returns the
     algorithm."""
     d3rlpy = d3rlpy_module("the DT cross-check")
-    algo = d3rlpy_dt(config, rtg_scale, max_timestep, seed)
+    algo = d3rlpy_dt(config, rtg_scale, max_timestep, seed,
+                     discrete=isinstance(data.action_space, spaces.Discrete))
     algo.fit(d3rlpy_dataset(data), n_steps=steps, n_steps_per_epoch=steps, show_progress=False,
              logger_adapter=d3rlpy.logging.NoopAdapterFactory(), save_interval=steps + 1)
     return algo
@@ -123,7 +142,7 @@ def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
     :return: ``{"ours": returns, "d3rlpy": returns, "config": DTConfig as a dict}``, one
         return per episode.
     """
-    d3rlpy_module("the DT cross-check")
+    d3rlpy = d3rlpy_module("the DT cross-check")
     table = {**load_hyperparameters("dt", dataset), **hyperparameters}
     steps = steps or load_budget("dt", dataset).get("total_steps", 10_000)
     source = load_dataset(dataset)
@@ -136,8 +155,10 @@ def compare_dt(dataset: str, steps: int | None = None, seed: int = 0, episodes: 
                              max_timestep, seed)
     target = ours.data_stats.target_return
 
+    greedy = d3rlpy.algos.GreedyTransformerActionSampler() if ours.discrete_actions else None
+
     def theirs_policy() -> Policy:
-        wrapper = theirs.as_stateful_wrapper(target_return=target)
+        wrapper = theirs.as_stateful_wrapper(target_return=target, action_sampler=greedy)
         # d3rlpy reads flat observations, flattened as our agent flattens them.
         return lambda obs, reward, first: wrapper.predict(
             flatten_observation(ours.observation_space, obs)[0][0], reward)
