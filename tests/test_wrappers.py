@@ -248,3 +248,90 @@ def test_subgoals_of_some_state_entries_reach_the_observation_and_the_bonus(umaz
         assert info["subgoal_bonus"] == (0.25 if distance <= 1.0 else 0.0)
     with pytest.raises(ValueError, match=r"differ from the state entries \[0, 1\]"):
         SubGoalObservationWrapper(umaze(), agent, bonus_scale=0.25, distance_indices=[4, 5])
+
+
+# ---------------------------------------------------------------- "goal" mode (issue 45)
+
+
+def test_goal_mode_makes_the_pursued_subgoal_the_desired_goal_and_pays_for_reaching_it(agent):
+    _, _, raw_rewards, _ = rollout(umaze(), 60, seed=5)
+    _, _, _, plain = rollout(SubGoalObservationWrapper(umaze(), agent), 60, seed=5)
+    threshold = float(np.median([i["subgoal_distance"] for i in plain]))  # both rewards occur
+    env = SubGoalObservationWrapper(umaze(), agent, mode="goal", bonus_threshold=threshold)
+    check_env(env)
+    assert list(env.observation_space.spaces) == ["observation", "achieved_goal", "desired_goal"]
+    assert env.observation_space["observation"] == umaze().observation_space["observation"]
+    observations, starts, rewards, infos = rollout(env, 60, seed=5)
+    assert [i["env_reward"] for i in infos] == raw_rewards
+    for k, (reward, info) in enumerate(zip(rewards, infos, strict=True)):
+        before, after = observations[k], observations[k + 1]
+        # The goal shown is the sub-goal the step pursued, in achieved_goal's coordinates
+        # (the first two entries of the flat goal-env observation).
+        np.testing.assert_allclose(before["desired_goal"], info["subgoal"][:2], atol=1e-6)
+        if starts[k + 1]:
+            continue  # after an episode's end the next observation is a new episode's
+        distance = np.linalg.norm(after["achieved_goal"] - before["desired_goal"])
+        assert reward == (0.0 if distance <= threshold else -1.0)
+        assert reward == env.compute_reward(after["achieved_goal"], before["desired_goal"], info)
+    assert 0 < rewards.count(0.0) < len(rewards)
+    batch = np.random.default_rng(0).uniform(-1, 1, (20, 2, 2))
+    expected = np.where(np.linalg.norm(batch[:, 0] - batch[:, 1], axis=1) <= threshold, 0, -1)
+    np.testing.assert_array_equal(env.compute_reward(batch[:, 0], batch[:, 1], [{}] * 20),
+                                  expected)
+    venv = SubGoalVecEnvWrapper(DummyVecEnv([umaze] * 2), agent, mode="goal",
+                                bonus_threshold=threshold)
+    assert venv.observation_space == env.observation_space
+    np.testing.assert_array_equal(venv.env_method("compute_reward", batch[:, 0], batch[:, 1],
+                                                  [{}] * 20, indices=[0])[0], expected)
+
+
+def test_goal_mode_on_a_vec_env_matches_the_per_env_wrapper(agent):
+    per_env = DummyVecEnv([lambda: SubGoalObservationWrapper(umaze(), agent, mode="goal")] * 2)
+    batched = SubGoalVecEnvWrapper(DummyVecEnv([umaze] * 2), agent, mode="goal")
+    actions = np.random.default_rng(6).uniform(-1, 1, (50, 2, 2)).astype(np.float32)
+    steps = []
+    for venv in (per_env, batched):
+        venv.seed(6)
+        venv.reset()
+        steps.append([venv.step(a) for a in actions])
+    for (obs_a, rew_a, _, info_a), (obs_b, rew_b, _, info_b) in zip(*steps, strict=True):
+        for key in obs_a:
+            np.testing.assert_allclose(obs_a[key], obs_b[key], atol=1e-5)
+        np.testing.assert_array_equal(rew_a, rew_b)
+        assert [i["env_reward"] for i in info_a] == [i["env_reward"] for i in info_b]
+
+
+def test_sac_with_her_relabels_goal_mode_with_its_reward_and_a_saved_sac_acts(agent, tmp_path):
+    venv = SubGoalVecEnvWrapper(make_vec_env(umaze, n_envs=2, seed=0), agent, mode="goal")
+    model = SAC("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer,
+                replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+                learning_starts=100, batch_size=64, seed=0, policy_kwargs=dict(net_arch=[32, 32]))
+    model.set_logger(Logger(None, []))
+    model.learn(400)
+    batch = model.replay_buffer.sample(256, env=None)
+    # Relabelled or not, every sampled reward is goal mode's for the goal the batch holds.
+    achieved = batch.next_observations["achieved_goal"].cpu().numpy()
+    desired = batch.observations["desired_goal"].cpu().numpy()
+    np.testing.assert_array_equal(batch.rewards.cpu().numpy()[:, 0],
+                                  np.where(np.linalg.norm(achieved - desired, axis=1) <= 0.5,
+                                           0.0, -1.0))
+    model.save(tmp_path / "sac")
+    loaded = SAC.load(tmp_path / "sac", env=venv)
+    obs = venv.reset()
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0],
+                               model.predict(obs, deterministic=True)[0], atol=1e-6)
+
+
+def test_goal_mode_on_a_box_env_takes_the_goal_entries_it_is_given(pendulum_agent):
+    env = SubGoalObservationWrapper(gym.make("Pendulum-v1"), pendulum_agent, mode="goal",
+                                    distance_indices=[0, 1])
+    check_env(env)
+    obs, info = env.reset(seed=0)
+    np.testing.assert_allclose(obs["achieved_goal"], obs["observation"][:2])
+    np.testing.assert_allclose(obs["desired_goal"], info["subgoal"][:2])
+    with pytest.raises(ValueError, match="'goal' mode needs the observation entries a goal "
+                                         "holds"):
+        SubGoalObservationWrapper(gym.make("Pendulum-v1"), pendulum_agent, mode="goal")
+    with pytest.raises(ValueError, match="leave bonus_scale at 0"):
+        SubGoalObservationWrapper(gym.make("Pendulum-v1"), pendulum_agent, mode="goal",
+                                  distance_indices=[0, 1], bonus_scale=0.1)

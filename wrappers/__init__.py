@@ -7,6 +7,9 @@
 - :class:`SubGoalObservationWrapper`: one ``gymnasium.Env``, sub-goal in the observation.
 - :class:`SubGoalVecEnvWrapper`: the same on an SB3 VecEnv, the high level batched.
 - :class:`SubGoalEnvFactory`: a picklable factory for ``SubprocVecEnv`` workers.
+
+``mode="goal"`` makes the sub-goal the ``desired_goal`` of a goal-reaching learner (SAC + HER),
+rewarded for reaching it (:mod:`hdt_agent.wrappers.goal`).
 """
 
 from .bonus import SubGoalBonus

@@ -1,9 +1,13 @@
 """Where the sub-goal goes in the observation: the wrapped space and the merge, batched.
 
-Two modes. ``"dict"`` adds a key beside the env's own (a Box observation becomes
+Three modes. ``"dict"`` adds a key beside the env's own (a Box observation becomes
 ``{"observation": ..., key: ...}``). ``"concat"`` appends the sub-goal to a flat vector: to the
 ``observation`` key of a Dict env that has one (so goal envs keep ``achieved_goal`` and
-``desired_goal`` for HER), otherwise to the whole flattened observation.
+``desired_goal`` for HER), otherwise to the whole flattened observation. ``"goal"`` makes the
+sub-goal the goal of a goal-reaching learner: ``{"observation", "achieved_goal",
+"desired_goal"}`` where ``achieved_goal`` is the state's goal entries (a goal env's own
+``achieved_goal``, or chosen entries of a Box observation) and ``desired_goal`` the sub-goal in
+the same coordinates, in place of the env's own goal.
 """
 
 from __future__ import annotations
@@ -16,9 +20,11 @@ from gymnasium import spaces
 
 from hdt_agent.spaces import batch_of_one, first_of_batch, flatten_batch
 
-__all__ = ["MODES", "SubGoalLayout"]
+from .bonus import SubGoalBonus
 
-MODES = ("dict", "concat")
+__all__ = ["MODES", "SubGoalLayout", "subgoal_layout"]
+
+MODES = ("dict", "concat", "goal")
 
 
 def _unbounded(dim: int) -> spaces.Box:
@@ -40,21 +46,29 @@ class SubGoalLayout:
 
     :param env_space: the env's observation space (Box, or Dict of Box).
     :param subgoal_dim: length of one sub-goal vector.
-    :param mode: ``"dict"`` or ``"concat"`` (see the module's docstring).
+    :param mode: ``"dict"``, ``"concat"`` or ``"goal"`` (see the module's docstring).
     :param subgoal_key: the Dict key of the sub-goal in ``"dict"`` mode.
-    :raises ValueError: on an unknown mode or a key the env already uses.
+    :param goal_indices: in ``"goal"`` mode, the flat observation entries that make a goal (a
+        goal env's ``achieved_goal`` entries; for a Box env, e.g. PointMaze's position,
+        ``[0, 1]``); a sub-goal of ``subgoal_dim == len(goal_indices)`` holds only those.
+    :raises ValueError: on an unknown mode or a key the env already uses, or, in ``"goal"``
+        mode, without goal entries or on a Dict env that is no goal env.
     """
 
     def __init__(self, env_space: spaces.Space, subgoal_dim: int, mode: str = "dict",
-                 subgoal_key: str = "subgoal") -> None:
+                 subgoal_key: str = "subgoal",
+                 goal_indices: np.ndarray | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; choose one of {list(MODES)}")
         self.env_space = env_space
         self.subgoal_dim = subgoal_dim
         self.mode = mode
         self.subgoal_key = subgoal_key
+        self.goal_indices = goal_indices
         self.observation_space: spaces.Dict | spaces.Box
-        if mode == "dict":
+        if mode == "goal":
+            self.observation_space = self._goal_space()
+        elif mode == "dict":
             own = (list(env_space.spaces.items()) if isinstance(env_space, spaces.Dict)
                    else [("observation", env_space)])
             if subgoal_key in dict(own):
@@ -71,6 +85,37 @@ class SubGoalLayout:
             flat = spaces.flatten_space(env_space)
             self.observation_space = _appended(flat, subgoal_dim)
 
+    def _goal_space(self) -> spaces.Dict:
+        env_space, indices = self.env_space, self.goal_indices
+        if indices is None:
+            raise ValueError("'goal' mode needs the observation entries a goal holds: "
+                             "distance_indices, the sub-goal's subgoal_dims, or a goal env")
+        if isinstance(env_space, spaces.Dict):
+            if not {"observation", "achieved_goal", "desired_goal"} <= set(env_space.spaces):
+                raise ValueError(f"'goal' mode on a Dict env needs a goal env's observation, "
+                                 f"achieved_goal and desired_goal keys, got {env_space}")
+            observation = env_space["observation"]
+        else:
+            observation = spaces.flatten_space(env_space)
+        goal = _unbounded(len(indices))
+        return spaces.Dict([("observation", observation), ("achieved_goal", goal),
+                            ("desired_goal", goal)])
+
+    def goal_part(self, subgoals: np.ndarray) -> np.ndarray:
+        """``(n, len(goal_indices))``: the goal entries of sub-goals (all of a sub-goal that
+        holds only those), the coordinates of ``achieved_goal``."""
+        assert self.goal_indices is not None  # set in "goal" mode, the only caller
+        subgoals = np.asarray(subgoals, dtype=np.float32)
+        if subgoals.shape[1] == len(self.goal_indices):
+            return subgoals
+        return subgoals[:, self.goal_indices]
+
+    def achieved(self, observations: Any) -> np.ndarray:
+        """``(n, len(goal_indices))``: the goal entries of a batch of env observations."""
+        assert self.goal_indices is not None
+        flat = flatten_batch(self.env_space, observations)
+        return flat[:, self.goal_indices]
+
     def merge(self, observations: Any, subgoals: np.ndarray) -> Any:
         """Wrapped observations from a batch of env observations and their sub-goals.
 
@@ -80,6 +125,11 @@ class SubGoalLayout:
         """
         subgoals = np.asarray(subgoals, dtype=np.float32)
         space = self.observation_space
+        if self.mode == "goal":
+            own = (observations["observation"] if isinstance(observations, Mapping)
+                   else np.asarray(observations).reshape(len(subgoals), -1))
+            return {"observation": own, "achieved_goal": self.achieved(observations),
+                    "desired_goal": self.goal_part(subgoals)}
         if isinstance(space, spaces.Dict) and self.mode == "dict":
             own = (observations if isinstance(observations, Mapping)
                    else {"observation": observations})
@@ -108,3 +158,17 @@ class SubGoalLayout:
         """
         merged = self.merge(batch_of_one(self.env_space, observation), np.asarray(subgoal)[None])
         return first_of_batch(self.observation_space, merged)
+
+
+def subgoal_layout(env_space: spaces.Space, subgoal_dim: int, mode: str, subgoal_key: str,
+                   bonus: SubGoalBonus) -> SubGoalLayout:
+    """The layout a wrapper uses: in ``"goal"`` mode, with the bonus's distance entries as the
+    goal's (and no bonus: the reward is reaching the sub-goal itself).
+
+    :raises ValueError: for a bonus in ``"goal"`` mode, or as :class:`SubGoalLayout`.
+    """
+    if mode == "goal" and bonus.scale:
+        raise ValueError("'goal' mode pays for reaching the sub-goal itself: leave "
+                         "bonus_scale at 0")
+    return SubGoalLayout(env_space, subgoal_dim, mode, subgoal_key,
+                         bonus.indices if mode == "goal" else None)

@@ -17,8 +17,9 @@ import numpy as np
 from hdt_agent.spaces import batch_of_one, flatten_batch
 
 from .bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
+from .goal import ENV_REWARD_KEY, goal_rewards
 from .high_level import HighLevel, HighLevelLike
-from .layout import SubGoalLayout
+from .layout import subgoal_layout
 
 __all__ = ["SubGoalObservationWrapper"]
 
@@ -38,6 +39,13 @@ class SubGoalObservationWrapper(gym.Wrapper):
     ``replay_buffer_kwargs=dict(copy_info_dict=True)``; without it relabelled rewards carry no
     bonus.
 
+    ``mode="goal"`` makes the sub-goal the goal of a goal-reaching learner (SAC + HER): the
+    observation is ``{"observation", "achieved_goal", "desired_goal"}`` with the sub-goal, in
+    ``achieved_goal``'s coordinates, as ``desired_goal``; the reward and :meth:`compute_reward`
+    are :func:`~hdt_agent.wrappers.goal.goal_rewards` (0 within ``bonus_threshold`` of the
+    sub-goal, else -1); ``info["env_reward"]`` keeps the env's own reward, and the env's own
+    termination (and success info) still end the real task.
+
     For ``SubprocVecEnv`` pass a path (the agent is then loaded in the worker) or use
     :class:`~hdt_agent.wrappers.SubGoalEnvFactory`; on a VecEnv,
     :class:`~hdt_agent.wrappers.SubGoalVecEnvWrapper`
@@ -49,15 +57,19 @@ class SubGoalObservationWrapper(gym.Wrapper):
         :mod:`hdt_agent.wrappers.high_level`).
     :param mode: ``"dict"``: a key beside the env's own (a Box observation becomes
         ``{"observation": ..., subgoal_key: ...}``); ``"concat"``: appended to the flat
-        observation (to the ``observation`` key of a Dict env that has one).
+        observation (to the ``observation`` key of a Dict env that has one); ``"goal"``: the
+        sub-goal as the goal (above), its entries those of ``distance_indices``.
     :param subgoal_key: the sub-goal's key in ``"dict"`` mode.
     :param bonus_scale: reward added when the new state is within ``bonus_threshold`` of the
         pursued sub-goal; 0 (the default) turns the bonus off.
-    :param bonus_threshold: distance within which a sub-goal counts as reached.
+    :param bonus_threshold: distance within which a sub-goal counts as reached (the bonus's,
+        and in ``"goal"`` mode the reward's).
     :param distance_indices: flat observation entries the distance compares; ``None``:
         ``achieved_goal``'s for goal envs, else all.
     :raises ValueError: if the high level was trained on another observation space (naming
-        both), or on a bad ``mode`` / ``subgoal_key``.
+        both), on a bad ``mode`` / ``subgoal_key``, or in ``"goal"`` mode with a bonus or
+        without goal entries (a Box env needs ``distance_indices`` or an agent with
+        ``subgoal_dims``).
 
     Example::
 
@@ -79,9 +91,10 @@ class SubGoalObservationWrapper(gym.Wrapper):
         super().__init__(env)
         env_space = env.observation_space
         self.high_level = HighLevel(high_level, env_space)
-        self.layout = SubGoalLayout(env_space, self.high_level.subgoal_dim, mode, subgoal_key)
         self.bonus = SubGoalBonus(env_space, bonus_scale, bonus_threshold,
                                   self.high_level.distance_indices(distance_indices))
+        self.layout = subgoal_layout(env_space, self.high_level.subgoal_dim, mode, subgoal_key,
+                                     self.bonus)
         self.observation_space = self.layout.observation_space
         self._subgoal: np.ndarray | None = None
 
@@ -120,12 +133,18 @@ class SubGoalObservationWrapper(gym.Wrapper):
         bonus = float(self.bonus.rewards(np.array([distance]))[0])
         self._subgoal = self._next_subgoal(observation, episode_start=False)
         info = {**info, "subgoal": pursued, "subgoal_distance": distance, BONUS_KEY: bonus}
+        if self.layout.mode == "goal":
+            info[ENV_REWARD_KEY] = float(reward)
+            reached = self.layout.achieved(batch_of_one(self.env.observation_space, observation))
+            reward = goal_rewards(reached[0], self.layout.goal_part(pursued[None])[0],
+                                  self.bonus.threshold)
         return (self.layout.merge_one(observation, self._subgoal), float(reward) + bonus,
                 terminated, truncated, info)
 
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray,
                        info: Any) -> float | np.ndarray:
-        """The env's ``compute_reward`` plus the bonus recorded in ``info`` (batched too).
+        """The env's ``compute_reward`` plus the bonus recorded in ``info`` (batched too); in
+        ``"goal"`` mode, :func:`~hdt_agent.wrappers.goal.goal_rewards`.
 
         The bonus depends on the sub-goal, not on the goal, so HER's relabelled goals keep it.
 
@@ -133,5 +152,7 @@ class SubGoalObservationWrapper(gym.Wrapper):
         :param desired_goal: the matching desired goal(s).
         :param info: the step's info dict, or a sequence of them for a batch.
         """
+        if self.layout.mode == "goal":
+            return goal_rewards(achieved_goal, desired_goal, self.bonus.threshold)
         reward = self.env.get_wrapper_attr("compute_reward")(achieved_goal, desired_goal, info)
         return reward + bonus_from_info(info)

@@ -19,8 +19,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from hdt_agent.spaces import flatten_batch
 
 from .bonus import BONUS_KEY, SubGoalBonus, bonus_from_info
+from .goal import ENV_REWARD_KEY, goal_rewards
 from .high_level import HighLevel, HighLevelLike
-from .layout import SubGoalLayout
+from .layout import subgoal_layout
 
 __all__ = ["SubGoalVecEnvWrapper"]
 
@@ -31,13 +32,15 @@ class SubGoalVecEnvWrapper(VecEnvWrapper):
 
     Same observations, rewards and infos as wrapping each env, but one high-level call per step
     for all envs instead of one per env. ``env_method("compute_reward", ...)`` (what
-    ``HerReplayBuffer`` calls) adds the bonus recorded in the infos to the envs' reward.
+    ``HerReplayBuffer`` calls) adds the bonus recorded in the infos to the envs' reward; in
+    ``"goal"`` mode it is the sub-goal's reward (:func:`~hdt_agent.wrappers.goal.goal_rewards`),
+    as every step's reward, with the env's own in ``info["env_reward"]``.
 
     :param venv: the VecEnv; its observation space must be the one the high level was trained
         on.
     :param high_level: an :class:`~hdt_agent.HDTAgent`, a path to a saved one, or a callable
         with ``predict_subgoal``'s signature.
-    :param mode: ``"dict"`` or ``"concat"``, as for the per-env wrapper.
+    :param mode: ``"dict"``, ``"concat"`` or ``"goal"``, as for the per-env wrapper.
     :param subgoal_key: the sub-goal's key in ``"dict"`` mode.
     :param bonus_scale: sub-goal reaching bonus (0: off).
     :param bonus_threshold: distance within which a sub-goal counts as reached.
@@ -59,9 +62,10 @@ class SubGoalVecEnvWrapper(VecEnvWrapper):
     ) -> None:
         env_space = venv.observation_space
         self.high_level = HighLevel(high_level, env_space)
-        self.layout = SubGoalLayout(env_space, self.high_level.subgoal_dim, mode, subgoal_key)
         self.bonus = SubGoalBonus(env_space, bonus_scale, bonus_threshold,
                                   self.high_level.distance_indices(distance_indices))
+        self.layout = subgoal_layout(env_space, self.high_level.subgoal_dim, mode, subgoal_key,
+                                     self.bonus)
         super().__init__(venv, observation_space=self.layout.observation_space)
         self._subgoals: np.ndarray | None = None
 
@@ -84,6 +88,12 @@ class SubGoalVecEnvWrapper(VecEnvWrapper):
         distances = self.bonus.distances(flatten_batch(self.venv.observation_space, reached),
                                          pursued)
         bonuses = self.bonus.rewards(distances)
+        if self.layout.mode == "goal":
+            for info, reward in zip(infos, rewards, strict=True):
+                info[ENV_REWARD_KEY] = float(reward)
+            rewards = np.asarray(goal_rewards(self.layout.achieved(reached),
+                                              self.layout.goal_part(pursued),
+                                              self.bonus.threshold), dtype=rewards.dtype)
         if len(ended):
             # Before step(), which advances the histories that peek() copies.
             terminal_subgoals = self.high_level.peek(reached, self.num_envs)
@@ -107,6 +117,12 @@ class SubGoalVecEnvWrapper(VecEnvWrapper):
         :param indices: which envs (``None``: all).
         :param method_kwargs: its keyword arguments.
         """
+        if method_name == "compute_reward" and self.layout.mode == "goal":
+            args = [*method_args, *(method_kwargs[k] for k in ("achieved_goal", "desired_goal")
+                                    if k in method_kwargs)]
+            reward = goal_rewards(args[0], args[1], self.bonus.threshold)
+            envs = range(self.num_envs) if indices is None else np.atleast_1d(indices)
+            return [reward for _ in envs]
         results = self.venv.env_method(method_name, *method_args, indices=indices,
                                        **method_kwargs)
         if method_name != "compute_reward":
