@@ -121,8 +121,9 @@ class SubGoalVecEnvWrapper(VecEnvWrapper):
             args = [*method_args, *(method_kwargs[k] for k in ("achieved_goal", "desired_goal")
                                     if k in method_kwargs)]
             reward = goal_rewards(args[0], args[1], self.bonus.threshold)
-            envs = range(self.num_envs) if indices is None else np.atleast_1d(indices)
-            return [reward for _ in envs]
+            n = self.num_envs if indices is None else (
+                1 if isinstance(indices, int) else len(list(indices)))
+            return [reward] * n
         results = self.venv.env_method(method_name, *method_args, indices=indices,
                                        **method_kwargs)
         if method_name != "compute_reward":
