@@ -76,3 +76,47 @@ def test_a_live_claim_is_left_to_its_process_and_a_dead_ones_is_taken(umaze_data
     assert (study / "hdt" / "seed0.json").exists()
     curve = np.asarray(json.loads((study / "raw" / "seed1.json").read_text())["curve"])
     assert curve.shape == (1, 3)
+
+
+def test_the_goal_conditions_train_sac_with_her_and_are_scored_on_the_real_task(
+        umaze_dataset, tmp_path, tiny_configs):
+    argv = _argv(tmp_path, "--seeds", "0", "--goal-conditions")
+    argv[argv.index("--eval-freq") + 1] = "64"  # SAC steps 2 envs x 32: one evaluation
+    zoo_main(argv)
+    study = tmp_path / "study"
+    for folder, condition in {"SAC-HER-real-goal": "SAC + HER: real goal",
+                              "SAC-HER-hdt": "SAC + HER: hdt",
+                              "SAC-HER-untrained": "SAC + HER: untrained"}.items():
+        record = json.loads((study / folder / "seed0.json").read_text())
+        assert record["condition"] == condition
+        (steps, mean_return, success), = record["curve"]
+        # The goal reward (0 or -1 every step) never reaches an evaluation: the task's own
+        # sparse reward does.
+        assert steps == 64 and mean_return >= 0 and 0 <= success <= 1
+    table = (study / "RESULTS.md").read_text()
+    assert "--goal-conditions" in table and "| SAC + HER: hdt | 1 |" in table
+
+
+def test_the_real_goal_of_a_box_maze_is_its_target_in_the_dims_given():
+    import gymnasium as gym
+    from hdt_agent.wrappers import SubGoalVecEnvWrapper
+    from hdt_agent.zoo.envs import d4rl_env_id
+    from hdt_agent.zoo.wrapper_study import _target
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: gym.make(d4rl_env_id("umaze"))] * 2)
+    target = np.asarray(venv.get_attr("target")[0])
+    wrapped = SubGoalVecEnvWrapper(venv, _target(venv, [0, 1]), mode="goal",
+                                   distance_indices=[0, 1])
+    wrapped.seed(0)
+    obs = wrapped.reset()
+    np.testing.assert_allclose(obs["desired_goal"], np.tile(target, (2, 1)), atol=1e-6)
+    np.testing.assert_allclose(obs["achieved_goal"], obs["observation"][:, :2])
+    for _ in range(20):
+        obs, rewards, _, infos = wrapped.step(np.ones((2, 2), np.float32))
+        reached = np.linalg.norm(obs["achieved_goal"] - target, axis=1) <= 0.5
+        np.testing.assert_array_equal(rewards, np.where(reached, 0.0, -1.0))
+        # maze2d's own sparse reward, 1 within 0.5 of the target, kept in the info
+        assert [i["env_reward"] for i in infos] == np.where(reached, 1.0, 0.0).tolist()
+    with pytest.raises(ValueError, match="give --distance-dims"):
+        _target(venv, None)

@@ -1,4 +1,5 @@
-"""Do HDT's sub-goals help an online learner? PPO on a dataset's eval env, raw and wrapped.
+"""Do HDT's sub-goals help an online learner? PPO and SAC + HER on a dataset's eval env, raw
+and wrapped.
 
 ``python -m hdt_agent.zoo wrapper-study --dataset pointmaze-medium --high-levels hdt --seeds 0 1
 2 --out zoo/results/wrapper/medium`` trains PPO, same seed and budget, under these conditions:
@@ -9,6 +10,19 @@
 - ``ALGO + bonus``: the same, and the sub-goal reaching bonus in the reward;
 - ``untrained + bonus``: the first ALGO's network before any training, so that a gain which
   is not there without training is the learned sub-goals', not the extra input's.
+
+With ``--goal-conditions``, SAC with SB3's ``HerReplayBuffer`` (SB3's defaults, HER's 4
+``future`` goals) learns to reach goals in three more:
+
+- ``SAC + HER: real goal``: the task's own goal (a goal env's ``desired_goal``; for a Box env
+  with a fixed ``target``, such as D4RL's maze2d, the wrapper's goal mode with that target in
+  ``--distance-dims`` as the only sub-goal);
+- ``SAC + HER: ALGO``: ALGO's sub-goals as the goal (the wrapper's ``"goal"`` mode, reached
+  within ``--bonus-threshold`` in ``--distance-dims``), so the learner only has to reach the
+  next waypoint;
+- ``SAC + HER: untrained``: the same with the first ALGO's untrained network.
+
+Every condition is scored on the real task (Monitor sits inside the wrappers).
 
 Each ALGO is a zoo algorithm; its agent is the benchmark's run of it (seed ``--agent-seed``)
 under ``--agents-root``, trained there by :func:`~hdt_agent.zoo.runs.train_run` unless
@@ -42,7 +56,7 @@ from hdt_agent.zoo.identity import RunSpec, run_identity
 from hdt_agent.zoo.records import dataset_facts
 from hdt_agent.zoo.runs import run_dir, train_run
 from hdt_agent.zoo.variants import ALGOS
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC, HerReplayBuffer
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import Logger
@@ -55,6 +69,9 @@ __all__ = ["main", "build_parser", "conditions", "run_condition", "study_command
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never reuse a training reset seed
 UNTRAINED = "untrained + bonus"
+GOAL = "SAC + HER: "  # the prefix of the goal-reaching conditions
+REAL_GOAL = f"{GOAL}real goal"
+UNTRAINED_GOAL = f"{GOAL}untrained"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,7 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="benchmark root holding (or receiving) the HDT runs")
     parser.add_argument("--agent-seed", type=int, default=0, help="seed of the HDT runs")
     parser.add_argument("--no-untrained", action="store_true",
-                        help="skip the untrained high level's condition")
+                        help="skip the untrained high level's conditions")
+    parser.add_argument("--goal-conditions", action="store_true",
+                        help="add SAC + HER on the real goal and on the sub-goals as goals")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="PPO seeds")
     parser.add_argument("--timesteps", type=int, default=300_000,
                         help="PPO env steps per run (the fixed budget)")
@@ -99,18 +118,27 @@ def conditions(args: argparse.Namespace) -> list[str]:
     names = ["raw"]
     for algo in args.high_levels:
         names += [algo, f"{algo} + bonus"]
-    return names if args.no_untrained else [*names, UNTRAINED]
+    if not args.no_untrained:
+        names.append(UNTRAINED)
+    if args.goal_conditions:
+        names += [REAL_GOAL, *(f"{GOAL}{algo}" for algo in args.high_levels)]
+        if not args.no_untrained:
+            names.append(UNTRAINED_GOAL)
+    return names
 
 
 def _high_level(condition: str, args: argparse.Namespace, dataset: Any) -> HDTAgent | None:
-    """The HDT agent whose high level a condition's wrapper uses (``None``: the raw env)."""
-    if condition == "raw":
+    """The HDT agent whose high level a condition's wrapper uses (``None``: the raw env, or
+    the real goal)."""
+    if condition in ("raw", REAL_GOAL):
         return None
-    algo = args.high_levels[0] if condition == UNTRAINED else condition.removesuffix(" + bonus")
+    untrained = condition in (UNTRAINED, UNTRAINED_GOAL)
+    algo = args.high_levels[0] if untrained else condition.removeprefix(GOAL).removesuffix(
+        " + bonus")
     if algo not in ALGOS or ALGOS[algo].agent_class is not HDTAgent:
         raise ValueError(f"--high-levels takes HDT algorithms of the zoo, not {algo!r}")
     spec = RunSpec(algo, args.dataset, seed=args.agent_seed)
-    if condition == UNTRAINED:
+    if untrained:
         return HDTAgent(dataset, seed=args.agent_seed,
                         **run_identity(spec, dataset)["hyperparameters"])
     train_run(spec, root=args.agents_root)
@@ -119,10 +147,22 @@ def _high_level(condition: str, args: argparse.Namespace, dataset: Any) -> HDTAg
 
 
 def _envs(dataset: Any, agent: HDTAgent | None, bonus_scale: float,
-          args: argparse.Namespace, n_envs: int, seed: int) -> VecEnv:
-    """``n_envs`` Monitor-ed eval envs, wrapped with ``agent``'s high level unless ``None``."""
+          args: argparse.Namespace, n_envs: int, seed: int, goal: bool = False) -> VecEnv:
+    """``n_envs`` Monitor-ed eval envs, wrapped with ``agent``'s high level unless ``None``;
+    with ``goal``, its sub-goals as the goal (``agent`` ``None``: the real goal)."""
     venv = make_vec_env(lambda: dataset.recover_environment(eval_env=True), n_envs=n_envs,
                         seed=seed)
+    if goal:
+        if agent is None:
+            space = venv.observation_space
+            if isinstance(space, spaces.Dict) and "desired_goal" in space.spaces:
+                return venv  # a goal env's own goal
+            return SubGoalVecEnvWrapper(venv, _target(venv, args.distance_dims), mode="goal",
+                                        bonus_threshold=args.bonus_threshold,
+                                        distance_indices=args.distance_dims)
+        return SubGoalVecEnvWrapper(venv, agent, mode="goal",
+                                    bonus_threshold=args.bonus_threshold,
+                                    distance_indices=args.distance_dims)
     if agent is None:
         return venv
     return SubGoalVecEnvWrapper(venv, agent, bonus_scale=bonus_scale,
@@ -130,9 +170,38 @@ def _envs(dataset: Any, agent: HDTAgent | None, bonus_scale: float,
                                 distance_indices=args.distance_dims)
 
 
+def _target(venv: VecEnv, dims: list[int] | None) -> Any:
+    """A high level whose only sub-goal is the env's fixed ``target`` (D4RL maze2d's), in the
+    observation entries ``dims``: the real goal of a Box env, for goal mode."""
+    target = np.asarray(venv.get_attr("target")[0], np.float32)
+    if dims is None or len(dims) != len(target):
+        raise ValueError(f"the real goal of a Box env is its target {target.tolist()}: give "
+                         f"--distance-dims, the {len(target)} observation entries it is in")
+    width = spaces.flatdim(venv.observation_space)
+    subgoal = np.zeros(width, np.float32)
+    subgoal[dims] = target
+
+    def high_level(observations: Any, state: Any, episode_start: np.ndarray) -> Any:
+        return np.tile(subgoal, (len(episode_start), 1)), None
+
+    return high_level
+
+
+def _learner(condition: str, env: VecEnv, seed: int) -> Any:
+    """SAC with HER for the goal conditions, else PPO (n_steps 256, batch 256); SB3's
+    defaults otherwise."""
+    policy = "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy"
+    if condition.startswith(GOAL):
+        return SAC(policy, env, replay_buffer_class=HerReplayBuffer,
+                   replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+                   seed=seed, verbose=0)
+    return PPO(policy, env, n_steps=256, batch_size=256, seed=seed, verbose=0)
+
+
 def run_condition(condition: str, seed: int, args: argparse.Namespace,
                   dataset: Any) -> dict[str, Any]:
-    """Train one PPO run and return (and write) its evaluation curve.
+    """Train one run (PPO, or SAC + HER for a goal condition) and return (and write) its
+    evaluation curve.
 
     :param condition: one of :func:`conditions`.
     :param seed: PPO's seed (and its envs').
@@ -143,10 +212,10 @@ def run_condition(condition: str, seed: int, args: argparse.Namespace,
     """
     agent = _high_level(condition, args, dataset)
     bonus = args.bonus_scale if condition.endswith("+ bonus") else 0.0
-    env = _envs(dataset, agent, bonus, args, args.n_envs, seed)
-    eval_env = _envs(dataset, agent, 0.0, args, args.n_envs, seed + EVAL_SEED_OFFSET)
-    policy = "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy"
-    model = PPO(policy, env, n_steps=256, batch_size=256, seed=seed, verbose=0)
+    goal = condition.startswith(GOAL)
+    env = _envs(dataset, agent, bonus, args, args.n_envs, seed, goal)
+    eval_env = _envs(dataset, agent, 0.0, args, args.n_envs, seed + EVAL_SEED_OFFSET, goal)
+    model = _learner(condition, env, seed)
     # A logger that drops the records: SB3's default makes an empty SB3-<time> folder in the
     # temp root for every learn.
     model.set_logger(Logger(folder=None, output_formats=[]))
@@ -269,8 +338,10 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
     order = [c for c in conditions(args) if c in runs] + sorted(set(runs) - set(conditions(args)))
     lines = [f"# PPO with and without HDT's sub-goals on `{args.dataset}`", "",
              f"`{study_command(args, seeds)}`", "",
-             f"PPO (SB3 defaults, n_steps 256, batch 256, {args.n_envs} envs), "
-             f"{args.timesteps:,} env steps; every {args.eval_freq:,} steps "
+             f"PPO (SB3 defaults, n_steps 256, batch 256, {args.n_envs} envs)"
+             + (", and for the `SAC + HER` conditions SAC with HER (SB3 defaults, 4 future "
+                "goals)" if args.goal_conditions else "")
+             + f", {args.timesteps:,} env steps; every {args.eval_freq:,} steps "
              f"{args.eval_episodes} deterministic episodes of the unshaped eval env. "
              "Return: mean ± std over seeds; success: share of episodes with any reward.", "",
              "| condition | seeds | final return | best return | final success |",
@@ -301,7 +372,7 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
                         xycoords=("axes fraction", "data"), fontsize=8, va="bottom")
             lines += ["", f"`{algo}` itself (the high levels' agent, offline, seed "
                           f"{args.agent_seed}): final return {own:.1f}."]
-    ax.set_xlabel("PPO env steps")
+    ax.set_xlabel("env steps")
     ax.set_ylabel("evaluation return")
     ax.set_title(f"PPO on {args.dataset}: raw env against HDT's sub-goals")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
