@@ -316,3 +316,52 @@ def test_the_zoos_hopper_entry_is_its_studys_best_trial_and_the_old_entry_its_fi
     assert HDTConfig(**pinned) == as_trial(trials[0]) != as_trial(best)
     assert HDTConfig(**ALGOS["hdt-h5"].hyperparameters(hopper)) == as_trial(
         {"params": {"subgoal_options.horizon": 5}})
+
+
+def test_objective_value_reads_late_final_mean_and_best_off_the_curve():
+    result = {"steps": 8, "curve": [[2, 1.0], [4, 5.0], [6, 2.0], [8, 3.0]]}
+    assert objective_value(result) == objective_value(result, "late") == 2.5  # steps 6 and 8
+    assert objective_value(result, "final") == 3.0
+    assert objective_value(result, "mean") == 2.75
+    assert objective_value(result, "best") == 5.0
+    with pytest.raises(ValueError, match="objective must be one of"):
+        objective_value(result, "median")
+
+
+def test_a_held_out_study_scores_several_seeds_on_episodes_the_benchmark_never_plays(
+        umaze_dataset, tmp_path):
+    from hdt_agent.zoo.runs import evaluate_run
+
+    kwargs = dict(budget=4, storage=str(tmp_path / "study.db"), root=tmp_path, eval_freq=2,
+                  eval_episodes=3, pruner="none", sampler="random", seeds=[0, 1],
+                  objective="final", eval_seed=500)
+    study = tune("hdt", DATASET, 2, **kwargs)
+    for trial in study.trials:
+        finals = []
+        for seed in (0, 1):
+            folder = run_dir(trial.user_attrs["root"], "hdt", DATASET, seed)
+            config = json.loads((folder / "config.json").read_text())
+            assert config["eval_seed"] == 500 and config["spec"]["eval_seed"] == 500
+            final = json.loads((folder / "result.json").read_text())["final_return"]
+            # The final model on the episodes reset from 500 on is the recorded final return.
+            assert evaluate_run(folder, n_episodes=3, seed=500, n_envs=3)[0] == \
+                pytest.approx(final, abs=1e-6)
+            finals.append(final)
+        assert trial.value == pytest.approx(sum(finals) / 2)
+        assert trial.user_attrs["scores"] == pytest.approx(finals)
+    path = write_tuned(study, "hdt", DATASET, "tune ...", path=tmp_path / "tuned.yml")
+    provenance = yaml.safe_load(path.read_text())[DATASET]["provenance"]
+    assert provenance["objective_is"] == "return of the final evaluation"
+    assert provenance["seeds"] == [0, 1] and provenance["eval_seed"] == 500
+    # The study continues only with the options it was made with.
+    with pytest.raises(Exception, match=r"held-out options \(eval_seed: \[500\] there, "
+                                        r"\[None\] here\)"):
+        tune("hdt", DATASET, 2, **{**kwargs, "eval_seed": None})
+    # A benchmark run (no eval_seed) records what it always did.
+    plain = tune("hdt", DATASET, 1, **{**kwargs, "storage": str(tmp_path / "plain.db"),
+                                       "study_name": "plain", "seeds": None,
+                                       "objective": "late", "eval_seed": None})
+    folder = run_dir(plain.trials[0].user_attrs["root"], "hdt", DATASET, 0)
+    config = json.loads((folder / "config.json").read_text())
+    assert "eval_seed" not in config and "eval_seed" not in config["spec"]
+    assert set(plain.user_attrs) == {"algo", "dataset", "budget", "seed", "search_space"}

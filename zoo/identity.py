@@ -27,7 +27,7 @@ from hdt_agent.zoo.variants import ALGOS
 from hdt_agent.data.cache import dataset_fingerprint
 
 __all__ = ["RunSpec", "RunIdentityError", "run_identity", "unnamed_defaults",
-           "recorded_identity", "identity_differences", "identity_key"]
+           "recorded_identity", "identity_differences", "identity_key", "spec_record"]
 
 UNNAMED_DEFAULTS_FILE = Path(__file__).parent / "configs" / "unnamed_defaults.yml"
 
@@ -47,6 +47,9 @@ class RunSpec:
     :param hyperparameters: overrides on top of the config entry and the algorithm's own (a
         tuning trial's choices; a dotted key such as ``"subgoal_options.fallback"`` sets one
         field of a dict option, see :func:`~hdt_agent.zoo.config.merge_hyperparameters`).
+    :param eval_seed: the reset seed of every evaluation's first episode (``None``: ``seed``,
+        as the benchmark's runs): a tuning study's held-out episodes
+        (``zoo/results/tuning/README.md``).
     :raises ValueError: for a budget, evaluation frequency or number of episodes or envs
         below 1.
     """
@@ -59,6 +62,7 @@ class RunSpec:
     eval_episodes: int | None = None
     n_envs: int | None = None
     hyperparameters: dict[str, Any] | None = None
+    eval_seed: int | None = None
 
     def __post_init__(self) -> None:
         # Checked here, before any dataset is read: a bad number fails at once.
@@ -66,6 +70,15 @@ class RunSpec:
             value = getattr(self, name)
             if value is not None and value < 1:
                 raise ValueError(f"RunSpec.{name} must be at least 1, not {value}")
+
+
+def spec_record(spec: RunSpec) -> dict[str, Any]:
+    """``spec`` as a run's ``config.json`` records it: its fields, ``eval_seed`` only when set
+    (so the benchmark's runs record what they always did)."""
+    fields = dataclasses.asdict(spec)
+    if fields["eval_seed"] is None:
+        del fields["eval_seed"]
+    return fields
 
 
 class RunIdentityError(ValueError):
@@ -106,7 +119,9 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
         "seed": spec.seed, "hyperparameters": table, "total_steps": total,
         "eval_freq": spec.eval_freq or budget.get("eval_freq", max(1, total // 10)),
         "eval_episodes": episodes, "eval_envs": spec.n_envs or episodes,
-        "eval_context_keep": context_keep})
+        "eval_context_keep": context_keep,
+        # Only when set: the benchmark's runs keep the identities they always had.
+        **({} if spec.eval_seed is None else {"eval_seed": spec.eval_seed})})
 
 
 @functools.cache
@@ -133,7 +148,8 @@ def recorded_identity(folder: str | Path) -> dict[str, Any] | None:
                 "dataset_files": config.get("dataset_files"), "seed": spec["seed"],
                 **{key: config.get(key) for key in ("hyperparameters", "total_steps",
                                                     "eval_freq", "eval_episodes", "eval_envs",
-                                                    "eval_context_keep")}}
+                                                    "eval_context_keep")},
+                **{key: config[key] for key in ("eval_seed",) if key in config}}
     if spec["algo"] in ALGOS and isinstance(identity["hyperparameters"], dict):
         # Agents added after identities named every field (the peers) have no entry.
         unnamed = unnamed_defaults().get(ALGOS[spec["algo"]].config_name, {})

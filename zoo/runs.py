@@ -18,7 +18,6 @@ discards it, so a changed budget or config never returns, or resumes into, a sta
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import re
 import shutil
@@ -38,6 +37,7 @@ from hdt_agent.zoo.identity import (
     identity_key,
     recorded_identity,
     run_identity,
+    spec_record,
 )
 from hdt_agent.zoo.records import dataset_facts, with_train_seconds
 from hdt_agent.zoo.variants import ALGOS
@@ -150,13 +150,15 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
         kept = read_evaluations(folder / "evaluations.jsonl", up_to=latest[1])
         (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
     (folder / "config.json").write_text(json.dumps(
-        {"spec": dataclasses.asdict(spec), "dataset_files": identity["dataset_files"],
+        {"spec": spec_record(spec), "dataset_files": identity["dataset_files"],
          **{key: identity[key] for key in ("hyperparameters", "total_steps", "eval_freq",
-                                           "eval_episodes", "eval_envs", "eval_context_keep")}},
+                                           "eval_episodes", "eval_envs", "eval_context_keep",
+                                           "eval_seed") if key in identity}},
         indent=2))
     env = evaluation_env(dataset, n_envs, agent)
     agent.set_logger(configure(str(folder), ["csv", "stdout"] if verbose else ["csv"]))
-    evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes, spec.seed,
+    evaluations = EvaluationLog(env, folder / "evaluations.jsonl", eval_freq, episodes,
+                                identity.get("eval_seed", spec.seed),
                                 on_record=on_evaluation, context_keep=context_keep)
     checkpoints = CheckpointCallback(checkpoint_freq, str(folder / "checkpoints"), "model")
     seconds["setup"] = time.perf_counter() - clock  # the agent (sub-goal labels) and the envs
@@ -245,7 +247,7 @@ def relabel_run(folder: str | Path, algo: str, root: str | Path = "logs") -> Pat
         raise RunIdentityError(f"{target} already holds a run")
     shutil.copytree(folder, target, dirs_exist_ok=True)
     (target / "config.json").write_text(json.dumps(
-        {**config, "spec": dataclasses.asdict(spec), "dataset_files": asked["dataset_files"],
+        {**config, "spec": spec_record(spec), "dataset_files": asked["dataset_files"],
          "relabelled_from": str(folder)}, indent=2))
     result = json.loads((folder / "result.json").read_text())
     (target / "result.json").write_text(json.dumps(

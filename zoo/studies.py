@@ -70,15 +70,21 @@ def open_storage(url: str | Path, heartbeat: int = 60) -> Any:
 
 
 def create_or_check_study(storage: Any, name: str, attrs: dict[str, Any], what: str,
-                          **create: Any) -> Any:
-    """Create study ``name`` with ``attrs``, or load it and check it was made with the same."""
+                          optional: tuple[str, ...] = (), **create: Any) -> Any:
+    """Create study ``name`` with ``attrs``, or load it and check it was made with the same.
+
+    :param optional: attribute names that ``attrs`` holds only when set: a study made with
+        one of them does not continue without it, nor one made without it with it.
+    """
     optuna = optuna_module()
     study = optuna.create_study(study_name=name, storage=storage, load_if_exists=True,
                                 direction="maximize", **create)
+    attrs = {**{k: None for k in optional}, **attrs}
     held = {k: study.user_attrs.get(k) for k in attrs}
     if all(v is None for v in held.values()):
         for key, value in attrs.items():
-            study.set_user_attr(key, value)
+            if key not in optional or value is not None:
+                study.set_user_attr(key, value)
     elif held != attrs:
         differ = [k for k in attrs if held[k] != attrs[k]]
         raise StorageError(f"study {name!r} in this storage was made with another {what} "

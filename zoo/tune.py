@@ -4,11 +4,19 @@
 ``configs/search/<config>.yml``. Every trial is a normal zoo run under
 ``ROOT/STUDY/trial_N/`` (the layout of :mod:`hdt_agent.zoo.runs`: config, evaluations,
 checkpoints); its evaluations go to Optuna as they come, so the pruner can stop a poor trial
-early. The objective is the mean return of the evaluations in the second half of the run (the
-best single evaluation would favour the runs that swing most). ``--write-config`` writes the
+early. The objective is by default the mean return of the evaluations in the second half of
+the run (the best single evaluation would favour the runs that swing most); ``--objective``
+picks the final evaluation, the mean of all, or the best instead. ``--write-config`` writes the
 best trial into ``configs/tuned/<config>.yml``, which the zoo reads over the hand-written
 entry, with its provenance (study, storage, trials, budget, objective). Studies live in an
 Optuna storage (:mod:`hdt_agent.zoo.studies`), so workers on several machines can share one.
+
+**Held out.** So that what chose a config does not also grade it
+(``zoo/results/tuning/README.md``): ``--seeds`` runs every trial once per seed (the objective is
+their mean; the first seed's evaluations feed the pruner), and ``--eval-seed`` resets every
+trial's evaluation episodes from another seed than the run's, so the benchmark's episodes
+(reset from the run's seed) are never the ones a trial was scored on. Tune on one dataset and
+report the benchmark on another (``--dataset`` is the one trained and scored on).
 """
 
 from __future__ import annotations
@@ -34,11 +42,16 @@ from hdt_agent.zoo.runs import run_dir, train_run
 from hdt_agent.zoo.studies import create_or_check_study, open_storage, optuna_module
 from hdt_agent.zoo.variants import ALGOS
 
-__all__ = ["load_search_space", "suggest", "config_values", "tune", "write_tuned",
-           "objective_value", "export_study", "add_commands"]
+__all__ = ["OBJECTIVES", "load_search_space", "suggest", "config_values", "tune",
+           "write_tuned", "objective_value", "export_study", "add_commands"]
 
 KINDS = {"float": {"low", "high", "log", "step"}, "int": {"low", "high", "log", "step"},
          "categorical": {"choices"}}
+# What a trial's score is, from its evaluations' mean returns.
+OBJECTIVES = {"late": "mean return of the evaluations in the second half",
+              "final": "return of the final evaluation",
+              "mean": "mean return of every evaluation",
+              "best": "return of the best evaluation"}
 
 
 def load_search_space(config_name: str, dataset_id: str | None = None) -> dict[str, dict[str, Any]]:
@@ -106,11 +119,20 @@ def config_values(space: dict[str, dict[str, Any]], table: dict[str, Any]) -> di
     return values
 
 
-def objective_value(result: dict[str, Any]) -> float:
-    """A run's score for tuning: the mean return of its evaluations in the second half."""
-    curve = result["curve"]
-    late = [mean for step, mean in curve if step > result["steps"] / 2] or [curve[-1][1]]
-    return float(np.mean(late))
+def objective_value(result: dict[str, Any], objective: str = "late") -> float:
+    """A run's score for tuning (:data:`OBJECTIVES`): by default the mean return of its
+    evaluations in the second half.
+
+    :param result: the run's ``result.json``.
+    :param objective: a key of :data:`OBJECTIVES`.
+    """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {sorted(OBJECTIVES)}, got {objective!r}")
+    means = [mean for _, mean in result["curve"]]
+    if objective == "late":
+        late = [mean for step, mean in result["curve"] if step > result["steps"] / 2]
+        return float(np.mean(late or means[-1:]))
+    return float({"final": means[-1], "mean": np.mean(means), "best": max(means)}[objective])
 
 
 def _tune_worker(settings: dict[str, Any], worker: int) -> None:
@@ -137,22 +159,31 @@ def _tune_worker(settings: dict[str, Any], worker: int) -> None:
 
     def objective(trial: Any) -> float:
         params = suggest(trial, space)
-        spec = RunSpec(algo, dataset, settings["seed"], total_steps=settings["budget"],
-                       eval_freq=settings["eval_freq"], eval_episodes=settings["eval_episodes"],
-                       hyperparameters=params)
         # A retried trial inherits its user attributes, so it resumes the dead trial's folder.
         root = trial.user_attrs.get("root") or str(
             Path(settings["root"]) / settings["study_name"] / f"trial_{trial.number}")
         trial.set_user_attr("root", root)
-        trial.set_user_attr("run", str(run_dir(root, algo, dataset, settings["seed"])))
+        seeds = settings["seeds"]
+        trial.set_user_attr("run", str(run_dir(root, algo, dataset, seeds[0])))
 
         def report(record: dict[str, Any]) -> None:
             trial.report(float(np.mean(record["returns"])), record["step"])
             if trial.should_prune():
                 raise optuna.TrialPruned(f"pruned at step {record['step']}")
 
-        result = train_run(spec, root=root, progress_bar=False, on_evaluation=report)
-        return objective_value(result)
+        scores = []
+        for index, seed in enumerate(seeds):
+            spec = RunSpec(algo, dataset, seed, total_steps=settings["budget"],
+                           eval_freq=settings["eval_freq"],
+                           eval_episodes=settings["eval_episodes"], hyperparameters=params,
+                           eval_seed=settings["eval_seed"])
+            # The first seed's evaluations feed the pruner (a step is reported once).
+            result = train_run(spec, root=root, progress_bar=False,
+                               on_evaluation=report if index == 0 else None)
+            scores.append(objective_value(result, settings["objective"]))
+        if len(seeds) > 1:
+            trial.set_user_attr("scores", scores)
+        return float(np.mean(scores))
 
     def enough(study: Any, _: Any) -> None:
         if len(study.get_trials(deepcopy=False, states=counted)) >= settings["trials"]:
@@ -166,7 +197,8 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
          storage: str | None = None, study_name: str | None = None, n_jobs: int = 1,
          sampler: str = "tpe", pruner: Any = "median", seed: int = 0,
          root: str | Path = "logs/tune", heartbeat: int = 60, eval_freq: int | None = None,
-         eval_episodes: int | None = None) -> Any:
+         eval_episodes: int | None = None, seeds: list[int] | None = None,
+         objective: str = "late", eval_seed: int | None = None) -> Any:
     """Run (or continue) an Optuna study of ``algo`` on ``dataset`` until it has ``trials``
     finished (complete or pruned) trials. A new study's first trial is the config's own
     entry (:func:`config_values`), so its result is the baseline the others must beat.
@@ -184,6 +216,10 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
         pruner.
     :param seed: the runs' seed, and the samplers' (each worker's sampler is seeded by
         ``seed``, its index and the number of trials in the study when it starts).
+    :param seeds: run every trial once per seed (``None``: ``[seed]``); its score is the mean.
+    :param objective: a key of :data:`OBJECTIVES`.
+    :param eval_seed: reset every trial's evaluation episodes from this seed on (``None``: the
+        run's seed, as the benchmark's): held-out episodes.
     :param root: trials' run folders go to ``ROOT/STUDY/trial_N``.
     :param heartbeat: seconds between heartbeats (see :func:`~hdt_agent.zoo.studies.open_storage`).
     :param eval_freq: evaluate every this many steps (``None``: the config's).
@@ -198,13 +234,21 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
                          f"got {sampler!r}, {pruner!r}")
     if not (isinstance(trials, int) and trials >= 1 and isinstance(n_jobs, int) and n_jobs >= 1):
         raise ValueError(f"trials and n_jobs must be integers >= 1, got {trials!r}, {n_jobs!r}")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {sorted(OBJECTIVES)}, got {objective!r}")
+    seeds = list(seeds) if seeds else [seed]
     space = load_search_space(ALGOS[algo].config_name, dataset)
     study_name = study_name or f"{algo}_{dataset.replace('/', '_')}"
     storage = storage or str(Path(root) / f"{study_name}.db")
     attrs = {"algo": algo, "dataset": dataset, "budget": budget, "seed": seed,
-             "search_space": json.loads(json.dumps(space))}
+             "search_space": json.loads(json.dumps(space)),
+             # The held-out options only when used, so older studies continue as they were.
+             **({} if seeds == [seed] else {"seeds": seeds}),
+             **({} if objective == "late" else {"objective": objective}),
+             **({} if eval_seed is None else {"eval_seed": eval_seed})}
     study = create_or_check_study(open_storage(storage, heartbeat), study_name, attrs,
-                   "algorithm, dataset, budget or search space")
+                                  "algorithm, dataset, budget, search space or held-out options",
+                                  optional=("seeds", "objective", "eval_seed"))
     if not study.trials:
         variant = ALGOS[algo]
         defaults = dataclasses.asdict(variant.agent_class.config_class())
@@ -214,7 +258,8 @@ def tune(algo: str, dataset: str, trials: int, budget: int | None = None,
     settings = {"algo": algo, "dataset": dataset, "space": space, "trials": trials,
                 "budget": budget, "storage": storage, "study_name": study_name, "seed": seed,
                 "sampler": sampler, "pruner": pruner, "root": str(root), "heartbeat": heartbeat,
-                "eval_freq": eval_freq, "eval_episodes": eval_episodes}
+                "eval_freq": eval_freq, "eval_episodes": eval_episodes, "seeds": seeds,
+                "objective": objective, "eval_seed": eval_seed}
     if n_jobs == 1:
         _tune_worker(settings, 0)
     else:
@@ -257,7 +302,10 @@ def write_tuned(study: Any, config_name: str, dataset: str, command: str,
                   "trials": {"complete": len(done), "pruned": len(pruned)},
                   "budget": study.user_attrs.get("budget"), "best_trial": best.number,
                   "objective": round(best.value, 3),
-                  "objective_is": "mean return of the evaluations in the second half"}
+                  "objective_is": OBJECTIVES[study.user_attrs.get("objective", "late")]}
+    for key in ("seeds", "eval_seed"):
+        if key in study.user_attrs:
+            provenance[key] = study.user_attrs[key]
     if chosen is not best:
         provenance.update(written_trial=chosen.number,
                           written_objective=round(chosen.value, 3))
@@ -300,7 +348,8 @@ def _tune_command(args: argparse.Namespace) -> None:
                  study_name=args.study_name, n_jobs=args.n_jobs, sampler=args.sampler,
                  pruner=args.pruner, seed=args.seed, root=args.root,
                  heartbeat=args.heartbeat, eval_freq=args.eval_freq,
-                 eval_episodes=args.eval_episodes)
+                 eval_episodes=args.eval_episodes, seeds=args.seeds, objective=args.objective,
+                 eval_seed=args.eval_seed)
     counts: dict[str, int] = {}
     for trial in study.get_trials(deepcopy=False):
         counts[trial.state.name.lower()] = counts.get(trial.state.name.lower(), 0) + 1
@@ -333,6 +382,15 @@ def add_commands(commands: Any) -> None:
     parser.add_argument("--sampler", choices=["tpe", "random"], default="tpe")
     parser.add_argument("--pruner", choices=["median", "none"], default="median")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=None,
+                        help="run every trial once per seed and score their mean "
+                             "(default: --seed alone)")
+    parser.add_argument("--objective", choices=sorted(OBJECTIVES), default="late",
+                        help="a trial's score: the mean of the second half's evaluations "
+                             "(late), the final one, the mean of all, or the best")
+    parser.add_argument("--eval-seed", type=int, default=None,
+                        help="reset the trials' evaluation episodes from this seed on, not the "
+                             "run's: episodes the benchmark never plays")
     parser.add_argument("--root", default="logs/tune")
     parser.add_argument("--heartbeat", type=positive_int, default=60)
     parser.add_argument("--eval-freq", type=positive_int, default=None)
