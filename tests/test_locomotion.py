@@ -162,6 +162,28 @@ def test_hopper_medium_dataset_tiny():
     assert score == pytest.approx(1.0)
 
 
+def test_hopper_medium_expert_joins_the_two_policies_rollouts():
+    from hdt_agent.zoo.datasets.locomotion import PART_SEED_OFFSET
+
+    make_dataset("hopper-medium-expert", steps=1001, seed=3, force=True)
+    dataset = minari.load_dataset("hdt/hopper/medium-expert-v0")
+    assert dataset.total_steps == 1001
+    meta = dataset.storage.metadata
+    assert meta["zoo_behaviour_policy"] == ("zoo/policies/hopper-medium + "
+                                            "zoo/policies/hopper-expert")
+    assert "501 transitions of the behaviour PPO policy hopper-medium" in meta["description"]
+    assert "then 500 transitions of the behaviour PPO policy hopper-expert" in meta["description"]
+    episodes = list(dataset.iterate_episodes())
+    ends = np.cumsum([len(e.actions) for e in episodes])
+    # The medium part's episodes hold its 501 transitions exactly; the expert's follow, the
+    # first of them reset from seed 3 + PART_SEED_OFFSET.
+    first_expert = int(np.flatnonzero(ends == 501)[0]) + 1
+    env = gym.make("Hopper-v5")
+    np.testing.assert_allclose(episodes[0].observations[0], env.reset(seed=3)[0])
+    np.testing.assert_allclose(episodes[first_expert].observations[0],
+                               env.reset(seed=3 + PART_SEED_OFFSET)[0])
+
+
 def test_the_lookahead_oracle_plays_the_stored_policy_from_the_observed_state():
     import gymnasium as gym
     from hdt_agent.zoo.diagnose import locomotion_oracles

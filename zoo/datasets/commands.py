@@ -6,6 +6,7 @@ import argparse
 import time
 from typing import Any
 
+import numpy as np
 from hdt_agent.zoo.arguments import add_command, positive_int
 from hdt_agent.zoo.datasets import (
     ALIASES,
@@ -70,6 +71,10 @@ def _info(args: argparse.Namespace) -> None:
     meta = dataset.storage.metadata
     print(f"{dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps, "
           f"mean return {returns.mean():.3f}, max {returns.max():.3f}")
+    # The return distribution: mixed data (medium-expert) shows as a spread or two modes.
+    quantiles = np.quantile(returns, [0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0])
+    print("  episode returns: std {:.3f}; min / 10% / 25% / median / 75% / 90% / max "
+          "{}".format(returns.std(), " / ".join(f"{q:.3f}" for q in quantiles)))
     ahead = reward_ahead(data)
     print(f"  steps rewarded {ahead['rewarded']:.1%}; with reward ahead in their episode "
           f"{ahead['in_episode']:.1%}; within 100 / 300 / 1000 steps of the stored stream "

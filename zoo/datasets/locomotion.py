@@ -77,30 +77,52 @@ def _buffer(index: int, episode: Episode) -> EpisodeBuffer:
                          infos={})
 
 
+# Episode k of a mixed dataset's part i resets with seed + i * PART_SEED_OFFSET + k.
+PART_SEED_OFFSET = 100_000
+
+
+def _behaviour(env_id: str, level: str, policy: StoredPolicy) -> str:
+    """One phrase naming the policy that acted and how good it is."""
+    spec = policy.spec
+    returns = spec.get("evaluation", {})
+    return (f"{spec['algorithm']} policy {policy_stem(env_id, level).name} "
+            f"({spec['architecture']['hidden']} {spec['architecture']['activation']}, "
+            f"{spec['timesteps']:,} training steps, seed {spec['training']['seed']}, "
+            f"return {returns.get('mean_return', float('nan')):.1f} over "
+            f"{returns.get('episodes', 0)} episodes)")
+
+
 def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int, seed: int,
                             policy_dir: Path | str = POLICY_DIR) -> minari.MinariDataset:
     """Roll out the stored ``level`` policy for ``steps`` transitions into a Minari dataset.
 
     :param dataset_id: the id to write under the current Minari root.
     :param env_id: Gymnasium id of the env (MuJoCo's v5, CartPole-v1).
-    :param level: which stored policy acts (``medium`` or ``expert``).
+    :param level: which stored policy acts (``medium`` or ``expert``), or several joined by
+        ``-`` (``medium-expert``): each gives an equal share of the transitions (the first
+        the remainder), one after another, as D4RL's medium-expert joins its medium and expert
+        sets; part ``i``'s episodes reset from ``seed + i * PART_SEED_OFFSET``.
     :param steps: transitions to collect.
     :param seed: episode ``k`` resets with ``seed + k``; also seeds the action noise.
     :param policy_dir: folder of the stored policies.
     """
-    policy = load_policy(env_id, level, seed=seed, directory=policy_dir)
-    with progress(total=steps, desc=f"{env_id} {level}", unit="step") as bar:
-        episodes = run_episodes(_sampling(policy), env_id, seed, max_steps=steps,
-                                on_step=bar.update)
+    levels = level.split("-")
+    shares = [steps // len(levels)] * len(levels)
+    shares[0] += steps - sum(shares)
+    episodes: list[Episode] = []
+    behaviours, stems, returns = [], [], []
+    for part, (name, share) in enumerate(zip(levels, shares, strict=True)):
+        policy = load_policy(env_id, name, seed=seed + part, directory=policy_dir)
+        with progress(total=share, desc=f"{env_id} {name}", unit="step") as bar:
+            episodes += run_episodes(_sampling(policy), env_id, seed + part * PART_SEED_OFFSET,
+                                     max_steps=share, on_step=bar.update)
+        behaviours.append(f"{share:,} transitions of the behaviour "
+                          f"{_behaviour(env_id, name, policy)}")
+        stems.append(f"zoo/policies/{policy_stem(env_id, name).name}")
+        returns.append(policy.spec.get("evaluation", {}).get("mean_return"))
     ref_min, ref_max, ref_source = reference_scores(env_id, seed, policy_dir)
-    spec = policy.spec
-    returns = spec.get("evaluation", {})
-    behaviour = (f"{spec['algorithm']} policy {policy_stem(env_id, level).name} "
-                 f"({spec['architecture']['hidden']} {spec['architecture']['activation']}, "
-                 f"{spec['timesteps']:,} training steps, seed {spec['training']['seed']}, "
-                 f"return {returns.get('mean_return', float('nan')):.1f} over "
-                 f"{returns.get('episodes', 0)} episodes)")
     command = make_command(dataset_id, steps, seed)
+    spec = policy.spec
     distribution = ("categorical" if spec["architecture"]["kind"] == "categorical"
                     else "Gaussian (as D4RL's SAC policies)")
     dataset = minari.create_dataset_from_buffers(
@@ -110,18 +132,18 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
         author="hdt-agent zoo", author_email="zoo@hdt-agent.invalid",
         code_permalink="zoo/datasets/locomotion.py",
         ref_min_score=ref_min, ref_max_score=ref_max,
-        description=(f"{env_id} {level}: {steps:,} transitions of the behaviour {behaviour}, "
+        description=(f"{env_id} {level}: {', then '.join(behaviours)}, "
                      f"actions sampled from its {distribution}; episodes "
                      "running at the step budget are truncated. ref_min_score: uniform random "
                      f"actions ({REF_EPISODES} episodes); ref_max_score: {ref_source}. "
                      f"Made by: {command} (seed {seed})."),
         data_format="hdf5",
     )
-    # The same keys as the other zoo datasets, plus the policy file that acted.
+    # The same keys as the other zoo datasets, plus the policy files that acted.
     dataset.storage.update_metadata({
         "zoo_command": command, "zoo_seed": seed,
-        "zoo_behaviour_policy": f"zoo/policies/{policy_stem(env_id, level).name}",
-        "zoo_behaviour_return": returns.get("mean_return")})
+        "zoo_behaviour_policy": " + ".join(stems),
+        "zoo_behaviour_return": returns[0] if len(returns) == 1 else returns})
     return dataset
 
 
@@ -129,14 +151,17 @@ def _recipe(name: str, env_id: str, level: str, steps: int) -> DatasetRecipe:
     def make(dataset_id: str, steps: int, seed: int) -> minari.MinariDataset:
         return make_locomotion_dataset(dataset_id, env_id, level, steps, seed)
 
+    policies = " + ".join(f"zoo/policies/{name}-{part}" for part in level.split("-"))
     return DatasetRecipe(
-        description=f"{env_id}, {level} SB3 behaviour policy (zoo/policies/{name}-{level})",
+        description=f"{env_id}, {level} SB3 behaviour policy ({policies})",
         default_steps=steps, make=make)
 
 
 LOCOMOTION_DATASETS: dict[str, DatasetRecipe] = {
-    f"hdt/{name}/{level}-v0": _recipe(name, env_id, level, steps)
-    for name, (env_id, steps) in BEHAVIOUR_ENVS.items() for level in ("medium", "expert")
-    # Only levels whose policy is committed: the others cannot be made.
-    if policy_stem(env_id, level).with_suffix(".json").exists()
+    f"hdt/{name}/{level}-v0": _recipe(name, env_id, level, steps * len(level.split("-")))
+    for name, (env_id, steps) in BEHAVIOUR_ENVS.items()
+    for level in ("medium", "expert", "medium-expert")
+    # Only levels whose policies are committed: the others cannot be made.
+    if all(policy_stem(env_id, part).with_suffix(".json").exists()
+           for part in level.split("-"))
 }
