@@ -84,6 +84,10 @@ class HDTConfig(SequenceConfig):
     snap_to_goal: bool = False
     # "keep" (the paper) or "remove" the high level's own past sub-goals from its context.
     past_subgoals: str = "keep"
+    # The high level also reads returns-to-go (trained on the data's, acting from
+    # target_return down), so that on mixed data its sub-goals can follow the better
+    # demonstrations; the low level stays return-free unless use_returns says otherwise.
+    high_level_returns: bool = False
 
     def __post_init__(self) -> None:
         for name in ("subgoal_dims", "rest_dims", "goal_dims"):
@@ -131,7 +135,7 @@ class HDTConfig(SequenceConfig):
                      target_return="max", rtg_scale=None, subgoal_method="reward_rate",
                      subgoal_options={}, high_level_steps="all", relative_subgoal=False,
                      subgoal_dims=None, rest_dims=None, goal_dims=None, goal=None,
-                     snap_to_goal=False, past_subgoals="keep")
+                     snap_to_goal=False, past_subgoals="keep", high_level_returns=False)
         return cls(**{**paper, **overrides})
 
 
@@ -189,6 +193,12 @@ class HDTAgent(SequenceAgent[HDTConfig]):
     action_networks = ("low_level",)
 
     @property
+    def uses_returns(self) -> bool:
+        """Whether a level reads returns-to-go: the low level (``use_returns``, the paper's HDT
+        with desired returns) or the high level (``high_level_returns``)."""
+        return self.config.use_returns or self.config.high_level_returns
+
+    @property
     def subgoal_dim(self) -> int:
         """Width of a sub-goal: ``len(subgoal_dims)``, or the flat observation's width."""
         dims = self.config.subgoal_dims
@@ -207,9 +217,11 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         trunk = self._trunk_config()
         low_tokens = self._policy_tokens(self._context_widths())
         low_tokens.pop("goal", None)  # the goal is the high level's alone
-        if not self.uses_returns:
+        if not self.config.use_returns:
             del low_tokens["rtg"]
         high_tokens = {"state": obs_dim, "subgoal": goal_dim}
+        if self.config.high_level_returns:
+            high_tokens = {"rtg": 1, **high_tokens}
         if self.config.past_subgoals == "remove":
             del high_tokens["subgoal"]
         if self.config.goal_dims is not None:
@@ -286,7 +298,7 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         if self.subgoal_rule[2] == "rewarded":
             high_mask = batch.mask & (batch.returns_to_go[..., 0] > 0)
         subgoals = self._subgoal_part(batch.subgoals)
-        high_inputs = {"state": batch.states, "subgoal": subgoals}
+        high_inputs = {"rtg": batch.returns_to_go, "state": batch.states, "subgoal": subgoals}
         if self.config.goal_dims is not None:
             high_inputs["goal"] = self._goal_offset(
                 batch.states, batch.goals[..., self.config.goal_dims])
@@ -351,8 +363,10 @@ class HDTAgent(SequenceAgent[HDTConfig]):
 
     def _propose_subgoal(self, context: RolloutContext, states: torch.Tensor,
                          returns_to_go: torch.Tensor | None = None) -> torch.Tensor:
-        """Push the new states (with their returns-to-go when the low level is to read them)
-        and let the high level, which never reads returns, fill in their sub-goals."""
+        """Push the new states (with their returns-to-go when a level reads them) and let the
+        high level fill in their sub-goals."""
+        if returns_to_go is None and self.config.high_level_returns:
+            returns_to_go = self._next_returns_to_go(context)  # predict_subgoal's
         fields = {"state": states}
         if returns_to_go is not None:
             fields["rtg"] = returns_to_go
@@ -386,6 +400,7 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         observation: Any,
         state: RolloutContext | None = None,
         episode_start: np.ndarray | None = None,
+        reward: float | np.ndarray | None = None,
     ) -> tuple[np.ndarray, RolloutContext]:
         """The high level's sub-goal for ``observation``: a flat observation vector, or its
         ``subgoal_dims`` when the config names them.
@@ -397,11 +412,19 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         :param observation: one observation or a batch, as for :meth:`predict`.
         :param state: the context from the previous call (``None``: the agent's own).
         :param episode_start: per env, True where a new episode begins.
+        :param reward: with ``high_level_returns``, what the previous step earned (per env when
+            batched), which counts the returns-to-go down; without it they stay where they
+            are (a warning says so). Unused otherwise.
         :return: ``(subgoals, state)``: in the dataset's units (de-normalised), flattened like
             the observation space; (subgoal_dim,) unbatched, (n, subgoal_dim) batched.
         """
-        subgoal, context, batched = self._advance(observation, state, episode_start,
-                                                  self._propose_subgoal)
+        self._pending_rewards = None if reward is None else np.atleast_1d(
+            np.asarray(reward, dtype=np.float32))
+        try:
+            subgoal, context, batched = self._advance(observation, state, episode_start,
+                                                      self._propose_subgoal)
+        finally:
+            self._pending_rewards = None
         std, mean = self._subgoal_part(self.state_std), self._subgoal_part(self.state_mean)
         subgoals = (subgoal * std + mean).cpu().numpy()
         return (subgoals if batched else subgoals[0]), context

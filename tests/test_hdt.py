@@ -347,6 +347,42 @@ def test_predict_subgoal_with_returns_equals_the_subgoals_predict_follows():
     np.testing.assert_allclose(proposed, followed, atol=1e-6)
 
 
+def mixed_direction_data(n_episodes=40, T=20, seed=0):
+    """Mixed-quality demonstrations on a line: from the same start states, half the episodes
+    move right (reward 1 a step), half left (reward 0); the state alone does not say which."""
+    rng = np.random.default_rng(seed)
+    episodes = []
+    for k in range(n_episodes):
+        good = k % 2 == 0
+        x = rng.uniform(-1, 1) + 0.1 * (1 if good else -1) * np.arange(T + 1)
+        episodes.append({"obs": x[:, None].astype(np.float32),
+                         "acts": np.full((T, 1), 1.0 if good else -1.0, np.float32),
+                         "rews": np.full(T, 1.0 if good else 0.0), "terminal": False})
+    return episodes
+
+
+def test_a_return_conditioned_high_level_follows_the_better_demonstrations():
+    options = dict(seed=0, context_length=4, embed_dim=32, n_layers=1, dropout=0.0,
+                   learning_rate=1e-3, warmup_steps=20, subgoal_method="fixed_horizon",
+                   subgoal_options={"horizon": 5}, high_level_steps="all", ema_decay=0.0)
+    plain = HDTAgent(mixed_direction_data(), **options).learn(400)
+    conditioned = HDTAgent(mixed_direction_data(), high_level_returns=True, **options)
+    assert "rtg" in conditioned.networks["high_level"].token_names
+    assert "rtg" not in conditioned.networks["low_level"].token_names  # the low level: no returns
+    conditioned.learn(400)
+    starts = np.linspace(-0.5, 0.5, 5, dtype=np.float32)[:, None]
+    begin = np.ones(5, bool)
+    # Asked for the best return, the high level proposes the right-moving episodes' states
+    # (0.5 ahead); without returns it averages both directions (where a state lies tells a
+    # little: right-moving episodes reach further right).
+    ahead = conditioned.predict_subgoal(starts, episode_start=begin)[0] - starts
+    averaged = plain.predict_subgoal(starts, episode_start=begin)[0] - starts
+    assert np.all(ahead > 0.3), ahead
+    assert abs(float(averaged.mean())) < 0.15 and np.all(ahead - averaged > 0.15), averaged
+    actions, _ = conditioned.predict(starts, episode_start=begin, reward=np.zeros(5))
+    assert np.all(actions > 0.5), actions
+
+
 def test_trains_from_plain_arrays_without_env():
     rng = np.random.default_rng(0)
     data = TrajectoryDataset.from_arrays(

@@ -202,6 +202,13 @@ hdt-rtg:
   why: "Table 2: HDT with desired returns"
   results: zoo/results/locomotion/hopper
   overrides: {use_returns: true}
+# Mixed-quality data (issue 44): the high level reads returns-to-go, asked for the best, so its
+# sub-goals can follow the better demonstrations; the low level stays return-free. Not yet
+# measured on the zoo's medium-expert data.
+hdt-high-rtg:
+  base: hdt
+  why: "mixed data: sub-goals conditioned on the return to come (issue 44)"
+  overrides: {high_level_returns: true}
 # The Hopper Optuna study's leads (zoo/results/tuning/hopper/): its two best trials label 5
 # steps ahead; trial 3 also has a 1-layer model, a 10-step context and batches of 64.
 hdt-h5:
