@@ -453,3 +453,19 @@ tune("bc", "{DATASET}", 1, budget=2, storage=r"{tmp_path / 'study.db'}",
     assert (tmp_path / "results" / "RESULTS.md").exists()
     # torch's own compile cache (torchinductor_USER) is torch's to keep, as pip's is pip's.
     assert [p.name for p in temp.iterdir() if not p.name.startswith("torchinductor_")] == []
+
+
+def test_a_table_lists_only_the_commands_that_trained_its_runs():
+    from hdt_agent.zoo.records import commands_that_trained
+
+    commands = [
+        "python -m hdt_agent.zoo benchmark --algos hdt dt --datasets pointmaze-umaze --seeds 0",
+        "python -m hdt_agent.zoo benchmark --algos iql cql --datasets pointmaze-umaze --jobs 2",
+        "python -m hdt_agent.zoo benchmark --algos hdt --datasets hopper-medium --seeds 0 1",
+        "python -m hdt_agent.zoo train --algo bc --dataset hdt/pointmaze/umaze-v0",
+    ]
+    results = [{"algo": "hdt", "dataset": "hdt/pointmaze/umaze-v0"},
+               {"algo": "bc", "dataset": "hdt/pointmaze/umaze-v0"}]
+    # The peers' command trained none of these runs; Hopper's trained another dataset's; a
+    # command that names no --algos (train's --algo) is kept, as it cannot be told apart.
+    assert commands_that_trained(commands, results) == [commands[0], commands[3]]

@@ -29,6 +29,7 @@ from hdt_agent.zoo.grid import finished_results, run_timings, train_runs, usable
 from hdt_agent.zoo.identity import RunIdentityError, RunSpec
 from hdt_agent.zoo.records import (
     collect_results,
+    commands_that_trained,
     export_records,
     record_command,
     recorded_commands,
@@ -110,7 +111,8 @@ def _summarize(args: argparse.Namespace) -> None:
     results = collect_results(roots, args.algos, datasets)
     if not results:
         raise SystemExit(f"no finished runs under {', '.join(roots)}")
-    _write_summary(results, args.results, command_line(args), recorded_commands(roots))
+    _write_summary(results, args.results, command_line(args),
+                   commands_that_trained(recorded_commands(roots), results))
 
 
 def _algos(args: argparse.Namespace) -> None:

@@ -11,12 +11,13 @@ made them (``commands.txt``), and :func:`collect_results` reads them back on any
 from __future__ import annotations
 
 import json
+import shlex
 import shutil
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from hdt_agent.zoo.datasets import load_dataset
+from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
 from hdt_agent.zoo.identity import (
     RunIdentityError,
     identity_differences,
@@ -26,7 +27,8 @@ from hdt_agent.zoo.identity import (
 
 from hdt_agent.data import TrajectoryDataset
 
-__all__ = ["RECORD_FILES", "dataset_facts", "record_command", "recorded_commands",
+__all__ = ["RECORD_FILES", "commands_that_trained", "dataset_facts", "record_command",
+           "recorded_commands",
            "collect_results", "export_records", "with_local_facts", "with_train_seconds"]
 
 #: What a run's record keeps (:func:`export_records`): its identity, result, evaluations and
@@ -69,6 +71,40 @@ def recorded_commands(roots: Sequence[str | Path]) -> list[str]:
         lines = path.read_text().splitlines() if path.exists() else []
         commands += [line for line in lines if line.strip() and line not in commands]
     return commands
+
+
+def _option_values(words: list[str], option: str) -> list[str]:
+    """The values after ``option`` in a command's words, up to the next option."""
+    if option not in words:
+        return []
+    values = []
+    for word in words[words.index(option) + 1:]:
+        if word.startswith("--"):
+            break
+        values.append(word)
+    return values
+
+
+def commands_that_trained(commands: Sequence[str],
+                          results: Sequence[dict[str, Any]]) -> list[str]:
+    """The ``commands`` that trained some of ``results``: a benchmark command that names
+    algorithms (``--algos``) or datasets (``--datasets``, aliases too) none of the results has
+    trained none of them (a records folder shared by several tables lists every command).
+
+    :param commands: e.g. :func:`recorded_commands`'s.
+    :param results: the runs a table shows.
+    """
+    algos = {r["algo"] for r in results}
+    datasets = {r["dataset"] for r in results}
+    kept = []
+    for command in commands:
+        words = shlex.split(command)
+        named_algos = set(_option_values(words, "--algos"))
+        named_datasets = {resolve_dataset_id(d) for d in _option_values(words, "--datasets")}
+        if (not named_algos or named_algos & algos) and (
+                not named_datasets or named_datasets & datasets):
+            kept.append(command)
+    return kept
 
 
 def with_train_seconds(result: dict[str, Any], folder: Path) -> dict[str, Any]:
