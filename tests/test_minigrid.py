@@ -66,6 +66,25 @@ def test_the_state_vector_follows_the_key_and_the_door_through_an_episode():
     assert opened["door0_open"] == 1 and opened["door0_locked"] == 0
 
 
+def test_fourrooms_state_holds_its_four_doorways_which_move_every_episode():
+    env = gym.make(flat_minigrid_id("FourRooms"))
+    columns = state_columns(0, 0, 4)
+    layouts = set()
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        state = dict(zip(columns, obs, strict=True))
+        grid = env.unwrapped.grid
+        doorways = [(int(state[f"opening{k}_x"]), int(state[f"opening{k}_y"])) for k in range(4)]
+        for x, y in doorways:  # an empty cell in a wall: walls on two opposite sides
+            assert grid.get(x, y) is None
+            sides = [grid.get(x - 1, y), grid.get(x + 1, y), grid.get(x, y - 1),
+                     grid.get(x, y + 1)]
+            walls = [c is not None and c.type == "wall" for c in sides]
+            assert (walls[0] and walls[1]) or (walls[2] and walls[3])
+        layouts.add(tuple(doorways))
+    assert len(layouts) > 1  # the doorways are drawn anew: the state must say where
+
+
 def test_the_planner_takes_the_shortest_path_on_an_empty_room():
     # Empty-5x5: the agent starts at (1, 1) facing east, the goal is at (3, 3): two steps
     # east, a right turn, two steps south.

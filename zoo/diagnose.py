@@ -187,7 +187,10 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     dataset = load_dataset(spec["dataset"])
     agent = ALGOS[spec["algo"]].agent_class.load(folder / "final_model.zip", dataset=dataset)
     env = evaluation_env(dataset, n_envs, agent)
-    episode_length = env.get_attr("spec")[0].max_episode_steps
+    # The registered time limit, else an env's own (MiniGrid counts its max_steps itself).
+    episode_length = (env.get_attr("spec")[0].max_episode_steps
+                      or getattr(env.envs[0].unwrapped, "max_steps", None)
+                      or int(agent.data_stats.max_episode_length))
     report: dict[str, Any] = {"run": str(folder), "algo": spec["algo"],
                               "dataset": spec["dataset"], "steps": agent.num_timesteps}
     if hasattr(agent, "_level_batches"):

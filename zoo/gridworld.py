@@ -9,7 +9,13 @@ float32 vector::
     [x, y, facing east, south, west, north, carrying a key,
      goal x, goal y,
      per key:  x, y, on the floor   (a carried key is where the agent is, not on the floor)
-     per door: x, y, open, locked]
+     per door: x, y, open, locked
+     per opening: x, y]             (a gap in a wall, walls on either side: FourRooms' doorways)
+
+The openings matter: FourRooms draws its doorways anew every episode, so without them the
+state would not say where the way through lies (measured: every learner stopped near 0.28
+of the planner's 0.85 without them, `zoo diagnose` showing the low level's loss at half its
+uniform value).
 
 Keys and doors are listed in the grid's order at reset (row by row, as MiniGrid stores it), and
 their number is fixed per env id, so every episode's vector has the same
@@ -32,11 +38,11 @@ from gymnasium import spaces
 
 __all__ = ["FLAT_MINIGRID", "FlatStateMiniGrid", "flat_minigrid_id", "state_columns"]
 
-# flat id stem -> (MiniGrid id, keys, doors)
-FLAT_MINIGRID: dict[str, tuple[str, int, int]] = {
-    "FourRooms": ("MiniGrid-FourRooms-v0", 0, 0),
-    "DoorKey-8x8": ("MiniGrid-DoorKey-8x8-v0", 1, 1),
-    "MultiRoom-N4-S5": ("MiniGrid-MultiRoom-N4-S5-v1", 0, 3),
+# flat id stem -> (MiniGrid id, keys, doors, openings)
+FLAT_MINIGRID: dict[str, tuple[str, int, int, int]] = {
+    "FourRooms": ("MiniGrid-FourRooms-v0", 0, 0, 4),
+    "DoorKey-8x8": ("MiniGrid-DoorKey-8x8-v0", 1, 1, 0),
+    "MultiRoom-N4-S5": ("MiniGrid-MultiRoom-N4-S5-v1", 0, 3, 0),
 }
 
 
@@ -50,12 +56,13 @@ def flat_minigrid_id(stem: str) -> str:
     return f"hdt/MiniGridState-{stem}-v0"
 
 
-def state_columns(n_keys: int, n_doors: int) -> list[str]:
+def state_columns(n_keys: int, n_doors: int, n_openings: int = 0) -> list[str]:
     """The name of each slot of the state vector (see the module's docstring)."""
     columns = ["x", "y", "east", "south", "west", "north", "carrying", "goal_x", "goal_y"]
     columns += [f"key{k}_{part}" for k in range(n_keys) for part in ("x", "y", "on_floor")]
     columns += [f"door{k}_{part}" for k in range(n_doors)
                 for part in ("x", "y", "open", "locked")]
+    columns += [f"opening{k}_{part}" for k in range(n_openings) for part in ("x", "y")]
     return columns
 
 
@@ -65,10 +72,13 @@ class FlatStateMiniGrid(gym.ObservationWrapper):
     :param minigrid_id: the MiniGrid env, e.g. ``"MiniGrid-DoorKey-8x8-v0"``.
     :param n_keys: the keys every layout of the env holds.
     :param n_doors: the doors every layout of the env holds.
+    :param n_openings: the wall gaps every layout holds (empty cells with a wall on both
+        sides, left and right or above and below).
     :param kwargs: passed to ``gym.make(minigrid_id)``.
     """
 
-    def __init__(self, minigrid_id: str, n_keys: int, n_doors: int, **kwargs: Any) -> None:
+    def __init__(self, minigrid_id: str, n_keys: int, n_doors: int, n_openings: int = 0,
+                 **kwargs: Any) -> None:
         try:
             import minigrid  # noqa: F401  (registers the MiniGrid ids)
         except ModuleNotFoundError:
@@ -77,14 +87,15 @@ class FlatStateMiniGrid(gym.ObservationWrapper):
                 "`EXTRAS=minigrid bash scripts/install.sh` (or pip install minigrid)") from None
 
         super().__init__(gym.make(minigrid_id, **kwargs))
-        self.n_keys, self.n_doors = n_keys, n_doors
+        self.n_keys, self.n_doors, self.n_openings = n_keys, n_doors, n_openings
         size = float(max(self.unwrapped.width, self.unwrapped.height))
-        self.observation_space = spaces.Box(0.0, size, (len(state_columns(n_keys, n_doors)),),
-                                            np.float32)
+        width = len(state_columns(n_keys, n_doors, n_openings))
+        self.observation_space = spaces.Box(0.0, size, (width,), np.float32)
         # Per object found at reset, where it lies (layouts do not always set cur_pos).
         self.keys: list[tuple[Any, tuple[int, int]]] = []
         self.doors: list[tuple[Any, tuple[int, int]]] = []
         self.goal = (0, 0)
+        self.openings: list[tuple[int, int]] = []
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         _, info = self.env.reset(**kwargs)
@@ -101,7 +112,25 @@ class FlatStateMiniGrid(gym.ObservationWrapper):
                 f"{len(found['goal'])} goals; this wrapper has slots for {self.n_keys}, "
                 f"{self.n_doors} and 1")
         self.goal = found["goal"][0][1]
+        if self.n_openings:
+            self.openings = self._openings()
+            if len(self.openings) != self.n_openings:
+                raise RuntimeError(f"the layout holds {len(self.openings)} openings; this "
+                                   f"wrapper has slots for {self.n_openings}")
         return self.observation(None), info
+
+    def _openings(self) -> list[tuple[int, int]]:
+        """Empty cells with a wall on both sides (left and right, or above and below), in the
+        grid's order."""
+        grid = self.unwrapped.grid
+
+        def wall(x: int, y: int) -> bool:
+            cell = grid.get(x, y)
+            return cell is not None and cell.type == "wall"
+
+        return [(x, y) for y in range(1, grid.height - 1) for x in range(1, grid.width - 1)
+                if grid.get(x, y) is None and ((wall(x - 1, y) and wall(x + 1, y))
+                                               or (wall(x, y - 1) and wall(x, y + 1)))]
 
     def observation(self, observation: Any) -> np.ndarray:
         env = self.unwrapped
@@ -119,16 +148,19 @@ class FlatStateMiniGrid(gym.ObservationWrapper):
             state += [*placed, True]
         for door, where in self.doors:
             state += [*where, door.is_open, door.is_locked]
+        for where in self.openings:
+            state += [*where]
         return np.asarray(state, dtype=np.float32)
 
 
 def _register() -> None:
-    for stem, (minigrid_id, n_keys, n_doors) in FLAT_MINIGRID.items():
+    for stem, (minigrid_id, n_keys, n_doors, n_openings) in FLAT_MINIGRID.items():
         env_id = flat_minigrid_id(stem)
         if env_id not in gym.registry:
             gym.register(env_id, entry_point="hdt_agent.zoo.gridworld:FlatStateMiniGrid",
                          kwargs={"minigrid_id": minigrid_id, "n_keys": n_keys,
-                                 "n_doors": n_doors}, disable_env_checker=True)
+                                 "n_doors": n_doors, "n_openings": n_openings},
+                         disable_env_checker=True)
 
 
 _register()
