@@ -75,8 +75,8 @@ def test_fourrooms_state_holds_its_four_doorways_which_move_every_episode():
         state = dict(zip(columns, obs, strict=True))
         grid = env.unwrapped.grid
         doorways = [(int(state[f"opening{k}_x"]), int(state[f"opening{k}_y"])) for k in range(4)]
-        for x, y in doorways:  # an empty cell in a wall: walls on two opposite sides
-            assert grid.get(x, y) is None
+        for x, y in doorways:  # a gap in a wall: no wall there, walls on two opposite sides
+            assert grid.get(x, y) is None or grid.get(x, y).type == "goal"
             sides = [grid.get(x - 1, y), grid.get(x + 1, y), grid.get(x, y - 1),
                      grid.get(x, y + 1)]
             walls = [c is not None and c.type == "wall" for c in sides]

@@ -10,7 +10,8 @@ float32 vector::
      goal x, goal y,
      per key:  x, y, on the floor   (a carried key is where the agent is, not on the floor)
      per door: x, y, open, locked
-     per opening: x, y]             (a gap in a wall, walls on either side: FourRooms' doorways)
+     per opening: x, y]             (a gap in a wall, walls on either side: FourRooms' doorways,
+                                    the goal's cell too when it lies in one)
 
 The openings matter: FourRooms draws its doorways anew every episode, so without them the
 state would not say where the way through lies (measured: every learner stopped near 0.28
@@ -120,8 +121,8 @@ class FlatStateMiniGrid(gym.ObservationWrapper):
         return self.observation(None), info
 
     def _openings(self) -> list[tuple[int, int]]:
-        """Empty cells with a wall on both sides (left and right, or above and below), in the
-        grid's order."""
+        """Cells that are no wall (empty, or holding the goal) with a wall on both sides (left
+        and right, or above and below), in the grid's order."""
         grid = self.unwrapped.grid
 
         def wall(x: int, y: int) -> bool:
@@ -129,8 +130,8 @@ class FlatStateMiniGrid(gym.ObservationWrapper):
             return cell is not None and cell.type == "wall"
 
         return [(x, y) for y in range(1, grid.height - 1) for x in range(1, grid.width - 1)
-                if grid.get(x, y) is None and ((wall(x - 1, y) and wall(x + 1, y))
-                                               or (wall(x, y - 1) and wall(x, y + 1)))]
+                if not wall(x, y) and ((wall(x - 1, y) and wall(x + 1, y))
+                                       or (wall(x, y - 1) and wall(x, y + 1)))]
 
     def observation(self, observation: Any) -> np.ndarray:
         env = self.unwrapped
