@@ -46,5 +46,9 @@ def test_a_file_of_the_papers_defaults_loads_as_it_was_trained(umaze_dataset):
     expected = json.loads(EXPECTED.read_text())
     loaded = HDTAgent.load(FILE, device="cpu")
     assert loaded.config == HDTConfig.paper(**OWN)
-    assert dataclasses.asdict(loaded.config) == expected["config"]
+    # Fields added after the file was written take the values that do what the code did then.
+    fields = dataclasses.asdict(loaded.config)
+    assert {k: fields[k] for k in expected["config"]} == expected["config"]
+    assert {k: v for k, v in fields.items() if k not in expected["config"]} == {
+        "high_level_returns": False}
     np.testing.assert_allclose(_actions(loaded), expected["actions"], atol=1e-4)

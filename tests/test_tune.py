@@ -156,7 +156,8 @@ def test_clear_errors_for_a_changed_study_and_a_storage_that_cannot_open(umaze_d
                                                                         tmp_path):
     kwargs = dict(storage=str(tmp_path / "s.db"), root=tmp_path, eval_freq=2, eval_episodes=1)
     tune("hdt", DATASET, 1, budget=2, **kwargs)
-    with pytest.raises(ValueError, match="another algorithm, dataset, budget or search space"):
+    with pytest.raises(ValueError, match="another algorithm, dataset, budget, search space or "
+                                         "held-out options"):
         tune("hdt", DATASET, 1, budget=4, **kwargs)
     with pytest.raises(ValueError, match="cannot open the Optuna storage"):
         open_storage("postgresql://nobody@127.0.0.1:1/none")

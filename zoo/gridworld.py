@@ -13,10 +13,10 @@ float32 vector::
      per opening: x, y]             (a gap in a wall, walls on either side: FourRooms' doorways,
                                     the goal's cell too when it lies in one)
 
-The openings matter: FourRooms draws its doorways anew every episode, so without them the
-state would not say where the way through lies (measured: every learner stopped near 0.28
-of the planner's 0.85 without them, `zoo diagnose` showing the low level's loss at half its
-uniform value).
+FourRooms draws its doorways anew every episode, so without the openings the state would not
+say where the way through lies. (Measured at the zoo's 3k steps: HDT, DT and BC reached about
+0.28 of the planner's 0.85 without them, and HDT reached the same with them, so the doorways
+are not what limits a short run: zoo/results/discrete/README.md.)
 
 Keys and doors are listed in the grid's order at reset (row by row, as MiniGrid stores it), and
 their number is fixed per env id, so every episode's vector has the same
