@@ -418,13 +418,9 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         :return: ``(subgoals, state)``: in the dataset's units (de-normalised), flattened like
             the observation space; (subgoal_dim,) unbatched, (n, subgoal_dim) batched.
         """
-        self._pending_rewards = None if reward is None else np.atleast_1d(
-            np.asarray(reward, dtype=np.float32))
-        try:
+        with self._given_rewards(reward):
             subgoal, context, batched = self._advance(observation, state, episode_start,
                                                       self._propose_subgoal)
-        finally:
-            self._pending_rewards = None
         std, mean = self._subgoal_part(self.state_std), self._subgoal_part(self.state_mean)
         subgoals = (subgoal * std + mean).cpu().numpy()
         return (subgoals if batched else subgoals[0]), context

@@ -23,10 +23,11 @@ maze2d), where the step index within an "episode" means nothing.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import warnings
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, NamedTuple, TypeVar
 
 import gymnasium as gym
@@ -156,10 +157,16 @@ class SequenceAgent(OfflineAgent[SequenceConfigT]):
                 if memory.last_observation is observation:
                     reward = memory.last_rewards
                     break
+        with self._given_rewards(reward):
+            return super().predict(observation, state, episode_start, deterministic)
+
+    @contextlib.contextmanager
+    def _given_rewards(self, reward: float | np.ndarray | None) -> Iterator[None]:
+        """What the previous step earned (per env), for the returns-to-go of this call only."""
         self._pending_rewards = None if reward is None else np.atleast_1d(
             np.asarray(reward, dtype=np.float32))
         try:
-            return super().predict(observation, state, episode_start, deterministic)
+            yield
         finally:
             self._pending_rewards = None
 
