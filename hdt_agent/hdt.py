@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from hdt_agent.config import DataStats
-from hdt_agent.data import Batch, TrajectoryDataset
+from hdt_agent.data import Batch, TrajectoryDataset, WindowSampler
 from hdt_agent.models import TokenSequenceModel
 from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import PAST_ACTIONS, LevelBatch, SequenceAgent, SequenceConfig
@@ -88,6 +88,10 @@ class HDTConfig(SequenceConfig):
     # target_return down), so that on mixed data its sub-goals can follow the better
     # demonstrations; the low level stays return-free unless use_returns says otherwise.
     high_level_returns: bool = False
+    # The share of the training episodes, best by return, that the high level learns from
+    # (1.0: all); the low level learns from every episode. On mixed data the sub-goals then
+    # come from the better demonstrations alone, while reaching a sub-goal is learnt from all.
+    high_level_top_share: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("subgoal_dims", "rest_dims", "goal_dims"):
@@ -112,6 +116,9 @@ class HDTConfig(SequenceConfig):
         if self.past_subgoals not in PAST_ACTIONS:
             raise ValueError(f"bad hyper-parameters for HDTConfig: past_subgoals must be one "
                              f"of {PAST_ACTIONS}, got {self.past_subgoals!r}")
+        if not 0.0 < self.high_level_top_share <= 1.0:
+            raise ValueError(f"bad hyper-parameters for HDTConfig: high_level_top_share must "
+                             f"be in (0, 1], got {self.high_level_top_share!r}")
         if self.high_level_steps not in HIGH_LEVEL_STEPS:
             raise ValueError(f"bad hyper-parameters for HDTConfig: high_level_steps must be one "
                              f"of {HIGH_LEVEL_STEPS}, got {self.high_level_steps!r}")
@@ -135,7 +142,8 @@ class HDTConfig(SequenceConfig):
                      target_return="max", rtg_scale=None, subgoal_method="reward_rate",
                      subgoal_options={}, high_level_steps="all", relative_subgoal=False,
                      subgoal_dims=None, rest_dims=None, goal_dims=None, goal=None,
-                     snap_to_goal=False, past_subgoals="keep", high_level_returns=False)
+                     snap_to_goal=False, past_subgoals="keep", high_level_returns=False,
+                     high_level_top_share=1.0)
         return cls(**{**paper, **overrides})
 
 
@@ -276,6 +284,14 @@ class HDTAgent(SequenceAgent[HDTConfig]):
     def _goal_labels(self, data: TrajectoryDataset) -> np.ndarray | None:
         return None if self.config.goal_dims is None else data.subgoal_indices("final")
 
+    def _make_sampler(self, data: TrajectoryDataset, **labels: Any) -> WindowSampler:
+        # The least episode return the high level learns from (high_level_top_share of data).
+        returns = data.episode_returns()
+        self._high_level_min_return = float(np.quantile(
+            returns, 1.0 - self.config.high_level_top_share, method="higher")
+            if len(returns) else -np.inf)
+        return super()._make_sampler(data, **labels)
+
     def _data_stats(self, data: TrajectoryDataset, config: HDTConfig, env: Any) -> DataStats:
         stats = dataclasses.replace(
             super()._data_stats(data, config, env),
@@ -297,6 +313,8 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         high_mask = batch.mask
         if self.subgoal_rule[2] == "rewarded":
             high_mask = batch.mask & (batch.returns_to_go[..., 0] > 0)
+        if self.config.high_level_top_share < 1.0:
+            high_mask = high_mask & (batch.episode_returns >= self._high_level_min_return)[:, None]
         subgoals = self._subgoal_part(batch.subgoals)
         high_inputs = {"rtg": batch.returns_to_go, "state": batch.states, "subgoal": subgoals}
         if self.config.goal_dims is not None:

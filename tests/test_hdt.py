@@ -383,6 +383,30 @@ def test_a_return_conditioned_high_level_follows_the_better_demonstrations():
     assert np.all(actions > 0.5), actions
 
 
+def test_a_high_level_trained_on_the_best_episodes_follows_them_while_the_low_level_learns_all():
+    options = dict(seed=0, context_length=4, embed_dim=32, n_layers=1, dropout=0.0,
+                   learning_rate=1e-3, warmup_steps=20, subgoal_method="fixed_horizon",
+                   subgoal_options={"horizon": 5}, high_level_steps="all", ema_decay=0.0)
+    agent = HDTAgent(mixed_direction_data(), high_level_top_share=0.5, **options)
+    batch = agent._make_sampler(agent.dataset).sample(256)
+    assert agent._high_level_min_return == 20.0  # the right-moving half: 20 steps of reward 1
+    levels = agent._level_batches(batch)
+    # Windows of the right-moving episodes alone teach the high level; the low level, all.
+    right = batch.episode_returns == 20.0
+    assert 0 < int(right.sum()) < 256
+    assert torch.equal(levels["high_level"].mask, batch.mask & right[:, None])
+    assert torch.equal(levels["low_level"].mask, batch.mask)
+    agent.learn(400)
+    starts = np.linspace(-0.5, 0.5, 5, dtype=np.float32)[:, None]
+    begin = np.ones(5, bool)
+    ahead = agent.predict_subgoal(starts, episode_start=begin)[0] - starts
+    assert np.all(ahead > 0.3), ahead  # the right-moving episodes' states, 0.5 ahead
+    actions, _ = agent.predict(starts, episode_start=begin)
+    assert np.all(actions > 0.5), actions  # and the low level reaches them
+    with pytest.raises(ValueError, match="high_level_top_share must be in"):
+        HDTAgent(mixed_direction_data(), high_level_top_share=0.0, **options)
+
+
 def test_trains_from_plain_arrays_without_env():
     rng = np.random.default_rng(0)
     data = TrajectoryDataset.from_arrays(

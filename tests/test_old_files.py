@@ -50,5 +50,5 @@ def test_a_file_of_the_papers_defaults_loads_as_it_was_trained(umaze_dataset):
     fields = dataclasses.asdict(loaded.config)
     assert {k: fields[k] for k in expected["config"]} == expected["config"]
     assert {k: v for k, v in fields.items() if k not in expected["config"]} == {
-        "high_level_returns": False}
+        "high_level_returns": False, "high_level_top_share": 1.0}
     np.testing.assert_allclose(_actions(loaded), expected["actions"], atol=1e-4)

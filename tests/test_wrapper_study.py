@@ -120,3 +120,19 @@ def test_the_real_goal_of_a_box_maze_is_its_target_in_the_dims_given():
         assert [i["env_reward"] for i in infos] == np.where(reached, 1.0, 0.0).tolist()
     with pytest.raises(ValueError, match="give --distance-dims"):
         _target(venv, None)
+
+
+def test_the_conditions_a_study_runs():
+    from hdt_agent.zoo.wrapper_study import build_parser, conditions
+
+    def names(*argv):
+        return conditions(build_parser().parse_args(list(argv)))
+
+    assert names() == ["raw", "hdt", "hdt + bonus", "untrained + bonus"]
+    # Issue 45's five: both raw learners, the sub-goal in PPO's observation, as SAC's goal,
+    # and an untrained high level's as SAC's goal.
+    assert names("--goal-conditions", "--no-bonus") == [
+        "raw", "hdt", "SAC + HER: real goal", "SAC + HER: hdt", "SAC + HER: untrained"]
+    assert names("--goal-conditions", "--no-untrained", "--high-levels", "a", "b") == [
+        "raw", "a", "a + bonus", "b", "b + bonus", "SAC + HER: real goal", "SAC + HER: a",
+        "SAC + HER: b"]

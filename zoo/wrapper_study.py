@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--agent-seed", type=int, default=0, help="seed of the HDT runs")
     parser.add_argument("--no-untrained", action="store_true",
                         help="skip the untrained high level's conditions")
+    parser.add_argument("--no-bonus", action="store_true",
+                        help="skip the reaching bonus's PPO conditions (ALGO + bonus, "
+                             "untrained + bonus)")
     parser.add_argument("--goal-conditions", action="store_true",
                         help="add SAC + HER on the real goal and on the sub-goals as goals")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="PPO seeds")
@@ -117,8 +120,8 @@ def conditions(args: argparse.Namespace) -> list[str]:
     """The study's condition names, in the order they run and plot."""
     names = ["raw"]
     for algo in args.high_levels:
-        names += [algo, f"{algo} + bonus"]
-    if not args.no_untrained:
+        names += [algo] if args.no_bonus else [algo, f"{algo} + bonus"]
+    if not (args.no_untrained or args.no_bonus):
         names.append(UNTRAINED)
     if args.goal_conditions:
         names += [REAL_GOAL, *(f"{GOAL}{algo}" for algo in args.high_levels)]

@@ -29,6 +29,7 @@ class Batch(NamedTuple):
     timesteps: torch.Tensor  # (B, K) int64, step index within the episode
     mask: torch.Tensor  # (B, K) bool, True on real steps
     goals: torch.Tensor  # (B, K, obs_dim) float32, normalised like states (zeros if unlabelled)
+    episode_returns: torch.Tensor  # (B,) float32, the undiscounted return of each window's episode
 
 
 class WindowSampler:
@@ -74,6 +75,7 @@ class WindowSampler:
         self._subgoal_rows = subgoal_indices
         self._goal_rows = goal_indices
         self._rtg = dataset.returns_to_go() / rtg_scale
+        self._episode_returns = dataset.episode_returns()
         self._offsets = np.arange(-context_length + 1, 1)
 
     def _last_steps(self, n: int) -> np.ndarray:
@@ -115,6 +117,8 @@ class WindowSampler:
             timesteps=tensor(timesteps, torch.int64),
             mask=tensor(mask, torch.bool),
             goals=tensor(goals, torch.float32),
+            episode_returns=tensor(self._episode_returns[self._episode_of_step[last_steps]],
+                                   torch.float32),
         )
 
     def sample(self, batch_size: int = 64) -> Batch:

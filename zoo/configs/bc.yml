@@ -42,13 +42,15 @@ hdt/halfcheetah/medium-v0: &bc_locomotion
   eval_episodes: 20
 # Hopper: the best trial of an Optuna study there.
 # why: zoo/results/tuning/hopper/README.md#why-the-entries-are-set-as-they-are
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &bc_hopper
   <<: *bc_locomotion
   learning_rate: 1.505145935574016e-3
   hidden_size: 128
   dropout: 0.03802514656971636
   batch_size: 256
   ema_decay: 0.99
+# Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
+hdt/hopper/medium-expert-v0: *bc_hopper
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *bc_locomotion

@@ -69,7 +69,7 @@ hdt/halfcheetah/medium-v0: &dt_locomotion
 # zoo's `dt` asks for the data's best (Table 1's first column), Table 1's variants for their own.
 # Hopper's alone: HDT's study values fell behind their entry on the other tasks.
 # why: zoo/results/tuning/hopper/README.md#why-the-entries-are-set-as-they-are
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &dt_hopper
   <<: *dt_locomotion
   learning_rate: 1.1108403632850382e-3
   warmup_steps: 500
@@ -80,6 +80,8 @@ hdt/hopper/medium-v0:
   batch_size: 128
   ema_decay: 0.99
   target_return: 3500
+# Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
+hdt/hopper/medium-expert-v0: *dt_hopper
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *dt_locomotion

@@ -120,7 +120,7 @@ hdt/halfcheetah/medium-v0: &hdt_locomotion
 # Hopper: the best trial of an Optuna study there; both its changes, the smaller model and
 # labels 5 steps ahead, are needed.
 # why: zoo/results/tuning/hopper/README.md#why-the-entries-are-set-as-they-are
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &hdt_hopper
   <<: *hdt_locomotion
   n_layers: 1
   context_length: 10
@@ -128,6 +128,8 @@ hdt/hopper/medium-v0:
   learning_rate: 2.5418685022113297e-4
   dropout: 0.14464640302317863
   subgoal_options: {horizon: 5}
+# Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
+hdt/hopper/medium-expert-v0: *hdt_hopper
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0:
   <<: *hdt_locomotion

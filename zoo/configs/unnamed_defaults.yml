@@ -12,7 +12,8 @@ hdt: {batch_size: 64, context_length: 20, learning_rate: 0.0001, weight_decay: 0
   action_dropout: 0.0, timestep_mode: episode, use_returns: false, target_return: max,
   rtg_scale: null, subgoal_method: reward_rate, subgoal_options: {}, high_level_steps: all,
   relative_subgoal: false, subgoal_dims: null, rest_dims: null, goal_dims: null, goal: null,
-  snap_to_goal: false, past_subgoals: keep, high_level_returns: false}
+  snap_to_goal: false, past_subgoals: keep, high_level_returns: false,
+  high_level_top_share: 1.0}
 dt: {batch_size: 64, context_length: 20, learning_rate: 0.0001, weight_decay: 0.0001,
   warmup_steps: 10000, decay_steps: null, grad_clip: 0.25, sampling: length, max_timestep: null,
   ema_decay: 0.0, embed_dim: 128, n_layers: 3, n_heads: 1, dropout: 0.1, past_actions: keep,

@@ -202,13 +202,17 @@ hdt-rtg:
   why: "Table 2: HDT with desired returns"
   results: zoo/results/locomotion/hopper
   overrides: {use_returns: true}
-# Mixed-quality data (issue 44): the high level reads returns-to-go, asked for the best, so its
-# sub-goals can follow the better demonstrations; the low level stays return-free. Not yet
-# measured on the zoo's medium-expert data.
+# Mixed-quality data (issue 44), two ways for the sub-goals to follow the better
+# demonstrations while the low level stays return-free: the high level reads returns-to-go,
+# asked for the best; or it learns from the best episodes only.
 hdt-high-rtg:
   base: hdt
   why: "mixed data: sub-goals conditioned on the return to come (issue 44)"
   overrides: {high_level_returns: true}
+hdt-top25:
+  base: hdt
+  why: "mixed data: the high level learns from the best quarter of the episodes (issue 44)"
+  overrides: {high_level_top_share: 0.25}
 # The Hopper Optuna study's leads (zoo/results/tuning/hopper/): its two best trials label 5
 # steps ahead; trial 3 also has a 1-layer model, a 10-step context and batches of 64.
 hdt-h5:
