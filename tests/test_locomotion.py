@@ -99,7 +99,8 @@ def test_run_episodes_exact_budget_and_seeds():
     assert [e.index for e in whole] == [0, 1, 2]
 
 
-def test_train_stores_snapshot_policies(tmp_path):
+@pytest.mark.parametrize("suffix, seed", [(None, None), ("b", 3)])
+def test_train_stores_snapshot_policies(tmp_path, suffix, seed):
     config = yaml.safe_load(open("zoo/configs/behaviour.yml"))
     config["default"].update(timesteps=1024, n_envs=2, eval_freq=512, eval_episodes=2,
                              final_eval_episodes=2, hyperparams={"n_steps": 256,
@@ -107,13 +108,17 @@ def test_train_stores_snapshot_policies(tmp_path):
     path = tmp_path / "behaviour.yml"
     path.write_text(yaml.safe_dump(config))
     published = train("Hopper-v5", "expert", path, tmp_path / "policies", tmp_path / "run",
-                      command="pytest")
+                      command="pytest", seed=seed, suffix=suffix)
     assert set(published) == {"expert"}  # an untrained Hopper is nowhere near medium
+    level = "expert" if suffix is None else "expert-b"  # a second policy beside the first
+    assert published["expert"] == policy_stem("Hopper-v5", level, tmp_path / "policies"
+                                              ).with_suffix(".json")
     spec = json.loads(published["expert"].read_text())
     assert spec["env_id"] == "Hopper-v5" and spec["algorithm"] == "PPO"
     assert spec["training"]["command"] == "pytest" and spec["evaluation"]["episodes"] == 2
+    assert spec["training"]["seed"] == (0 if seed is None else seed) and spec["level"] == level
     assert len(json.loads((tmp_path / "run" / "snapshots.json").read_text())) == 2
-    policy = StoredPolicy.load(policy_stem("Hopper-v5", "expert", tmp_path / "policies"))
+    policy = StoredPolicy.load(policy_stem("Hopper-v5", level, tmp_path / "policies"))
     assert policy(np.zeros(11)).shape == (3,)
 
 
@@ -200,3 +205,39 @@ def test_the_lookahead_oracle_plays_the_stored_policy_from_the_observed_state():
         obs, *_ = env.step(policy(obs))
     np.testing.assert_allclose(oracles["medium-lookahead-3"](start), obs, atol=1e-6)
     assert not np.allclose(oracles["expert-lookahead-3"](start), obs, atol=1e-3)
+
+
+def test_medium_replay_holds_every_transition_the_behaviour_run_stepped(tmp_path):
+    from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS, make_replay_dataset
+
+    assert "hdt/hopper/medium-replay-v0" in LOCOMOTION_DATASETS
+    config = yaml.safe_load(open("zoo/configs/behaviour.yml"))
+    config["default"].update(n_envs=2, eval_freq=512, eval_episodes=2, final_eval_episodes=2,
+                             hyperparams={"n_steps": 256, "batch_size": 64})
+    path = tmp_path / "behaviour.yml"
+    path.write_text(yaml.safe_dump(config))
+    dataset = make_replay_dataset("test/hopper/medium-replay-v0", "Hopper-v5", 1024, seed=7,
+                                  config_path=path)
+    # An untrained Hopper never reaches the medium return: the whole budget, 2 envs x 512.
+    assert dataset.total_steps == 1024
+    episodes = list(dataset.iterate_episodes())
+    assert all(e.terminations[-1] or e.truncations[-1] for e in episodes)
+    assert not any(e.terminations[:-1].any() or e.truncations[:-1].any() for e in episodes)
+    # Each env's first episode reset from PPO's seed (7, 8): its recorded actions, played
+    # again from that reset, give back its recorded observations and rewards.
+    metadata = dataset.storage.get_episode_metadata(range(len(episodes)))
+    firsts = {int(m["seed"]): e for m, e in zip(metadata, episodes, strict=True) if "seed" in m}
+    assert set(firsts) == {7, 8}
+    env = gym.make("Hopper-v5")
+    for seed, episode in firsts.items():
+        obs, _ = env.reset(seed=seed)
+        np.testing.assert_allclose(episode.observations[0], obs)
+        for t, action in enumerate(episode.actions):
+            assert np.all(np.abs(action) <= 1.0)  # PPO's clipped action, what the env ran
+            obs, reward, *_ = env.step(action)
+            np.testing.assert_allclose(episode.observations[t + 1], obs, atol=1e-6)
+            assert reward == pytest.approx(episode.rewards[t])
+    meta = dataset.storage.metadata
+    assert meta["zoo_command"] == ("python -m hdt_agent.zoo datasets make "
+                                   "test/hopper/medium-replay-v0 --steps 1024 --seed 7")
+    assert "medium-replay" in meta["description"] and "seed 7" in meta["description"]

@@ -25,9 +25,11 @@ import shlex
 import shutil
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import stable_baselines3
 import torch
 import yaml
@@ -74,18 +76,23 @@ def _schedule(value: Any) -> Any:
     return value
 
 
-def make_model(env_id: str, config: dict[str, Any]) -> tuple[BaseAlgorithm, VecNormalize | None]:
+def make_model(env_id: str, config: dict[str, Any],
+               env_wrapper: Callable[[gym.Env], gym.Env] | None = None,
+               ) -> tuple[BaseAlgorithm, VecNormalize | None]:
     """Build the SB3 model and its (normalised) training VecEnv from a config.
 
     :param env_id: Gymnasium id.
     :param config: as returned by :func:`load_config`.
+    :param env_wrapper: wraps each training env (inside the normaliser), e.g. a recorder of
+        the roll-outs.
     """
     hyperparams = {k: _schedule(v) for k, v in (config.get("hyperparams") or {}).items()}
     policy_kwargs = dict(hyperparams.pop("policy_kwargs", None) or {})
     if "activation_fn" in policy_kwargs:
         policy_kwargs["activation_fn"] = ACTIVATIONS[policy_kwargs["activation_fn"]]
     seed = int(config["seed"])
-    venv = make_vec_env(env_id, n_envs=int(config.get("n_envs", 1)), seed=seed)
+    venv = make_vec_env(env_id, n_envs=int(config.get("n_envs", 1)), seed=seed,
+                        wrapper_class=env_wrapper)
     normalizer = None
     if config.get("normalize"):
         normalizer = venv = VecNormalize(venv, gamma=hyperparams.get("gamma", 0.99),
@@ -188,7 +195,9 @@ def _publish(snapshot: dict[str, Any], level: str, out_dir: Path, env_id: str,
 def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_PATH,
           out_dir: Path | str = POLICY_DIR, run_dir: Path | str | None = None,
           timesteps: int | None = None, max_minutes: float | None = None,
-          command: str | None = None) -> dict[str, Path]:
+          command: str | None = None, seed: int | None = None,
+          env_wrapper: Callable[[gym.Env], gym.Env] | None = None,
+          suffix: str | None = None) -> dict[str, Path]:
     """Train a behaviour policy for ``env_id`` and store it; return ``{level: json path}``.
 
     :param env_id: Gymnasium id with an entry in the config.
@@ -200,18 +209,26 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
     :param timesteps: override the config's step budget.
     :param max_minutes: stop training after this much wall time.
     :param command: the command line recorded in the policy files.
+    :param seed: override the config's seed (PPO's and its envs').
+    :param env_wrapper: wraps each training env (see :func:`make_model`).
+    :param suffix: stores the policies as ``<env>-<level>-<suffix>`` (``b``: a second,
+        independent medium policy, trained with another ``seed``).
     """
     if level not in LEVELS:
         raise ValueError(f"level must be one of {LEVELS}, not {level!r}")
+    if suffix is not None and not suffix.isalnum():
+        raise ValueError(f"suffix must be letters and digits, not {suffix!r}")
     # Small MLPs train fastest on one thread, and the machine's cores are shared.
     torch.set_num_threads(1)
     config = load_config(env_id, config_path)
+    if seed is not None:
+        config["seed"] = seed
     steps = int(timesteps or config["timesteps"])
     medium_return = float(config["medium_return"])
     run_dir = Path(run_dir or f"logs/behaviour/{env_id}-{level}-seed{config['seed']}")
     if run_dir.exists():
         shutil.rmtree(run_dir / "snapshots", ignore_errors=True)
-    model, normalizer = make_model(env_id, config)
+    model, normalizer = make_model(env_id, config, env_wrapper)
     info = {"training": {"command": command, "seed": int(config["seed"]),
                          "timesteps_budget": steps, "config": config,
                          "stable_baselines3": stable_baselines3.__version__}}
@@ -227,6 +244,10 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
 
     snapshots = callback.snapshots
     episodes = int(config["final_eval_episodes"])
+
+    def stored(name: str) -> str:
+        return name if suffix is None else f"{name}-{suffix}"
+
     # The medium candidates are the snapshots up to the first that reaches the medium return,
     # as a medium run stops there: an expert run with the same seed stores the same medium.
     reached = [i for i, s in enumerate(snapshots) if s["mean_return"] >= medium_return]
@@ -235,13 +256,14 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
     published = {}
     ratio = max(nearest["mean_return"], 1e-9) / medium_return
     if level == "medium" or 1 / MEDIUM_TOLERANCE <= ratio <= MEDIUM_TOLERANCE:
-        published["medium"] = _publish(nearest, "medium", Path(out_dir), env_id, episodes)
+        published["medium"] = _publish(nearest, stored("medium"), Path(out_dir), env_id,
+                                       episodes)
     else:
         print(f"no snapshot near the medium return (nearest {nearest['mean_return']:.0f}); "
               "medium not stored", flush=True)
     if level == "expert":
         best = max(snapshots, key=lambda s: s["mean_return"])
-        published["expert"] = _publish(best, "expert", Path(out_dir), env_id, episodes)
+        published["expert"] = _publish(best, stored("expert"), Path(out_dir), env_id, episodes)
     (run_dir / "snapshots.json").write_text(json.dumps(snapshots, indent=1) + "\n")
     return published
 
@@ -259,12 +281,15 @@ def main(argv: list[str] | None = None) -> None:
     run.add_argument("--run-dir", default=None, help="snapshots folder")
     run.add_argument("--timesteps", type=int, default=None, help="override the config's")
     run.add_argument("--max-minutes", type=float, default=None, help="wall-time budget")
+    run.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    run.add_argument("--suffix", default=None,
+                     help="store as <env>-<level>-<suffix> (e.g. b: a second medium policy)")
     args = parser.parse_args(argv)
     command = " ".join(shlex.quote(a) for a in
                        ["python", "-m", "hdt_agent.zoo.behaviour", *(sys.argv[1:] if argv is None
                                                            else argv)])
     train(args.env_id, args.level, args.config, args.out, args.run_dir, args.timesteps,
-          args.max_minutes, command=command)
+          args.max_minutes, command=command, seed=args.seed, suffix=args.suffix)
 
 
 if __name__ == "__main__":

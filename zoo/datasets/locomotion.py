@@ -2,12 +2,19 @@
 CartPole.
 
 ``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``, ``cartpole``;
-``medium`` and ``expert``) holds ``steps`` transitions of the env collected by the policy stored
+``medium``, ``expert`` and ``medium-b``, a medium policy of a second PPO run with another seed)
+holds ``steps`` transitions of the env collected by the policy stored
 in ``zoo/policies/<env>-<level>`` (trained by ``python -m hdt_agent.zoo.behaviour``). Actions are
 sampled from the policy's own distribution (its Gaussian, as D4RL sampled its SAC behaviour
 policies; CartPole's categorical); episodes still running when the step budget is spent end
 there, marked truncated. Sixteen envs are stepped
 side by side with one batched policy call per step, so 1M transitions take minutes.
+
+``hdt/<env>/medium-replay-v0`` is D4RL's medium-replay: every transition that a behaviour PPO
+run (the medium policy's config in ``configs/behaviour.yml``) stepped its training envs through
+until a snapshot reached the medium return, from the first random actions on. Making it
+retrains that run (``--seed`` is PPO's seed; the committed medium policies were trained with
+seed 0), so ``--steps`` is the run's step budget, not the transitions it holds.
 
 ``ref_min_score`` is the mean return of uniform random actions and ``ref_max_score`` that of
 the expert policy (acting as in its dataset), each over 100 episodes of the eval env (the
@@ -17,21 +24,25 @@ dataset falls back to D4RL's reference expert return and says so in its descript
 
 from __future__ import annotations
 
+import json
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import minari
 import numpy as np
-from hdt_agent.zoo.behaviour import EVAL_SEED, load_config
+from hdt_agent.zoo.behaviour import EVAL_SEED, load_config, train
 from hdt_agent.zoo.datasets.recipe import DatasetRecipe, make_command
 from hdt_agent.zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
 from hdt_agent.zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
 from hdt_agent.zoo.progress import progress
 from minari.data_collector import EpisodeBuffer
 
-__all__ = ["BEHAVIOUR_ENVS", "LOCOMOTION_DATASETS", "LOCOMOTION_ENVS", "REF_EPISODES",
-           "make_locomotion_dataset", "reference_scores"]
+__all__ = ["BEHAVIOUR_ENVS", "DATASET_LEVELS", "JOINED_LEVELS", "LOCOMOTION_DATASETS",
+           "LOCOMOTION_ENVS", "REF_EPISODES", "RolloutRecorder", "make_locomotion_dataset",
+           "make_replay_dataset", "policy_levels", "reference_scores"]
 
 LOCOMOTION_ENVS = {"hopper": "Hopper-v5", "halfcheetah": "HalfCheetah-v5",
                    "walker2d": "Walker2d-v5", "ant": "Ant-v5"}
@@ -79,6 +90,15 @@ def _buffer(index: int, episode: Episode) -> EpisodeBuffer:
 
 # Episode k of a mixed dataset's part i resets with seed + i * PART_SEED_OFFSET + k.
 PART_SEED_OFFSET = 100_000
+# The levels whose data joins several stored policies' roll-outs, one after another; any other
+# level is one stored policy's (``medium-b``: a medium policy trained with another seed).
+JOINED_LEVELS = {"medium-expert": ("medium", "expert")}
+DATASET_LEVELS = ("medium", "expert", "medium-expert", "medium-b")
+
+
+def policy_levels(level: str) -> tuple[str, ...]:
+    """The stored policies whose roll-outs make a ``level`` dataset, in order."""
+    return JOINED_LEVELS.get(level, (level,))
 
 
 def _behaviour(env_id: str, level: str, policy: StoredPolicy) -> str:
@@ -98,15 +118,16 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
 
     :param dataset_id: the id to write under the current Minari root.
     :param env_id: Gymnasium id of the env (MuJoCo's v5, CartPole-v1).
-    :param level: which stored policy acts (``medium`` or ``expert``), or several joined by
-        ``-`` (``medium-expert``): each gives an equal share of the transitions (the first
-        the remainder), one after another, as D4RL's medium-expert joins its medium and expert
-        sets; part ``i``'s episodes reset from ``seed + i * PART_SEED_OFFSET``.
+    :param level: which stored policy acts (``medium``, ``expert``, ``medium-b``), or a level
+        of :data:`JOINED_LEVELS` (``medium-expert``): each of its policies gives an equal share
+        of the transitions (the first the remainder), one after another, as D4RL's
+        medium-expert joins its medium and expert sets; part ``i``'s episodes reset from
+        ``seed + i * PART_SEED_OFFSET``.
     :param steps: transitions to collect.
     :param seed: episode ``k`` resets with ``seed + k``; also seeds the action noise.
     :param policy_dir: folder of the stored policies.
     """
-    levels = level.split("-")
+    levels = policy_levels(level)
     shares = [steps // len(levels)] * len(levels)
     shares[0] += steps - sum(shares)
     episodes: list[Episode] = []
@@ -147,21 +168,139 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
     return dataset
 
 
+class RolloutRecorder(gym.Wrapper):
+    """Keeps every transition its env steps through, as Minari episode buffers appended to
+    ``episodes`` (shared by the recorders of a VecEnv's envs) in the order they end.
+
+    :param env: the env to record (SB3 resets it itself when an episode ends).
+    :param episodes: where finished episodes go.
+    """
+
+    def __init__(self, env: gym.Env, episodes: list[EpisodeBuffer]) -> None:
+        super().__init__(env)
+        self.episodes = episodes
+        self._running: dict[str, Any] | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self.end_episode()
+        obs, info = self.env.reset(**kwargs)
+        self._running = {"seed": kwargs.get("seed"), "observations": [obs], "actions": [],
+                         "rewards": [], "terminations": [], "truncations": []}
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if self._running is not None:
+            running = self._running
+            running["observations"].append(obs)
+            running["actions"].append(np.asarray(action))
+            running["rewards"].append(float(reward))
+            running["terminations"].append(bool(terminated))
+            running["truncations"].append(bool(truncated))
+        return obs, reward, terminated, truncated, info
+
+    def end_episode(self) -> None:
+        """Store the running episode, marked truncated if it has not ended (training stopped
+        inside it); one without transitions is dropped."""
+        running, self._running = self._running, None
+        if running is None or not running["actions"]:
+            return
+        if not (running["terminations"][-1] or running["truncations"][-1]):
+            running["truncations"][-1] = True
+        self.episodes.append(EpisodeBuffer(
+            id=len(self.episodes), seed=running["seed"],
+            observations=np.stack(running.pop("observations")),
+            actions=np.stack(running.pop("actions")), infos={},
+            **{key: value for key, value in running.items() if key != "seed"}))
+
+
+def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
+                        config_path: Path | str | None = None,
+                        policy_dir: Path | str = POLICY_DIR) -> minari.MinariDataset:
+    """D4RL's medium-replay: train a behaviour PPO run to the medium return (at most ``steps``
+    env steps) and store every transition its training envs stepped through.
+
+    :param dataset_id: the id to write under the current Minari root.
+    :param env_id: Gymnasium id with an entry in ``configs/behaviour.yml``.
+    :param steps: the run's step budget (it stops at the first snapshot at the medium return).
+    :param seed: PPO's seed (the committed medium policies': 0).
+    :param config_path: the behaviour config (default ``configs/behaviour.yml``).
+    :param policy_dir: folder of the stored policies (the reference scores' expert).
+    """
+    episodes: list[EpisodeBuffer] = []
+    recorders: list[RolloutRecorder] = []
+
+    def record(env: gym.Env) -> gym.Env:
+        recorders.append(RolloutRecorder(env, episodes))
+        return recorders[-1]
+
+    command = make_command(dataset_id, steps, seed)
+    options = {} if config_path is None else {"config_path": config_path}
+    with tempfile.TemporaryDirectory() as scratch:
+        published = train(env_id, "medium", out_dir=scratch, run_dir=Path(scratch) / "run",
+                          timesteps=steps, seed=seed, env_wrapper=record, command=command,
+                          **options)
+        medium = json.loads(published["medium"].read_text())
+    evaluation, stopped = medium["evaluation"], medium["timesteps"]
+    for recorder in recorders:
+        recorder.end_episode()
+    ref_min, ref_max, ref_source = reference_scores(env_id, seed, policy_dir)
+    returns = [float(np.sum(e.rewards)) for e in episodes]
+    dataset = minari.create_dataset_from_buffers(
+        dataset_id, episodes, env=env_id, eval_env=env_id,
+        algorithm_name="SB3 PPO's training roll-outs up to the medium return",
+        author="hdt-agent zoo", author_email="zoo@hdt-agent.invalid",
+        code_permalink="zoo/datasets/locomotion.py",
+        ref_min_score=ref_min, ref_max_score=ref_max,
+        description=(f"{env_id} medium-replay: the {sum(len(e.rewards) for e in episodes):,} "
+                     f"transitions a behaviour PPO run (configs/behaviour.yml, seed {seed}) "
+                     f"stepped its training envs through until its snapshot at {stopped:,} "
+                     f"steps returned {evaluation['mean_return']:.1f} over "
+                     f"{evaluation['episodes']} episodes, as D4RL's medium-replay "
+                     f"holds its SAC run's replay buffer; episodes running when training "
+                     f"stopped are truncated. ref_min_score: uniform random actions "
+                     f"({REF_EPISODES} episodes); ref_max_score: {ref_source}. "
+                     f"Made by: {command} (seed {seed})."),
+        data_format="hdf5",
+    )
+    dataset.storage.update_metadata({
+        "zoo_command": command, "zoo_seed": seed,
+        "zoo_behaviour_return": evaluation["mean_return"],
+        "zoo_replay_mean_return": float(np.mean(returns))})
+    return dataset
+
+
 def _recipe(name: str, env_id: str, level: str, steps: int) -> DatasetRecipe:
     def make(dataset_id: str, steps: int, seed: int) -> minari.MinariDataset:
         return make_locomotion_dataset(dataset_id, env_id, level, steps, seed)
 
-    policies = " + ".join(f"zoo/policies/{name}-{part}" for part in level.split("-"))
+    policies = " + ".join(f"zoo/policies/{name}-{part}" for part in policy_levels(level))
     return DatasetRecipe(
         description=f"{env_id}, {level} SB3 behaviour policy ({policies})",
         default_steps=steps, make=make)
 
 
 LOCOMOTION_DATASETS: dict[str, DatasetRecipe] = {
-    f"hdt/{name}/{level}-v0": _recipe(name, env_id, level, steps * len(level.split("-")))
+    f"hdt/{name}/{level}-v0": _recipe(name, env_id, level, steps * len(policy_levels(level)))
     for name, (env_id, steps) in BEHAVIOUR_ENVS.items()
-    for level in ("medium", "expert", "medium-expert")
+    for level in DATASET_LEVELS
     # Only levels whose policies are committed: the others cannot be made.
     if all(policy_stem(env_id, part).with_suffix(".json").exists()
-           for part in level.split("-"))
+           for part in policy_levels(level))
 }
+
+
+def _replay_recipe(env_id: str) -> DatasetRecipe:
+    budget = int(load_config(env_id)["timesteps"])
+
+    def make(dataset_id: str, steps: int, seed: int) -> minari.MinariDataset:
+        return make_replay_dataset(dataset_id, env_id, steps, seed)
+
+    return DatasetRecipe(
+        description=f"{env_id}, the behaviour PPO's training roll-outs up to the medium "
+                    f"return (retrained; --steps: its budget, {budget:,})",
+        default_steps=budget, make=make)
+
+
+LOCOMOTION_DATASETS.update({f"hdt/{name}/medium-replay-v0": _replay_recipe(env_id)
+                            for name, env_id in LOCOMOTION_ENVS.items()})
