@@ -33,7 +33,7 @@ from typing import Any
 import gymnasium as gym
 import minari
 import numpy as np
-from hdt_agent.zoo.behaviour import EVAL_SEED, load_config, train
+from hdt_agent.zoo.behaviour import CONFIG_PATH, EVAL_SEED, load_config, train
 from hdt_agent.zoo.datasets.recipe import DatasetRecipe, make_command
 from hdt_agent.zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
 from hdt_agent.zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
@@ -215,7 +215,7 @@ class RolloutRecorder(gym.Wrapper):
 
 
 def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
-                        config_path: Path | str | None = None,
+                        config_path: Path | str = CONFIG_PATH,
                         policy_dir: Path | str = POLICY_DIR) -> minari.MinariDataset:
     """D4RL's medium-replay: train a behaviour PPO run to the medium return (at most ``steps``
     env steps) and store every transition its training envs stepped through.
@@ -224,7 +224,7 @@ def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
     :param env_id: Gymnasium id with an entry in ``configs/behaviour.yml``.
     :param steps: the run's step budget (it stops at the first snapshot at the medium return).
     :param seed: PPO's seed (the committed medium policies': 0).
-    :param config_path: the behaviour config (default ``configs/behaviour.yml``).
+    :param config_path: the behaviour config.
     :param policy_dir: folder of the stored policies (the reference scores' expert).
     """
     episodes: list[EpisodeBuffer] = []
@@ -235,11 +235,10 @@ def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
         return recorders[-1]
 
     command = make_command(dataset_id, steps, seed)
-    options = {} if config_path is None else {"config_path": config_path}
     with tempfile.TemporaryDirectory() as scratch:
         published = train(env_id, "medium", out_dir=scratch, run_dir=Path(scratch) / "run",
                           timesteps=steps, seed=seed, env_wrapper=record, command=command,
-                          **options)
+                          config_path=config_path)
         medium = json.loads(published["medium"].read_text())
     evaluation, stopped = medium["evaluation"], medium["timesteps"]
     for recorder in recorders:
@@ -254,10 +253,12 @@ def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
         ref_min_score=ref_min, ref_max_score=ref_max,
         description=(f"{env_id} medium-replay: the {sum(len(e.rewards) for e in episodes):,} "
                      f"transitions a behaviour PPO run (configs/behaviour.yml, seed {seed}) "
-                     f"stepped its training envs through until its snapshot at {stopped:,} "
-                     f"steps returned {evaluation['mean_return']:.1f} over "
-                     f"{evaluation['episodes']} episodes, as D4RL's medium-replay "
-                     f"holds its SAC run's replay buffer; episodes running when training "
+                     f"stepped its training envs through until a snapshot reached the medium "
+                     f"return {load_config(env_id, config_path)['medium_return']:g} "
+                     f"(or its {steps:,}-step budget ran out), as D4RL's medium-replay holds its "
+                     f"SAC run's replay buffer; its medium snapshot, at {stopped:,} steps, "
+                     f"returned {evaluation['mean_return']:.1f} over {evaluation['episodes']} "
+                     f"episodes. Episodes running when training "
                      f"stopped are truncated. ref_min_score: uniform random actions "
                      f"({REF_EPISODES} episodes); ref_max_score: {ref_source}. "
                      f"Made by: {command} (seed {seed})."),
