@@ -124,7 +124,8 @@ def test_train_stores_snapshot_policies(tmp_path, suffix, seed):
 
 def test_committed_policies_are_small():
     stems = [policy_stem(env, level) for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5",
-                                                 "Ant-v5") for level in ("medium", "expert")]
+                                                 "Ant-v5")
+             for level in ("medium", "medium-b", "expert")]
     present = [s for s in stems if s.with_suffix(".json").exists()]
     assert present, "no behaviour policy committed"
     for stem in present:
@@ -137,11 +138,13 @@ def test_a_committed_medium_policy_is_below_its_expert():
     # Otherwise the expert's return, the datasets' ref_max_score, would normalise the medium
     # data above 1 (a remade medium Walker2d once beat the committed Walker2d expert).
     for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5", "Ant-v5"):
-        paths = [policy_stem(env, level).with_suffix(".json") for level in ("medium", "expert")]
-        if all(path.exists() for path in paths):
-            medium, expert = (json.loads(p.read_text())["evaluation"]["mean_return"]
-                              for p in paths)
-            assert medium < expert, env
+        for medium_level in ("medium", "medium-b"):
+            paths = [policy_stem(env, level).with_suffix(".json")
+                     for level in (medium_level, "expert")]
+            if all(path.exists() for path in paths):
+                medium, expert = (json.loads(p.read_text())["evaluation"]["mean_return"]
+                                  for p in paths)
+                assert medium < expert, (env, medium_level)
 
 
 def test_hopper_medium_dataset_tiny():
