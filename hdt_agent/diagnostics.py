@@ -199,7 +199,7 @@ def timestep_coverage(agent: SequenceAgent, episode_length: int) -> dict[str, An
 class OracleSubgoalPolicy:
     """HDT's low level driven by given sub-goals: an SB3-style policy for ``evaluate_policy``.
 
-    :param agent: a trained :class:`~hdt_agent.HDTAgent` (without returns-to-go tokens).
+    :param agent: a trained :class:`~hdt_agent.HDTAgent` whose low level reads no returns.
     :param subgoal: maps one flat observation (the dataset's units) to the state to reach, a
         flat observation-space vector, e.g. the maze's goal at zero velocity (an agent with
         ``subgoal_dims`` reads only those dimensions of it).
@@ -214,8 +214,9 @@ class OracleSubgoalPolicy:
         if "low_level" not in getattr(agent, "networks", {}):
             raise TypeError(f"an oracle sub-goal drives HDT's low level; "
                             f"{type(agent).__name__} has none")
-        if getattr(agent, "uses_returns", False):
-            raise ValueError("the oracle policy supports HDT without returns-to-go tokens")
+        if "rtg" in agent._token_model("low_level").token_names:
+            raise ValueError("the oracle policy drives a low level without returns-to-go "
+                             "tokens (use_returns=False; the high level may read them)")
         self.agent = agent
         self.subgoal = subgoal
         self.observation_space = agent.observation_space

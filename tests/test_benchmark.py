@@ -134,7 +134,9 @@ def test_unknown_algorithm(umaze_dataset):
         train_run(RunSpec("gpt", DATASET))
 
 
-def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys):
+# hdt-high-rtg's high level reads returns, its low level none: the oracles still drive it.
+@pytest.mark.parametrize("algo", ["hdt", "hdt-high-rtg"])
+def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys, algo):
     from hdt_agent.zoo.cli import main as zoo_main
     from hdt_agent.zoo.datasets import dataset_exists, make_dataset
     from hdt_agent.zoo.diagnose import diagnose_run
@@ -142,11 +144,12 @@ def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys
     dataset_id = "hdt/pointmaze/umaze-v0"  # D4RL-style: the maze oracles apply
     if not dataset_exists(dataset_id):
         make_dataset(dataset_id, steps=2000)
-    train_run(RunSpec("hdt", dataset_id, seed=0, total_steps=4, eval_freq=4, eval_episodes=1,
+    train_run(RunSpec(algo, dataset_id, seed=0, total_steps=4, eval_freq=4, eval_episodes=1,
                       n_envs=1), root=tmp_path, progress_bar=False)
-    folder = run_dir(tmp_path, "hdt", dataset_id, 0)
+    folder = run_dir(tmp_path, algo, dataset_id, 0)
     report = diagnose_run(folder, episodes=2, n_windows=32, n_envs=2)
     assert set(report["reliance"]) == {"high_level", "low_level"}
+    assert ("shuffled:rtg" in report["reliance"]["high_level"]) == (algo == "hdt-high-rtg")
     assert {"copycat", "shuffled:subgoal", "shuffled:state"} <= set(report["reliance"]["low_level"])
     assert report["timesteps"]["episode_length"] == 300
     assert set(report["returns"]) == {"agent", "oracle:goal", "oracle:next-cell"}

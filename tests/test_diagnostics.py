@@ -109,6 +109,15 @@ def test_oracle_policy_feeds_the_given_subgoal_to_the_low_level():
         OracleSubgoalPolicy(agent, lambda obs: np.zeros(3)).predict(obs)
 
 
+def test_the_oracle_drives_a_return_free_low_level_whatever_the_high_level_reads():
+    data = dataset(toward_goal, n_episodes=3)
+    with pytest.raises(ValueError, match="without returns-to-go tokens"):
+        OracleSubgoalPolicy(HDTAgent(data, seed=0, use_returns=True, **TINY), lambda o: o)
+    agent = HDTAgent(data, seed=0, high_level_returns=True, **TINY)
+    action, _ = OracleSubgoalPolicy(agent, lambda obs: np.zeros(2)).predict(np.zeros(2))
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1)
+
+
 def test_label_changes_are_counted_and_measured_apart():
     data = dataset(toward_goal, n_episodes=20)
     # "final": one label per episode, so no step changes it and there is nothing to measure.
