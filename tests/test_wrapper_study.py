@@ -5,11 +5,13 @@ import json
 import os
 import subprocess
 import sys
+from unittest.mock import patch
 
 import numpy as np
 import pytest
 from hdt_agent.zoo.__main__ import main as zoo_main
 from hdt_agent.zoo.runs import run_dir
+from stable_baselines3 import SAC
 
 DATASET = "test/pointmaze/umaze-v0"
 TINY_HDT = {"total_steps": 4, "eval_freq": 4, "eval_episodes": 2, "batch_size": 8,
@@ -80,9 +82,18 @@ def test_a_live_claim_is_left_to_its_process_and_a_dead_ones_is_taken(umaze_data
 
 def test_the_goal_conditions_train_sac_with_her_and_are_scored_on_the_real_task(
         umaze_dataset, tmp_path, tiny_configs):
-    argv = _argv(tmp_path, "--seeds", "0", "--goal-conditions")
-    argv[argv.index("--eval-freq") + 1] = "64"  # SAC steps 2 envs x 32: one evaluation
-    zoo_main(argv)
+    argv = _argv(tmp_path, "--seeds", "0", "--goal-conditions", "--no-bonus")
+    # SAC learns from the end of both envs' first 300-step episode on (HER samples finished
+    # episodes only): 2 envs x 320 steps take 20 updates (one a step of both), then one
+    # evaluation.
+    argv[argv.index("--timesteps") + 1] = "640"
+    argv[argv.index("--eval-freq") + 1] = "640"
+    updates = []
+    original = SAC.train
+    with patch.object(SAC, "train", autospec=True,
+                      side_effect=lambda model, **kw: updates.append(kw) or original(model, **kw)):
+        zoo_main(argv)
+    assert len(updates) == 3 * 20  # the three SAC conditions each learnt
     study = tmp_path / "study"
     for folder, condition in {"SAC-HER-real-goal": "SAC + HER: real goal",
                               "SAC-HER-hdt": "SAC + HER: hdt",
@@ -92,7 +103,7 @@ def test_the_goal_conditions_train_sac_with_her_and_are_scored_on_the_real_task(
         (steps, mean_return, success), = record["curve"]
         # The goal reward (0 or -1 every step) never reaches an evaluation: the task's own
         # sparse reward does.
-        assert steps == 64 and mean_return >= 0 and 0 <= success <= 1
+        assert steps == 640 and mean_return >= 0 and 0 <= success <= 1
     table = (study / "RESULTS.md").read_text()
     assert "--goal-conditions" in table and "| SAC + HER: hdt | 1 |" in table
 

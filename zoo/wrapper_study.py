@@ -192,12 +192,14 @@ def _target(venv: VecEnv, dims: list[int] | None) -> Any:
 
 def _learner(condition: str, env: VecEnv, seed: int) -> Any:
     """SAC with HER for the goal conditions, else PPO (n_steps 256, batch 256); SB3's
-    defaults otherwise."""
+    defaults otherwise, except that SAC starts learning once every env has ended an episode
+    (HER samples only from finished episodes)."""
     policy = "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy"
     if condition.startswith(GOAL):
+        episode = env.get_attr("spec")[0].max_episode_steps
         return SAC(policy, env, replay_buffer_class=HerReplayBuffer,
                    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
-                   seed=seed, verbose=0)
+                   learning_starts=max(100, episode * env.num_envs), seed=seed, verbose=0)
     return PPO(policy, env, n_steps=256, batch_size=256, seed=seed, verbose=0)
 
 
@@ -343,7 +345,8 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
              f"`{study_command(args, seeds)}`", "",
              f"PPO (SB3 defaults, n_steps 256, batch 256, {args.n_envs} envs)"
              + (", and for the `SAC + HER` conditions SAC with HER (SB3 defaults, 4 future "
-                "goals)" if args.goal_conditions else "")
+                "goals, learning from the end of every env's first episode on)"
+                if args.goal_conditions else "")
              + f", {args.timesteps:,} env steps; every {args.eval_freq:,} steps "
              f"{args.eval_episodes} deterministic episodes of the unshaped eval env. "
              "Return: mean ± std over seeds; success: share of episodes with any reward.", "",
