@@ -208,10 +208,12 @@ hdt-rtg:
 hdt-high-rtg:
   base: hdt
   why: "mixed data: sub-goals conditioned on the return to come (issue 44)"
+  results: zoo/results/mixed
   overrides: {high_level_returns: true}
 hdt-top25:
   base: hdt
   why: "mixed data: the high level learns from the best quarter of the episodes (issue 44)"
+  results: zoo/results/mixed
   overrides: {high_level_top_share: 0.25}
 # The Hopper Optuna study's leads (zoo/results/tuning/hopper/): its two best trials label 5
 # steps ahead; trial 3 also has a 1-layer model, a 10-step context and batches of 64.
