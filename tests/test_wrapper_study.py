@@ -50,6 +50,7 @@ def test_every_condition_runs_is_evaluated_unshaped_and_is_tabulated(umaze_datas
     assert (run_dir(tmp_path / "agents", "hdt", DATASET, 0) / "final_model.zip").exists()
     table = (study / "RESULTS.md").read_text()
     assert "--seeds 0`" in table and "--timesteps 64" in table
+    assert "| early return | early success |" in table and "(21 env steps)" in table
     assert sum(line.startswith(f"| {c} | 1 |") for c in names.values() for line in
                table.splitlines()) == 4
     assert (study / "wrapper.png").stat().st_size > 0
@@ -147,3 +148,13 @@ def test_the_conditions_a_study_runs():
     assert names("--goal-conditions", "--no-untrained", "--high-levels", "a", "b") == [
         "raw", "a", "a + bonus", "b", "b + bonus", "SAC + HER: real goal", "SAC + HER: a",
         "SAC + HER: b"]
+
+
+def test_the_early_column_reads_the_evaluation_nearest_a_third_of_the_budget():
+    from hdt_agent.zoo.wrapper_study import _at
+
+    curve = np.array([[25_000, 1.0, 0.1], [50_000, 2.0, 0.2], [75_000, 3.0, 0.3],
+                      [100_000, 4.0, 0.4]])
+    np.testing.assert_array_equal(_at(curve, 100_000 // 3), curve[0])
+    np.testing.assert_array_equal(_at(curve, 300_000 // 3), curve[3])
+    np.testing.assert_array_equal(_at(curve, 60_000), curve[1])

@@ -307,6 +307,11 @@ def _mean_std(values: list[float]) -> str:
     return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
 
 
+def _at(curve: np.ndarray, steps: int) -> np.ndarray:
+    """The evaluation of ``curve`` (rows of env steps, return, success) nearest ``steps``."""
+    return curve[int(np.argmin(np.abs(curve[:, 0] - steps)))]
+
+
 def study_command(args: argparse.Namespace, seeds: list[int]) -> str:
     """The command that makes a study of ``seeds``: every option away from its default."""
     defaults = vars(build_parser().parse_args([]))
@@ -339,6 +344,7 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
 
     out = Path(args.out)
     runs = _runs(out)
+    early = args.timesteps // 3
     seeds = sorted({r["seed"] for records in runs.values() for r in records})
     order = [c for c in conditions(args) if c in runs] + sorted(set(runs) - set(conditions(args)))
     lines = [f"# PPO with and without HDT's sub-goals on `{args.dataset}`", "",
@@ -349,15 +355,20 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
                 if args.goal_conditions else "")
              + f", {args.timesteps:,} env steps; every {args.eval_freq:,} steps "
              f"{args.eval_episodes} deterministic episodes of the unshaped eval env. "
-             "Return: mean ± std over seeds; success: share of episodes with any reward.", "",
-             "| condition | seeds | final return | best return | final success |",
-             "|---|---:|---:|---:|---:|"]
+             "Return: mean ± std over seeds; success: share of episodes with any reward; "
+             f"early: the evaluation nearest a third of the budget ({early:,} env steps), the "
+             "harder setting of fewer steps.", "",
+             "| condition | seeds | final return | best return | final success "
+             "| early return | early success |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
     fig, ax = plt.subplots(figsize=(10, 4))
     for condition in order:
         curves = [np.asarray(r["curve"]) for r in runs[condition]]
         lines.append(f"| {condition} | {len(curves)} | {_mean_std([c[-1, 1] for c in curves])} "
                      f"| {_mean_std([c[:, 1].max() for c in curves])} "
-                     f"| {_mean_std([c[-1, 2] for c in curves])} |")
+                     f"| {_mean_std([c[-1, 2] for c in curves])} "
+                     f"| {_mean_std([_at(c, early)[1] for c in curves])} "
+                     f"| {_mean_std([_at(c, early)[2] for c in curves])} |")
         length = min(len(c) for c in curves)
         steps = curves[0][:length, 0]
         returns = np.stack([c[:length, 1] for c in curves])
