@@ -244,3 +244,18 @@ def test_medium_replay_holds_every_transition_the_behaviour_run_stepped(tmp_path
     assert meta["zoo_command"] == ("python -m hdt_agent.zoo datasets make "
                                    "test/hopper/medium-replay-v0 --steps 1024 --seed 7")
     assert "medium-replay" in meta["description"] and "seed 7" in meta["description"]
+
+
+def test_hopper_medium_b_is_the_second_policys_rollouts():
+    make_dataset("hopper-medium-b", steps=300, seed=0, force=True)
+    dataset = minari.load_dataset("hdt/hopper/medium-b-v0")
+    meta = dataset.storage.metadata
+    assert dataset.total_steps == 300
+    assert meta["zoo_behaviour_policy"] == "zoo/policies/hopper-medium-b"
+    assert "policy hopper-medium-b" in meta["description"] and "seed 1," in meta["description"]
+    # A policy of its own: its mean actions on the data's states are not hopper-medium's.
+    from hdt_agent.zoo.policies import load_policy
+
+    states = next(dataset.iterate_episodes()).observations[:20]
+    second, first = (load_policy("Hopper-v5", level) for level in ("medium-b", "medium"))
+    assert np.abs(second(states) - first(states)).mean() > 0.1
