@@ -107,6 +107,12 @@ def test_the_goal_conditions_train_sac_with_her_and_are_scored_on_the_real_task(
         assert steps == 640 and mean_return >= 0 and 0 <= success <= 1
     table = (study / "RESULTS.md").read_text()
     assert "--goal-conditions" in table and "| SAC + HER: hdt | 1 |" in table
+    # The waypoint probe: HDT's own low level after its waypoints, every one "reached" within
+    # the test's threshold of 1e6.
+    zoo_main([*argv, "--waypoints", "2"])
+    waypoints = json.loads((study / "waypoints.json").read_text())
+    assert waypoints["episodes"] >= 2 and waypoints["within_threshold"] == 1.0
+    assert 0 < waypoints["distance"]["median"] <= waypoints["distance"]["90%"]
 
 
 def test_the_real_goal_of_a_box_maze_is_its_target_in_the_dims_given():

@@ -63,9 +63,10 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecEnv
 
 from hdt_agent import HDTAgent
+from hdt_agent.returns import RewardMemory
 
 __all__ = ["main", "build_parser", "conditions", "run_condition", "study_command",
-           "write_summary"]
+           "waypoint_statistics", "write_summary"]
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never reuse a training reset seed
 UNTRAINED = "untrained + bonus"
@@ -107,6 +108,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--distance-dims", type=int, nargs="+", default=None,
                         help="observation entries the bonus's distance compares (PointMaze: "
                              "0 1, the position; default: all)")
+    parser.add_argument("--waypoints", type=int, default=0, metavar="EPISODES",
+                        help="also play the first high level's agent in the goal-mode env for "
+                             "this many episodes: how far its waypoints lie, how often they "
+                             "are reached (OUT/waypoints.json)")
     parser.add_argument("--out", default="logs/wrapper-study", help="results folder")
     return parser
 
@@ -239,6 +244,53 @@ def run_condition(condition: str, seed: int, args: argparse.Namespace,
     path = _record_path(condition, seed, args)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=2))
+    return record
+
+
+def waypoint_statistics(args: argparse.Namespace, dataset: Any, episodes: int,
+                        seed: int = EVAL_SEED_OFFSET) -> dict[str, Any]:
+    """Whether HDT's waypoints can be reached: the first ``--high-levels`` agent acts with its
+    own low level in the goal-mode env (its high level proposing the ``desired_goal``) and
+    every step's distance from the state it reached to the waypoint it pursued is recorded.
+
+    :param args: parsed :func:`build_parser` arguments (the agent, threshold and dims).
+    :param dataset: the loaded Minari dataset.
+    :param episodes: real-task episodes to play.
+    :param seed: the envs' seed.
+    :return: ``{"episodes", "return" (mean real-task return), "distance" (mean, median and
+        90th percentile per step), "within_threshold" (the share of steps whose goal reward is
+        0, where SAC's goal is reached), "threshold"}``; also written to ``OUT/waypoints.json``.
+    """
+    agent = _high_level(args.high_levels[0], args, dataset)
+    assert agent is not None  # an algorithm's name, never "raw"
+    # The agent acts on the env's own observations (a goal env's real desired_goal), which
+    # a RewardMemory under the goal-mode wrapper keeps.
+    own = RewardMemory(make_vec_env(lambda: dataset.recover_environment(eval_env=True),
+                                    n_envs=args.n_envs, seed=seed))
+    env = SubGoalVecEnvWrapper(own, agent, mode="goal", bonus_threshold=args.bonus_threshold,
+                               distance_indices=args.distance_dims)
+    env.reset()
+    starts, state = np.ones(env.num_envs, bool), None
+    distances: list[np.ndarray] = []
+    reached: list[np.ndarray] = []
+    returns: list[float] = []
+    while len(returns) < episodes:
+        actions, state = agent.predict(own.last_observation, state=state,
+                                       episode_start=starts, deterministic=True)
+        _, rewards, starts, infos = env.step(actions)
+        # From the state each action led to, to the waypoint that action pursued.
+        distances.append(np.array([info["subgoal_distance"] for info in infos]))
+        reached.append(rewards == 0.0)
+        returns += [float(info["episode"]["r"]) for info in infos if "episode" in info]
+    distance = np.concatenate(distances)
+    record = {"episodes": len(returns), "return": float(np.mean(returns)),
+              "distance": {"mean": float(distance.mean()), "median": float(np.median(distance)),
+                           "90%": float(np.quantile(distance, 0.9))},
+              "within_threshold": float(np.concatenate(reached).mean()),
+              "threshold": args.bonus_threshold}
+    path = Path(args.out) / "waypoints.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=2) + "\n")
     return record
 
 
@@ -423,6 +475,8 @@ def main(argv: list[str] | None = None) -> str:
                     print(f"PPO, {condition}, seed {seed}: {args.timesteps:,} env steps",
                           flush=True)
                     run_condition(condition, seed, args, dataset)
+    if args.waypoints:
+        print(json.dumps(waypoint_statistics(args, dataset, args.waypoints), indent=2))
     table = write_summary(args, dataset)
     print(table)
     return table
