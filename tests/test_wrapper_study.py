@@ -111,8 +111,10 @@ def test_the_goal_conditions_train_sac_with_her_and_are_scored_on_the_real_task(
     # the test's threshold of 1e6.
     zoo_main([*argv, "--waypoints", "2"])
     waypoints = json.loads((study / "waypoints.json").read_text())
-    assert waypoints["episodes"] >= 2 and waypoints["within_threshold"] == 1.0
-    assert 0 < waypoints["distance"]["median"] <= waypoints["distance"]["90%"]
+    every = waypoints["all_steps"]
+    assert waypoints["episodes"] >= 2 and every["within_threshold"] == 1.0
+    assert 0 < every["distance_median"] <= every["distance_90%"]
+    assert waypoints["on_the_way"] is None or waypoints["on_the_way"]["steps"] <= every["steps"]
 
 
 def test_the_real_goal_of_a_box_maze_is_its_target_in_the_dims_given():

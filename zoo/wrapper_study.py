@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from hdt_agent.wrappers import SubGoalVecEnvWrapper
+from hdt_agent.wrappers.goal import ENV_REWARD_KEY
 from hdt_agent.zoo.datasets import load_dataset, resolve_dataset_id
 from hdt_agent.zoo.identity import RunSpec, run_identity
 from hdt_agent.zoo.records import dataset_facts
@@ -257,9 +258,11 @@ def waypoint_statistics(args: argparse.Namespace, dataset: Any, episodes: int,
     :param dataset: the loaded Minari dataset.
     :param episodes: real-task episodes to play.
     :param seed: the envs' seed.
-    :return: ``{"episodes", "return" (mean real-task return), "distance" (mean, median and
-        90th percentile per step), "within_threshold" (the share of steps whose goal reward is
-        0, where SAC's goal is reached), "threshold"}``; also written to ``OUT/waypoints.json``.
+    :return: ``{"episodes", "return" (mean real-task return), "threshold", "all_steps",
+        "on_the_way"}``, the last two for every step and for the steps the real task does not
+        pay (before the goal): their number, the distance's mean, median and 90th percentile,
+        and ``within_threshold``, the share whose goal reward is 0 (SAC's goal reached); also
+        written to ``OUT/waypoints.json``.
     """
     agent = _high_level(args.high_levels[0], args, dataset)
     assert agent is not None  # an algorithm's name, never "raw"
@@ -273,6 +276,7 @@ def waypoint_statistics(args: argparse.Namespace, dataset: Any, episodes: int,
     starts, state = np.ones(env.num_envs, bool), None
     distances: list[np.ndarray] = []
     reached: list[np.ndarray] = []
+    away: list[np.ndarray] = []  # steps the real task does not pay: on the way to its goal
     returns: list[float] = []
     while len(returns) < episodes:
         actions, state = agent.predict(own.last_observation, state=state,
@@ -281,13 +285,19 @@ def waypoint_statistics(args: argparse.Namespace, dataset: Any, episodes: int,
         # From the state each action led to, to the waypoint that action pursued.
         distances.append(np.array([info["subgoal_distance"] for info in infos]))
         reached.append(rewards == 0.0)
+        away.append(np.array([info[ENV_REWARD_KEY] <= 0 for info in infos]))
         returns += [float(info["episode"]["r"]) for info in infos if "episode" in info]
-    distance = np.concatenate(distances)
+    distance, within, on_the_way = (np.concatenate(x) for x in (distances, reached, away))
+
+    def summary(steps: np.ndarray) -> dict[str, float]:
+        return {"steps": int(steps.sum()), "distance_mean": float(distance[steps].mean()),
+                "distance_median": float(np.median(distance[steps])),
+                "distance_90%": float(np.quantile(distance[steps], 0.9)),
+                "within_threshold": float(within[steps].mean())}
+
     record = {"episodes": len(returns), "return": float(np.mean(returns)),
-              "distance": {"mean": float(distance.mean()), "median": float(np.median(distance)),
-                           "90%": float(np.quantile(distance, 0.9))},
-              "within_threshold": float(np.concatenate(reached).mean()),
-              "threshold": args.bonus_threshold}
+              "threshold": args.bonus_threshold, "all_steps": summary(np.ones_like(within)),
+              "on_the_way": summary(on_the_way) if on_the_way.any() else None}
     path = Path(args.out) / "waypoints.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=2) + "\n")
