@@ -153,6 +153,10 @@ def test_the_conditions_a_study_runs():
     # and an untrained high level's as SAC's goal.
     assert names("--goal-conditions", "--no-bonus") == [
         "raw", "hdt", "SAC + HER: real goal", "SAC + HER: hdt", "SAC + HER: untrained"]
+    assert names("--goal-conditions", "--only", "SAC + HER: hdt", "raw") == [
+        "raw", "SAC + HER: hdt"]
+    with pytest.raises(ValueError, match="does not have: \\['SAC \\+ HER: hdt'\\]"):
+        names("--only", "SAC + HER: hdt")
     assert names("--goal-conditions", "--no-untrained", "--high-levels", "a", "b") == [
         "raw", "a", "a + bonus", "b", "b + bonus", "SAC + HER: real goal", "SAC + HER: a",
         "SAC + HER: b"]

@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-bonus", action="store_true",
                         help="skip the reaching bonus's PPO conditions (ALGO + bonus, "
                              "untrained + bonus)")
+    parser.add_argument("--only", nargs="+", default=None, metavar="CONDITION",
+                        help="run and tabulate only these of the conditions (names as in the "
+                             "table, e.g. 'SAC + HER: hdt')")
     parser.add_argument("--goal-conditions", action="store_true",
                         help="add SAC + HER on the real goal and on the sub-goals as goals")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="PPO seeds")
@@ -133,6 +136,12 @@ def conditions(args: argparse.Namespace) -> list[str]:
         names += [REAL_GOAL, *(f"{GOAL}{algo}" for algo in args.high_levels)]
         if not args.no_untrained:
             names.append(UNTRAINED_GOAL)
+    if args.only is not None:
+        unknown = sorted(set(args.only) - set(names))
+        if unknown:
+            raise ValueError(f"--only names conditions this study does not have: {unknown}; "
+                             f"it has {names}")
+        names = [name for name in names if name in args.only]
     return names
 
 
@@ -365,8 +374,8 @@ def _runs(out: Path) -> dict[str, list[dict[str, Any]]]:
     return runs
 
 
-def _mean_std(values: list[float]) -> str:
-    return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
+def _mean_std(values: list[float], digits: int = 1) -> str:
+    return f"{np.mean(values):.{digits}f} ± {np.std(values):.{digits}f}"
 
 
 def _at(curve: np.ndarray, steps: int) -> np.ndarray:
@@ -428,9 +437,9 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
         curves = [np.asarray(r["curve"]) for r in runs[condition]]
         lines.append(f"| {condition} | {len(curves)} | {_mean_std([c[-1, 1] for c in curves])} "
                      f"| {_mean_std([c[:, 1].max() for c in curves])} "
-                     f"| {_mean_std([c[-1, 2] for c in curves])} "
+                     f"| {_mean_std([c[-1, 2] for c in curves], 2)} "
                      f"| {_mean_std([_at(c, early)[1] for c in curves])} "
-                     f"| {_mean_std([_at(c, early)[2] for c in curves])} |")
+                     f"| {_mean_std([_at(c, early)[2] for c in curves], 2)} |")
         length = min(len(c) for c in curves)
         steps = curves[0][:length, 0]
         returns = np.stack([c[:length, 1] for c in curves])
