@@ -418,7 +418,8 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
     early = args.timesteps // 3
     seeds = sorted({r["seed"] for records in runs.values() for r in records})
     order = [c for c in conditions(args) if c in runs] + sorted(set(runs) - set(conditions(args)))
-    lines = [f"# PPO with and without HDT's sub-goals on `{args.dataset}`", "",
+    learners = "PPO and SAC + HER" if args.goal_conditions else "PPO"
+    lines = [f"# {learners} with and without HDT's sub-goals on `{args.dataset}`", "",
              f"`{study_command(args, seeds)}`", "",
              f"PPO (SB3 defaults, n_steps 256, batch 256, {args.n_envs} envs)"
              + (", and for the `SAC + HER` conditions SAC with HER (SB3 defaults, 4 future "
@@ -462,7 +463,7 @@ def write_summary(args: argparse.Namespace, dataset: Any) -> str:
                           f"{args.agent_seed}): final return {own:.1f}."]
     ax.set_xlabel("env steps")
     ax.set_ylabel("evaluation return")
-    ax.set_title(f"PPO on {args.dataset}: raw env against HDT's sub-goals")
+    ax.set_title(f"{learners} on {args.dataset}: raw env against HDT's sub-goals")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(out / "wrapper.png", dpi=120)
