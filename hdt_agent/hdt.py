@@ -285,11 +285,10 @@ class HDTAgent(SequenceAgent[HDTConfig]):
         return None if self.config.goal_dims is None else data.subgoal_indices("final")
 
     def _make_sampler(self, data: TrajectoryDataset, **labels: Any) -> WindowSampler:
-        # The least episode return the high level learns from (high_level_top_share of data).
-        returns = data.episode_returns()
+        # The least episode return the high level learns from: with high_level_top_share,
+        # that of the best share of the episodes of the data it samples.
         self._high_level_min_return = float(np.quantile(
-            returns, 1.0 - self.config.high_level_top_share, method="higher")
-            if len(returns) else -np.inf)
+            data.episode_returns(), 1.0 - self.config.high_level_top_share, method="higher"))
         return super()._make_sampler(data, **labels)
 
     def _data_stats(self, data: TrajectoryDataset, config: HDTConfig, env: Any) -> DataStats:
