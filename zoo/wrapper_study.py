@@ -168,8 +168,7 @@ def _envs(dataset: Any, agent: HDTAgent | None, bonus_scale: float,
           args: argparse.Namespace, n_envs: int, seed: int, goal: bool = False) -> VecEnv:
     """``n_envs`` Monitor-ed eval envs, wrapped with ``agent``'s high level unless ``None``;
     with ``goal``, its sub-goals as the goal (``agent`` ``None``: the real goal)."""
-    venv = make_vec_env(lambda: dataset.recover_environment(eval_env=True), n_envs=n_envs,
-                        seed=seed)
+    venv = _monitored_envs(dataset, n_envs, seed)
     if goal:
         if agent is None:
             space = venv.observation_space
@@ -186,6 +185,12 @@ def _envs(dataset: Any, agent: HDTAgent | None, bonus_scale: float,
     return SubGoalVecEnvWrapper(venv, agent, bonus_scale=bonus_scale,
                                 bonus_threshold=args.bonus_threshold,
                                 distance_indices=args.distance_dims)
+
+
+def _monitored_envs(dataset: Any, n_envs: int, seed: int) -> VecEnv:
+    """``n_envs`` Monitor-ed copies of the dataset's eval env."""
+    return make_vec_env(lambda: dataset.recover_environment(eval_env=True), n_envs=n_envs,
+                        seed=seed)
 
 
 def _target(venv: VecEnv, dims: list[int] | None) -> Any:
@@ -277,8 +282,7 @@ def waypoint_statistics(args: argparse.Namespace, dataset: Any, episodes: int,
     assert agent is not None  # an algorithm's name, never "raw"
     # The agent acts on the env's own observations (a goal env's real desired_goal), which
     # a RewardMemory under the goal-mode wrapper keeps.
-    own = RewardMemory(make_vec_env(lambda: dataset.recover_environment(eval_env=True),
-                                    n_envs=args.n_envs, seed=seed))
+    own = RewardMemory(_monitored_envs(dataset, args.n_envs, seed))
     env = SubGoalVecEnvWrapper(own, agent, mode="goal", bonus_threshold=args.bonus_threshold,
                                distance_indices=args.distance_dims)
     env.reset()
