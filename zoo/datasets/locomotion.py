@@ -34,7 +34,7 @@ import gymnasium as gym
 import minari
 import numpy as np
 from hdt_agent.zoo.behaviour import CONFIG_PATH, EVAL_SEED, load_config, train
-from hdt_agent.zoo.datasets.recipe import DatasetRecipe, make_command
+from hdt_agent.zoo.datasets.recipe import AUTHOR, DatasetRecipe, make_command, record_command
 from hdt_agent.zoo.policies import POLICY_DIR, StoredPolicy, load_policy, policy_stem
 from hdt_agent.zoo.policies.rollout import Episode, evaluate, random_policy, run_episodes
 from hdt_agent.zoo.progress import progress
@@ -150,8 +150,7 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
         dataset_id, [_buffer(i, e) for i, e in enumerate(episodes)],
         env=env_id, eval_env=env_id,
         algorithm_name=f"SB3 {spec['algorithm']} behaviour policy, actions sampled from it",
-        author="hdt-agent zoo", author_email="zoo@hdt-agent.invalid",
-        code_permalink="zoo/datasets/locomotion.py",
+        code_permalink="zoo/datasets/locomotion.py", **AUTHOR,
         ref_min_score=ref_min, ref_max_score=ref_max,
         description=(f"{env_id} {level}: {', then '.join(behaviours)}, "
                      f"actions sampled from its {distribution}; episodes "
@@ -179,39 +178,34 @@ class RolloutRecorder(gym.Wrapper):
     def __init__(self, env: gym.Env, episodes: list[EpisodeBuffer]) -> None:
         super().__init__(env)
         self.episodes = episodes
-        self._running: dict[str, Any] | None = None
+        self._running: Episode | None = None
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         self.end_episode()
         obs, info = self.env.reset(**kwargs)
-        self._running = {"seed": kwargs.get("seed"), "observations": [obs], "actions": [],
-                         "rewards": [], "terminations": [], "truncations": []}
+        self._running = Episode(index=-1, seed=kwargs.get("seed"), observations=[obs])
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         if self._running is not None:
             running = self._running
-            running["observations"].append(obs)
-            running["actions"].append(np.asarray(action))
-            running["rewards"].append(float(reward))
-            running["terminations"].append(bool(terminated))
-            running["truncations"].append(bool(truncated))
+            running.observations.append(obs)
+            running.actions.append(np.asarray(action))
+            running.rewards.append(float(reward))
+            running.terminations.append(bool(terminated))
+            running.truncations.append(bool(truncated))
         return obs, reward, terminated, truncated, info
 
     def end_episode(self) -> None:
         """Store the running episode, marked truncated if it has not ended (training stopped
         inside it); one without transitions is dropped."""
         running, self._running = self._running, None
-        if running is None or not running["actions"]:
+        if running is None or not running.length:
             return
-        if not (running["terminations"][-1] or running["truncations"][-1]):
-            running["truncations"][-1] = True
-        self.episodes.append(EpisodeBuffer(
-            id=len(self.episodes), seed=running["seed"],
-            observations=np.stack(running.pop("observations")),
-            actions=np.stack(running.pop("actions")), infos={},
-            **{key: value for key, value in running.items() if key != "seed"}))
+        if not (running.terminations[-1] or running.truncations[-1]):
+            running.truncations[-1] = True
+        self.episodes.append(_buffer(len(self.episodes), running))
 
 
 def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
@@ -248,8 +242,7 @@ def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
     dataset = minari.create_dataset_from_buffers(
         dataset_id, episodes, env=env_id, eval_env=env_id,
         algorithm_name="SB3 PPO's training roll-outs up to the medium return",
-        author="hdt-agent zoo", author_email="zoo@hdt-agent.invalid",
-        code_permalink="zoo/datasets/locomotion.py",
+        code_permalink="zoo/datasets/locomotion.py", **AUTHOR,
         ref_min_score=ref_min, ref_max_score=ref_max,
         description=(f"{env_id} medium-replay: the {sum(len(e.rewards) for e in episodes):,} "
                      f"transitions a behaviour PPO run (configs/behaviour.yml, seed {seed}) "
@@ -264,11 +257,9 @@ def make_replay_dataset(dataset_id: str, env_id: str, steps: int, seed: int,
                      f"Made by: {command} (seed {seed})."),
         data_format="hdf5",
     )
-    dataset.storage.update_metadata({
-        "zoo_command": command, "zoo_seed": seed,
-        "zoo_behaviour_return": evaluation["mean_return"],
-        "zoo_replay_mean_return": float(np.mean(returns))})
-    return dataset
+    dataset.storage.update_metadata({"zoo_behaviour_return": evaluation["mean_return"],
+                                     "zoo_replay_mean_return": float(np.mean(returns))})
+    return record_command(dataset, dataset_id, steps, seed)
 
 
 def _recipe(name: str, env_id: str, level: str, steps: int) -> DatasetRecipe:

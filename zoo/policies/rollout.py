@@ -22,11 +22,12 @@ class Episode:
     """One episode in Minari's layout: T+1 observations, T actions / rewards / flags.
 
     :param index: start order of the episode (0, 1, ...).
-    :param seed: the seed its env was reset with.
+    :param seed: the seed its env was reset with (``None``: reset unseeded, as SB3 resets a
+        VecEnv's envs after their first episode).
     """
 
     index: int
-    seed: int
+    seed: int | None
     observations: list[np.ndarray] = field(default_factory=list)
     actions: list[np.ndarray] = field(default_factory=list)
     rewards: list[float] = field(default_factory=list)
