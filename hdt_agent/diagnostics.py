@@ -210,11 +210,18 @@ class OracleSubgoalPolicy:
         evaluate_policy(oracle, agent.get_env(), n_eval_episodes=10)
     """
 
+    @staticmethod
+    def drives(agent: Any) -> bool:
+        """Whether an oracle can drive ``agent``: it has a low level that reads no returns
+        (its high level may)."""
+        return ("low_level" in getattr(agent, "networks", {})
+                and "rtg" not in agent._token_model("low_level").token_names)
+
     def __init__(self, agent: HDTAgent, subgoal: Callable[[np.ndarray], np.ndarray]) -> None:
         if "low_level" not in getattr(agent, "networks", {}):
             raise TypeError(f"an oracle sub-goal drives HDT's low level; "
                             f"{type(agent).__name__} has none")
-        if "rtg" in agent._token_model("low_level").token_names:
+        if not self.drives(agent):
             raise ValueError("the oracle policy drives a low level without returns-to-go "
                              "tokens (use_returns=False; the high level may read them)")
         self.agent = agent

@@ -202,8 +202,7 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     policies: dict[str, Any] = {"agent": agent}
     base = env.envs[0].unwrapped
     maze = hasattr(base, "target")  # a D4RL-style PointMaze, which also gets rollout pictures
-    # The oracles drive the low level alone: one that reads no returns (a high level may).
-    if "low_level" in agent.networks and "rtg" not in agent.networks["low_level"].token_names:
+    if OracleSubgoalPolicy.drives(agent):
         if maze:
             oracles = maze_oracles(env.envs[0])
         elif hasattr(base, "observation_structure"):  # Gymnasium's MuJoCo locomotion envs
