@@ -16,6 +16,8 @@ Three measurements, each cheap next to training:
 - :class:`OracleSubgoalPolicy`: HDT's low level acting on sub-goals from a function of the
   observation instead of its high level; with ``evaluate_policy`` it tells whether the low
   level can follow sub-goals at all.
+- :func:`transplant`: one agent's network put into another, e.g. one checkpoint's high level
+  beside another's low level: which level's change moves the return between checkpoints.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from hdt_agent.rollout import RolloutContext
 from hdt_agent.sequence import LevelBatch, SequenceAgent
 
 __all__ = ["OracleSubgoalPolicy", "input_reliance", "label_statistics", "reward_ahead",
-           "timestep_coverage"]
+           "timestep_coverage", "transplant"]
 
 ACTION_TARGETS = ("low_level", "policy")  # networks whose target is the action
 
@@ -194,6 +196,26 @@ def timestep_coverage(agent: SequenceAgent, episode_length: int) -> dict[str, An
             "fraction_beyond": max(0, episode_length - longest) / episode_length,
             "timestep_mode": agent.config.timestep_mode,
             "largest_embedded": int(embedded[mask].max())}
+
+
+def transplant(agent: SequenceAgent, donor: SequenceAgent, name: str) -> None:
+    """Give ``agent`` the ``donor``'s network ``name`` in place: its trained weights and, with
+    ``ema_decay``, their average (the weights that act). Both must be built alike (the same
+    config and data, e.g. two checkpoints of one run).
+
+    :raises ValueError: when the two differ in that network's layout or in averaging.
+    """
+    if (agent.average is None) != (donor.average is None):
+        raise ValueError("one agent averages its weights (ema_decay) and the other does not")
+    pairs = [(agent.networks[name], donor.networks[name])]
+    if agent.average is not None and donor.average is not None:
+        pairs.append((agent.average.networks[name], donor.average.networks[name]))
+    for mine, theirs in pairs:
+        try:
+            mine.load_state_dict(theirs.state_dict())
+        except RuntimeError as error:  # torch's message names the mismatched tensors
+            raise ValueError(f"{name} is built differently in the two agents: {error}") from None
+    agent.reset()  # no context cached by the old network
 
 
 class OracleSubgoalPolicy:

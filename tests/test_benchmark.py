@@ -15,7 +15,7 @@ from hdt_agent.zoo.evaluation import read_evaluations
 from hdt_agent.zoo.identity import RunIdentityError, RunSpec, unnamed_defaults
 from hdt_agent.zoo.peers import PeerAgent
 from hdt_agent.zoo.records import collect_results
-from hdt_agent.zoo.report import summarize
+from hdt_agent.zoo.report import summarize, swing
 from hdt_agent.zoo.runs import evaluate_run, finished_result, relabel_run, run_dir, train_run
 from hdt_agent.zoo.variants import ALGOS
 
@@ -68,6 +68,7 @@ def test_an_averaged_run_also_plays_its_trained_weights(umaze_dataset, tmp_path)
              (run_dir(tmp_path, "hdt", DATASET, 0) / "evaluations.jsonl").open()]
     assert [r["returns_trained"] for r in records] == [r["returns"] for r in plain]
     assert runs["hdt-ema"]["final_return_trained"] == runs["hdt"]["final_return"]
+    assert runs["hdt-ema"]["curve_trained"] == runs["hdt"]["curve"]
     assert "returns_trained" not in plain[0] and "best_return_trained" not in runs["hdt"]
     table = summarize(list(runs.values()), tmp_path / "results", "cmd").read_text()
     (row,) = [line for line in table.splitlines() if "| hdt-ema (trained weights) |" in line]
@@ -159,6 +160,47 @@ def test_diagnose_reports_reliance_timesteps_and_oracle_returns(tmp_path, capsys
     zoo_main(["diagnose", str(folder), "--episodes", "1", "--windows", "16"])
     printed = capsys.readouterr().out
     assert "low_level: loss" in printed and "oracle:goal" in printed and "copycat" in printed
+
+
+@pytest.mark.parametrize("algo", ["hdt", "hdt-ema"])
+def test_level_swaps_pair_checkpoints_as_the_run_evaluated_them(umaze_dataset, tmp_path,
+                                                                 capsys, algo):
+    import torch
+    from hdt_agent.zoo.cli import main as zoo_main
+    from hdt_agent.zoo.diagnose import level_swaps
+
+    from hdt_agent.diagnostics import transplant
+
+    train_run(RunSpec(algo, DATASET, seed=0, total_steps=4, eval_freq=2, **TINY),
+              root=tmp_path, progress_bar=False)
+    folder = run_dir(tmp_path, algo, DATASET, 0)
+    report = level_swaps(folder, [2, 4])
+    # The unmixed pairs are the run's own evaluations at those steps, episode for episode.
+    recorded = {r["step"]: sum(r["returns"]) / len(r["returns"])
+                for r in read_evaluations(folder / "evaluations.jsonl")}
+    assert report["returns"]["high 2, low 2"] == pytest.approx(recorded[2])
+    assert report["returns"]["high 4, low 4"] == pytest.approx(recorded[4])
+    assert len(report["returns"]) == 4
+    assert json.loads((folder / "swap.json").read_text()) == report
+    # A mixed pair holds the donor's high level (trained and averaged) and its own low level.
+    early, late = (HDTAgent.load(folder / "checkpoints" / f"model_{s}_steps.zip")
+                   for s in (2, 4))
+    transplant(late, early, "high_level")
+    agents = [(late.networks, early.networks)]
+    if algo == "hdt-ema":
+        agents.append((late.average.networks, early.average.networks))
+    for mixed, donor in agents:
+        for name, tensor in mixed["high_level"].state_dict().items():
+            assert torch.equal(tensor, donor["high_level"].state_dict()[name])
+    final = HDTAgent.load(folder / "checkpoints" / "model_4_steps.zip")
+    assert all(torch.equal(t, final.networks["low_level"].state_dict()[n])
+               for n, t in late.networks["low_level"].state_dict().items())
+    assert not all(torch.equal(t, early.networks["low_level"].state_dict()[n])
+                   for n, t in late.networks["low_level"].state_dict().items())
+    zoo_main(["diagnose", str(folder), "--swap", "2", "4"])
+    assert "high level (rows)" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="no checkpoint at step 3"):
+        zoo_main(["diagnose", str(folder), "--swap", "2", "3"])
 
 
 def test_maze_oracles_point_at_the_goal_and_along_the_shortest_path():
@@ -417,13 +459,31 @@ def test_run_records_remake_the_table_without_the_runs(umaze_dataset, tmp_path, 
 def test_normalised_scores_come_from_the_recorded_references(tmp_path):
     runs = [{"algo": "bc", "dataset": "nowhere/set-v0", "seed": seed, "steps": 10,
              "best_return": best, "best_step": 10, "final_return": best / 2,
-             "curve": [[10, best]], "reference_scores": [-100.0, 300.0]}
+             "curve": [[5, best], [10, best / 2]], "reference_scores": [-100.0, 300.0]}
             for seed, best in ((0, 100.0), (1, 300.0))]
     text = summarize(runs, tmp_path, "pytest").read_text()
     # (100 + 100) / 400 = 0.5 and (300 + 100) / 400 = 1.0; finals (50, 150): 0.375, 0.625.
-    assert "| 200.00 ± 100.00 | 100.00 ± 50.00 | 0.75 ± 0.25 | 0.50 ± 0.12 |" in text
+    # Swing: the curves fall by 50 and 150, so the row's is 100.
+    assert "| 200.00 ± 100.00 | 100.00 ± 50.00 | 100.0 | 0.75 ± 0.25 | 0.50 ± 0.12 |" in text
     del runs[0]["reference_scores"]  # and where one has none, and no dataset: no score
     assert "| - | - |" in summarize(runs, tmp_path, "pytest").read_text()
+
+
+def test_swing_is_the_mean_change_between_evaluations(tmp_path):
+    assert swing([[1, 10.0], [2, 30.0], [3, 20.0], [4, 20.0]]) == pytest.approx(10.0)
+    assert swing([[1, 10.0]]) == 0.0
+    # A weight-averaged run's trained-weights row swings as its own curve does, and a run
+    # recorded before curve_trained shows none.
+    run = {"algo": "dt", "dataset": "nowhere/set-v0", "seed": 0, "steps": 2, "best_return": 5.0,
+           "best_step": 2, "final_return": 5.0, "curve": [[1, 4.0], [2, 5.0]],
+           "best_return_trained": 9.0, "final_return_trained": 1.0,
+           "curve_trained": [[1, 9.0], [2, 1.0]]}
+    text = summarize([run], tmp_path, "pytest").read_text()
+    assert "| nowhere/set-v0 | dt | 1 | 2 | 5.00 ± 0.00 | 5.00 ± 0.00 | 1.0 |" in text
+    trained = "| nowhere/set-v0 | dt (trained weights) | 1 | 2 | 9.00 ± 0.00 | 1.00 ± 0.00 |"
+    assert f"{trained} 8.0 |" in text
+    del run["curve_trained"]
+    assert f"{trained} - |" in summarize([run], tmp_path, "pytest").read_text()
 
 
 def test_runs_leave_nothing_in_the_temp_folder(umaze_dataset, tmp_path):

@@ -20,13 +20,18 @@ and on the MuJoCo locomotion tasks:
 The report is printed as a table and written to ``RUN/diagnose.json``; for HDT on a maze,
 ``RUN/rollout.png`` draws one episode with the sub-goals its high level proposed, and
 ``RUN/rollout_oracle-NAME.png`` the same episode driven by each oracle.
+
+``diagnose RUN --swap A B`` asks why a run's return moved between its checkpoints at steps A
+and B: it plays every pairing of one checkpoint's high level with another's low level, as
+the run's own evaluations play (their episodes, envs and context), so the unmixed pairs are
+the run's recorded evaluations; written to ``RUN/swap.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,10 +45,11 @@ from hdt_agent.diagnostics import (
     input_reliance,
     label_statistics,
     timestep_coverage,
+    transplant,
 )
 
-__all__ = ["diagnose_run", "maze_oracles", "locomotion_oracles", "format_report",
-           "plot_maze_rollout"]
+__all__ = ["diagnose_run", "level_swaps", "maze_oracles", "locomotion_oracles",
+           "format_report", "format_swaps", "plot_maze_rollout"]
 
 # The label horizon the lookahead oracle uses when the agent's labels have none.
 DEFAULT_LOOKAHEAD = 10
@@ -232,6 +238,71 @@ def diagnose_run(folder: str | Path, episodes: int = 10, seed: int = 0,
     return report
 
 
+def level_swaps(folder: str | Path, steps: Sequence[int]) -> dict[str, Any]:
+    """Play every pairing of one checkpoint's high level with another's low level of an HDT
+    run, as its evaluations play; writes ``swap.json``.
+
+    Between two checkpoints whose returns differ, the pairing that keeps one level and swaps
+    the other tells which level's change moved the return: the high level's proposals, or
+    how the low level follows them.
+
+    :param folder: the run folder, with ``checkpoints/model_<step>_steps.zip``.
+    :param steps: two or more checkpoint steps.
+    :return: ``{"run", "steps", "returns": {"high A, low B": mean return, ...}}``.
+    :raises FileNotFoundError: for a step without a checkpoint.
+    :raises ValueError: for fewer than two steps, or an agent without two levels.
+    """
+    from hdt_agent.zoo.evaluation import evaluate_agent, evaluation_env
+    from hdt_agent.zoo.variants import ALGOS
+
+    folder = Path(folder)
+    if len(steps) < 2:
+        raise ValueError(f"--swap needs two or more checkpoint steps, got {list(steps)}")
+    config = json.loads((folder / "config.json").read_text())
+    spec = config["spec"]
+    dataset = load_dataset(spec["dataset"])
+    agents = {}
+    for step in steps:
+        path = folder / "checkpoints" / f"model_{step}_steps.zip"
+        if not path.exists():
+            kept = sorted(int(p.name.split("_")[1]) for p in (folder / "checkpoints").glob(
+                "model_*_steps.zip"))
+            raise FileNotFoundError(f"{folder} has no checkpoint at step {step} (it has "
+                                    f"{kept or 'none'})")
+        agents[step] = ALGOS[spec["algo"]].agent_class.load(
+            path, dataset=dataset,
+            precision=config["hyperparameters"].get("precision", "fp32"))
+    if not all({"high_level", "low_level"} <= set(a.networks) for a in agents.values()):
+        raise ValueError(f"{spec['algo']} has no high and low level to swap")
+    episodes = config["eval_episodes"]
+    env = evaluation_env(dataset, config["eval_envs"], agents[steps[0]])
+    seed = config.get("eval_seed", spec["seed"])
+    returns = {}
+    for high in steps:
+        for low in steps:
+            pair = ALGOS[spec["algo"]].agent_class.load(
+                folder / "checkpoints" / f"model_{low}_steps.zip", dataset=dataset,
+                precision=config["hyperparameters"].get("precision", "fp32"))
+            transplant(pair, agents[high], "high_level")
+            played, _ = evaluate_agent(pair, env, episodes, seed, config["eval_context_keep"])
+            returns[f"high {high}, low {low}"] = float(np.mean(played))
+    report = {"run": str(folder), "steps": list(steps), "returns": returns}
+    (folder / "swap.json").write_text(json.dumps(report, indent=2))
+    return report
+
+
+def format_swaps(report: dict[str, Any]) -> str:
+    """:func:`level_swaps`' returns as a table: a row per high level, a column per low."""
+    steps = report["steps"]
+    lines = [f"{report['run']}: mean return, high level (rows) from one checkpoint, low level "
+             "(columns) from another",
+             "high \\ low " + "".join(f"{step:>10}" for step in steps)]
+    for high in steps:
+        lines.append(f"{high:>10}  " + "".join(
+            f"{report['returns'][f'high {high}, low {low}']:10.1f}" for low in steps))
+    return "\n".join(lines)
+
+
 def format_report(report: dict[str, Any]) -> str:
     """The report as plain-text tables."""
     lines = [f"{report['algo']} on {report['dataset']} after {report['steps']} steps"]
@@ -272,6 +343,11 @@ def format_report(report: dict[str, Any]) -> str:
 
 
 def _diagnose_command(args: argparse.Namespace) -> None:
+    if args.swap:
+        swaps = level_swaps(args.run, args.swap)
+        print(format_swaps(swaps))
+        print(f"written to {Path(args.run) / 'swap.json'}")
+        return
     report = diagnose_run(args.run, episodes=args.episodes, seed=args.seed,
                           n_windows=args.windows)
     print(format_report(report))
@@ -283,9 +359,12 @@ def add_commands(commands: Any) -> None:
     parser = add_command(
         commands, "diagnose", _diagnose_command,
         "which inputs a run's networks use, copycat baseline, oracle sub-goals",
-        errors=(FileNotFoundError,))
+        errors=(FileNotFoundError, ValueError))
     parser.add_argument("run", help="a run folder, e.g. logs/hdt/hdt_pointmaze_medium-v0_seed0")
     parser.add_argument("--episodes", type=positive_int, default=10, help="per policy evaluated")
     parser.add_argument("--windows", type=positive_int, default=1024,
                         help="windows for the losses")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--swap", type=int, nargs="+", metavar="STEP",
+                        help="instead: pair each of these checkpoints' high level with each "
+                             "one's low level, played as the run's evaluations")

@@ -19,7 +19,7 @@ import yaml
 from hdt_agent.zoo.identity import RunIdentityError
 from hdt_agent.zoo.records import with_local_facts
 
-__all__ = ["paper_numbers", "summarize"]
+__all__ = ["paper_numbers", "summarize", "swing"]
 
 # The paper's numbers for the tasks our datasets mirror: its Tables 1-3 and its data.
 PAPER_FILE = Path(__file__).parent / "configs" / "paper.yml"
@@ -79,6 +79,20 @@ def _normalised(runs: Sequence[dict[str, Any]], key: str) -> np.ndarray | None:
                      (run["reference_scores"][1] - run["reference_scores"][0]) for run in runs])
 
 
+def swing(curve: Sequence[Sequence[float]]) -> float:
+    """The mean absolute change of a learning curve's returns from one evaluation to the next
+    (``curve``: ``[step, mean return]`` pairs); 0 for a curve of one evaluation."""
+    returns = np.array([mean for _, mean in curve], dtype=float)
+    return float(np.abs(np.diff(returns)).mean()) if len(returns) > 1 else 0.0
+
+
+def _swing(runs: Sequence[dict[str, Any]]) -> str:
+    """A row's swing, the mean of its runs'; ``-`` where a run recorded no curve."""
+    if any(run.get("curve") is None for run in runs):
+        return "-"
+    return f"{np.mean([swing(run['curve']) for run in runs]):.1f}"
+
+
 def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
               command: str, made_by: Sequence[str] = ()) -> Path:
     """Write ``RESULTS.md`` (mean ± std over seeds, raw and normalised) and curve PNGs.
@@ -107,7 +121,8 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
         if all("best_return_trained" in r for r in runs):  # what the weight average changes
             rows[dataset_id, f"{algo} (trained weights)"] = [
                 {**r, "best_return": r["best_return_trained"],
-                 "final_return": r["final_return_trained"]} for r in runs]
+                 "final_return": r["final_return_trained"], "curve": r.get("curve_trained")}
+                for r in runs]
     lines = ["# Results", "", f"Produced by `{command}`.", ""]
     if made_by:
         lines += ["The runs were trained by:", "", *[f"- `{c}`" for c in made_by], ""]
@@ -120,10 +135,13 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
              "the seeds of a row share it (the same dataset files, hyper-parameters, budget and "
              "evaluation; `zoo/identity.py`'s `identity_key`)." +
              (" Train s: the training wall-clock of a run, mean over seeds (evaluations "
-              "excluded; `-` for runs recorded without it)." if timed else ""), "",
+              "excluded; `-` for runs recorded without it)." if timed else "") +
+             " Swing: how far the return moves from one evaluation to the next, the mean "
+             "absolute change, mean over seeds (evaluations of a deterministic policy swing "
+             "when the policy does: compare rows evaluated as often).", "",
              f"| dataset | algo | seeds | steps | {'train s | ' if timed else ''}best return "
-             "| final return | best normalised | final normalised | identity |",
-             "|---|---|---|---|---|---|---|---|---|" + ("---|" if timed else "")]
+             "| final return | swing | best normalised | final normalised | identity |",
+             "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if timed else "")]
     for (dataset_id, algo), runs in sorted(rows.items()):
         best = np.array([r["best_return"] for r in runs])
         final = np.array([r["final_return"] for r in runs])
@@ -137,7 +155,8 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
         lines.append(f"| {dataset_id} | {algo} | {len(runs)} | "
                      f"{' | '.join([str(runs[0]['steps']), *seconds])} | "
                      f"{best.mean():.2f} ± {best.std():.2f} | {final.mean():.2f} ± "
-                     f"{final.std():.2f} | {normalised} | {runs[0].get('identity', '-')} |")
+                     f"{final.std():.2f} | {_swing(runs)} | {normalised} | "
+                     f"{runs[0].get('identity', '-')} |")
     paper_tables = _paper_tables(groups)
     if paper_tables:
         lines += ["", "## In the paper's shape", "",

@@ -186,7 +186,9 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
               **dataset_facts(dataset)}
     if all("returns_trained" in r for r in records):
         trained = [float(np.mean(r["returns_trained"])) for r in records]
-        result.update(best_return_trained=max(trained), final_return_trained=trained[-1])
+        result.update(best_return_trained=max(trained), final_return_trained=trained[-1],
+                      curve_trained=[[r["step"], m] for r, m in zip(records, trained,
+                                                                    strict=True)])
     (folder / "result.json").write_text(json.dumps(result, indent=2))
     # Wall times apart from result.json, which stays a function of the seed alone.
     seconds["write"] = time.perf_counter() - clock

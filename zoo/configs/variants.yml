@@ -74,6 +74,18 @@ hdt-ema:
   results: zoo/results/hierarchy/h25
   overrides: {ema_decay: 0.999}
   datasets: *maze_entry_1218
+# A steady HDT on Hopper (issue 48): its entry acts with the trained weights, and evaluations
+# swing between checkpoints. One change each, chosen on Hopper medium, reported on medium-b.
+hdt-ema99:
+  base: hdt
+  why: "acting with a moving average of the weights over about 100 steps, as DT's Hopper entry"
+  results: zoo/results/heldout
+  overrides: {ema_decay: 0.99}
+hdt-decay-3k:
+  base: hdt
+  why: the learning rate decayed to a tenth over the locomotion entries' 3k-step budget
+  results: zoo/results/heldout
+  overrides: {decay_steps: 3000}
 
 # The low level's labels where no reward lies ahead, and how far ahead any label may lie.
 hdt-future:
