@@ -7,7 +7,12 @@ from pathlib import Path
 import pytest
 import yaml
 from hdt_agent.zoo.__main__ import main as zoo_main
-from hdt_agent.zoo.config import config_dir, load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.config import (
+    config_dir,
+    load_budget,
+    load_hyperparameters,
+    merge_hyperparameters,
+)
 from hdt_agent.zoo.identity import RunSpec, run_identity
 from hdt_agent.zoo.variants import ALGOS, VARIANTS_FILE, load_variants
 
@@ -37,6 +42,25 @@ def test_every_variant_builds_its_config_on_every_entry(name):
     assert variant.why
     if variant.results is not None:
         assert (REPO / variant.results).is_dir(), f"{name}: no results folder {variant.results}"
+
+
+@pytest.mark.parametrize("algo", ["hdt", "dt", "bc"])
+def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
+    # A set without an entry would run the paper's defaults (a 100k-step budget, reward-rate
+    # labels): the second medium sets and the replay sets take their task's medium entry.
+    from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_ENVS
+
+    variant = ALGOS[algo]
+
+    def entry(dataset_id):
+        return variant.hyperparameters(dataset_id), load_budget(variant.config_name, dataset_id)
+
+    for task in LOCOMOTION_ENVS:
+        medium = entry(f"hdt/{task}/medium-v0")
+        assert medium[1]["total_steps"] in (3000, 6000)
+        for level in ("medium-b", "medium-replay"):
+            assert entry(f"hdt/{task}/{level}-v0") == medium, (task, level)
+    assert entry("hdt/hopper/medium-expert-v0") == entry("hdt/hopper/medium-v0")
 
 
 def _write(tmp_path, entries):

@@ -83,12 +83,22 @@ hdt/hopper/medium-v0: &dt_hopper
 # Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
 hdt/hopper/medium-expert-v0: *dt_hopper
 # The entry above, not tuned on these tasks.
-hdt/walker2d/medium-v0:
+hdt/walker2d/medium-v0: &dt_walker2d
   <<: *dt_locomotion
   # Every algorithm's return still climbs at 3k steps on Walker2d: twice the budget.
   # why: zoo/results/locomotion/README.md#why-the-entries-are-set-as-they-are
   total_steps: 6000
 hdt/ant/medium-v0: *dt_locomotion
+# The second medium sets (issue 48) and the replay sets (issue 44): each task's medium entry,
+# tuned on neither.
+hdt/hopper/medium-b-v0: *dt_hopper
+hdt/hopper/medium-replay-v0: *dt_hopper
+hdt/walker2d/medium-b-v0: *dt_walker2d
+hdt/walker2d/medium-replay-v0: *dt_walker2d
+hdt/halfcheetah/medium-b-v0: *dt_locomotion
+hdt/halfcheetah/medium-replay-v0: *dt_locomotion
+hdt/ant/medium-b-v0: *dt_locomotion
+hdt/ant/medium-replay-v0: *dt_locomotion
 
 # FrankaKitchen complete (zoo/configs/hdt.yml says why): the locomotion entry, not tuned here.
 hdt/kitchen/complete-v0: &dt_kitchen
