@@ -470,8 +470,11 @@ def test_normalised_scores_come_from_the_recorded_references(tmp_path):
 
 
 def test_swing_is_the_mean_change_between_evaluations(tmp_path):
-    assert swing([[1, 10.0], [2, 30.0], [3, 20.0], [4, 20.0]]) == pytest.approx(10.0)
-    assert swing([[1, 10.0]]) == 0.0
+    # From step 2 on (half of 4): 30, 20, 20, so changes of 10 and 0; the climb from 10 to 30
+    # at the start does not count.
+    assert swing([[1, 10.0], [2, 30.0], [3, 20.0], [4, 20.0]]) == pytest.approx(5.0)
+    assert swing([[2, 10.0], [4, 30.0]]) == pytest.approx(20.0)
+    assert swing([[1, 10.0], [4, 30.0]]) == 0.0  # one evaluation in the second half
     # A weight-averaged run's trained-weights row swings as its own curve does, and a run
     # recorded before curve_trained shows none.
     run = {"algo": "dt", "dataset": "nowhere/set-v0", "seed": 0, "steps": 2, "best_return": 5.0,

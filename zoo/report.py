@@ -80,9 +80,12 @@ def _normalised(runs: Sequence[dict[str, Any]], key: str) -> np.ndarray | None:
 
 
 def swing(curve: Sequence[Sequence[float]]) -> float:
-    """The mean absolute change of a learning curve's returns from one evaluation to the next
-    (``curve``: ``[step, mean return]`` pairs); 0 for a curve of one evaluation."""
-    returns = np.array([mean for _, mean in curve], dtype=float)
+    """How far a run's return moves from one evaluation to the next once it has learnt: the
+    mean absolute change between consecutive evaluations in the second half of its steps
+    (``curve``: ``[step, mean return]`` pairs), where a climb from the first evaluations no
+    longer counts; 0 with one evaluation there."""
+    last = curve[-1][0]
+    returns = np.array([mean for step, mean in curve if step >= last / 2], dtype=float)
     return float(np.abs(np.diff(returns)).mean()) if len(returns) > 1 else 0.0
 
 
@@ -136,9 +139,10 @@ def summarize(results: Sequence[dict[str, Any]], out_dir: str | Path,
              "evaluation; `zoo/identity.py`'s `identity_key`)." +
              (" Train s: the training wall-clock of a run, mean over seeds (evaluations "
               "excluded; `-` for runs recorded without it)." if timed else "") +
-             " Swing: how far the return moves from one evaluation to the next, the mean "
-             "absolute change, mean over seeds (evaluations of a deterministic policy swing "
-             "when the policy does: compare rows evaluated as often).", "",
+             " Swing: how far the return moves from one evaluation to the next in the second "
+             "half of the steps, the mean absolute change, mean over seeds (evaluations of a "
+             "deterministic policy swing when the policy does: compare rows evaluated as "
+             "often).", "",
              f"| dataset | algo | seeds | steps | {'train s | ' if timed else ''}best return "
              "| final return | swing | best normalised | final normalised | identity |",
              "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if timed else "")]
