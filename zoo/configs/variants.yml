@@ -86,6 +86,11 @@ hdt-decay-3k:
   why: the learning rate decayed to a tenth over the locomotion entries' 3k-step budget
   results: zoo/results/heldout
   overrides: {decay_steps: 3000}
+hdt-ema99-decay-3k:
+  base: hdt
+  why: "hdt-ema99 with hdt-decay-3k's learning rate: the two steadying changes together"
+  results: zoo/results/heldout
+  overrides: {ema_decay: 0.99, decay_steps: 3000}
 
 # The low level's labels where no reward lies ahead, and how far ahead any label may lie.
 hdt-future:
