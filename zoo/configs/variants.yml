@@ -91,6 +91,11 @@ hdt-ema99-decay-3k:
   why: "hdt-ema99 with hdt-decay-3k's learning rate: the two steadying changes together"
   results: zoo/results/heldout
   overrides: {ema_decay: 0.99, decay_steps: 3000}
+hdt-top25-ema:
+  base: hdt
+  why: "hdt-top25's high level (the best quarter of the episodes) acting as hdt-ema does"
+  results: zoo/results/heldout
+  overrides: {high_level_top_share: 0.25, ema_decay: 0.999}
 
 # The low level's labels where no reward lies ahead, and how far ahead any label may lie.
 hdt-future:
