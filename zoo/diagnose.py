@@ -261,17 +261,18 @@ def level_swaps(folder: str | Path, steps: Sequence[int]) -> dict[str, Any]:
     config = json.loads((folder / "config.json").read_text())
     spec = config["spec"]
     dataset = load_dataset(spec["dataset"])
-    agents = {}
-    for step in steps:
+    precision = config["hyperparameters"].get("precision", "fp32")
+
+    def checkpoint(step: int) -> Any:
         path = folder / "checkpoints" / f"model_{step}_steps.zip"
         if not path.exists():
             kept = sorted(int(p.name.split("_")[1]) for p in (folder / "checkpoints").glob(
                 "model_*_steps.zip"))
             raise FileNotFoundError(f"{folder} has no checkpoint at step {step} (it has "
                                     f"{kept or 'none'})")
-        agents[step] = ALGOS[spec["algo"]].agent_class.load(
-            path, dataset=dataset,
-            precision=config["hyperparameters"].get("precision", "fp32"))
+        return ALGOS[spec["algo"]].agent_class.load(path, dataset=dataset, precision=precision)
+
+    agents = {step: checkpoint(step) for step in steps}
     if not all({"high_level", "low_level"} <= set(a.networks) for a in agents.values()):
         raise ValueError(f"{spec['algo']} has no high and low level to swap")
     episodes = config["eval_episodes"]
@@ -280,9 +281,7 @@ def level_swaps(folder: str | Path, steps: Sequence[int]) -> dict[str, Any]:
     returns = {}
     for high in steps:
         for low in steps:
-            pair = ALGOS[spec["algo"]].agent_class.load(
-                folder / "checkpoints" / f"model_{low}_steps.zip", dataset=dataset,
-                precision=config["hyperparameters"].get("precision", "fp32"))
+            pair = checkpoint(low)  # a fresh copy: the transplant changes it
             transplant(pair, agents[high], "high_level")
             played, _ = evaluate_agent(pair, env, episodes, seed, config["eval_context_keep"])
             returns[f"high {high}, low {low}"] = float(np.mean(played))
