@@ -125,7 +125,7 @@ def test_train_stores_snapshot_policies(tmp_path, suffix, seed):
 def test_committed_policies_are_small():
     stems = [policy_stem(env, level) for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5",
                                                  "Ant-v5")
-             for level in ("medium", "medium-b", "expert")]
+             for level in ("medium", "medium-b", "medium-c", "expert")]
     present = [s for s in stems if s.with_suffix(".json").exists()]
     assert present, "no behaviour policy committed"
     for stem in present:
@@ -138,7 +138,7 @@ def test_a_committed_medium_policy_is_below_its_expert():
     # Otherwise the expert's return, the datasets' ref_max_score, would normalise the medium
     # data above 1 (a remade medium Walker2d once beat the committed Walker2d expert).
     for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5", "Ant-v5"):
-        for medium_level in ("medium", "medium-b"):
+        for medium_level in ("medium", "medium-b", "medium-c"):
             paths = [policy_stem(env, level).with_suffix(".json")
                      for level in (medium_level, "expert")]
             if all(path.exists() for path in paths):

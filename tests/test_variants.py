@@ -48,7 +48,7 @@ def test_every_variant_builds_its_config_on_every_entry(name):
 def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
     # A set without an entry would run the paper's defaults (a 100k-step budget, reward-rate
     # labels): the second medium sets and the replay sets take their task's medium entry.
-    from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_ENVS
+    from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS, LOCOMOTION_ENVS
 
     variant = ALGOS[algo]
 
@@ -58,8 +58,11 @@ def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
     for task in LOCOMOTION_ENVS:
         medium = entry(f"hdt/{task}/medium-v0")
         assert medium[1]["total_steps"] in (3000, 6000)
-        for level in ("medium-b", "medium-replay"):
-            assert entry(f"hdt/{task}/{level}-v0") == medium, (task, level)
+        for level in ("medium-b", "medium-c", "medium-replay"):
+            dataset_id = f"hdt/{task}/{level}-v0"
+            # medium-c is only a recipe where its policy is committed (Hopper's).
+            if dataset_id in LOCOMOTION_DATASETS:
+                assert entry(dataset_id) == medium, (task, level)
     assert entry("hdt/hopper/medium-expert-v0") == entry("hdt/hopper/medium-v0")
 
 

@@ -2,7 +2,8 @@
 CartPole.
 
 ``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``, ``cartpole``;
-``medium``, ``expert`` and ``medium-b``, a medium policy of a second PPO run with another seed)
+``medium``, ``expert``, and ``medium-b`` and ``medium-c``: medium policies of a second and a third
+PPO run, each with another seed)
 holds ``steps`` transitions of the env collected by the policy stored
 in ``zoo/policies/<env>-<level>`` (trained by ``python -m hdt_agent.zoo.behaviour``). Actions are
 sampled from the policy's own distribution (its Gaussian, as D4RL sampled its SAC behaviour
@@ -91,9 +92,10 @@ def _buffer(index: int, episode: Episode) -> EpisodeBuffer:
 # Episode k of a mixed dataset's part i resets with seed + i * PART_SEED_OFFSET + k.
 PART_SEED_OFFSET = 100_000
 # The levels whose data joins several stored policies' roll-outs, one after another; any other
-# level is one stored policy's (``medium-b``: a medium policy trained with another seed).
+# level is one stored policy's (``medium-b``, ``medium-c``: medium policies trained with other
+# seeds, data that no entry was tuned on).
 JOINED_LEVELS = {"medium-expert": ("medium", "expert")}
-DATASET_LEVELS = ("medium", "expert", "medium-expert", "medium-b")
+DATASET_LEVELS = ("medium", "expert", "medium-expert", "medium-b", "medium-c")
 
 
 def policy_levels(level: str) -> tuple[str, ...]:
@@ -118,7 +120,7 @@ def make_locomotion_dataset(dataset_id: str, env_id: str, level: str, steps: int
 
     :param dataset_id: the id to write under the current Minari root.
     :param env_id: Gymnasium id of the env (MuJoCo's v5, CartPole-v1).
-    :param level: which stored policy acts (``medium``, ``expert``, ``medium-b``), or a level
+    :param level: which stored policy acts (``medium``, ``expert``, ``medium-b``, ...), or a level
         of :data:`JOINED_LEVELS` (``medium-expert``): each of its policies gives an equal share
         of the transitions (the first the remainder), one after another, as D4RL's
         medium-expert joins its medium and expert sets; part ``i``'s episodes reset from
