@@ -237,6 +237,11 @@ hdt-top25:
   why: "mixed data: the high level learns from the best quarter of the episodes (issue 44)"
   results: zoo/results/mixed
   overrides: {high_level_top_share: 0.25}
+hdt-top10:
+  base: hdt
+  why: "mixed data: the high level learns from the best tenth of the episodes (issue 44)"
+  results: zoo/results/mixed
+  overrides: {high_level_top_share: 0.1}
 # The Hopper Optuna study's leads (zoo/results/tuning/hopper/): its two best trials label 5
 # steps ahead; trial 3 also has a 1-layer model, a 10-step context and batches of 64.
 hdt-h5:
