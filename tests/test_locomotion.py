@@ -10,7 +10,7 @@ import torch
 import yaml
 from hdt_agent.zoo.behaviour import train
 from hdt_agent.zoo.datasets import make_dataset
-from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS
+from hdt_agent.zoo.datasets.locomotion import HELD_OUT_LEVELS, LOCOMOTION_DATASETS
 from hdt_agent.zoo.policies import StoredPolicy, export_policy, policy_stem
 from hdt_agent.zoo.policies.rollout import run_episodes
 from stable_baselines3 import PPO, SAC
@@ -125,7 +125,7 @@ def test_train_stores_snapshot_policies(tmp_path, suffix, seed):
 def test_committed_policies_are_small():
     stems = [policy_stem(env, level) for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5",
                                                  "Ant-v5")
-             for level in ("medium", "medium-b", "medium-c", "expert")]
+             for level in ("medium", *HELD_OUT_LEVELS, "expert")]
     present = [s for s in stems if s.with_suffix(".json").exists()]
     assert present, "no behaviour policy committed"
     for stem in present:
@@ -138,7 +138,7 @@ def test_a_committed_medium_policy_is_below_its_expert():
     # Otherwise the expert's return, the datasets' ref_max_score, would normalise the medium
     # data above 1 (a remade medium Walker2d once beat the committed Walker2d expert).
     for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5", "Ant-v5"):
-        for medium_level in ("medium", "medium-b", "medium-c"):
+        for medium_level in ("medium", *HELD_OUT_LEVELS):
             paths = [policy_stem(env, level).with_suffix(".json")
                      for level in (medium_level, "expert")]
             if all(path.exists() for path in paths):

@@ -48,21 +48,24 @@ def test_every_variant_builds_its_config_on_every_entry(name):
 def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
     # A set without an entry would run the paper's defaults (a 100k-step budget, reward-rate
     # labels): the second medium sets and the replay sets take their task's medium entry.
-    from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS, LOCOMOTION_ENVS
+    from hdt_agent.zoo.datasets import locomotion
 
     variant = ALGOS[algo]
 
     def entry(dataset_id):
         return variant.hyperparameters(dataset_id), load_budget(variant.config_name, dataset_id)
 
-    for task in LOCOMOTION_ENVS:
+    checked = set()
+    for task in locomotion.LOCOMOTION_ENVS:
         medium = entry(f"hdt/{task}/medium-v0")
         assert medium[1]["total_steps"] in (3000, 6000)
-        for level in ("medium-b", "medium-c", "medium-replay"):
+        for level in (*locomotion.HELD_OUT_LEVELS, "medium-replay"):
             dataset_id = f"hdt/{task}/{level}-v0"
-            # medium-c is only a recipe where its policy is committed (Hopper's).
-            if dataset_id in LOCOMOTION_DATASETS:
+            # A held-out level is a recipe only where its policy is committed.
+            if dataset_id in locomotion.LOCOMOTION_DATASETS:
                 assert entry(dataset_id) == medium, (task, level)
+                checked.add(dataset_id)
+    assert {"hdt/hopper/medium-b-v0", "hdt/hopper/medium-c-v0"} <= checked
     assert entry("hdt/hopper/medium-expert-v0") == entry("hdt/hopper/medium-v0")
 
 

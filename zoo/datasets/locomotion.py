@@ -2,8 +2,8 @@
 CartPole.
 
 ``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``, ``cartpole``;
-``medium``, ``expert``, and ``medium-b`` and ``medium-c``: medium policies of a second and a third
-PPO run, each with another seed)
+``medium``, ``expert``, and the held-out ``medium-b`` and ``medium-c``: medium policies of a second
+and a third PPO run, each with another seed)
 holds ``steps`` transitions of the env collected by the policy stored
 in ``zoo/policies/<env>-<level>`` (trained by ``python -m hdt_agent.zoo.behaviour``). Actions are
 sampled from the policy's own distribution (its Gaussian, as D4RL sampled its SAC behaviour
@@ -41,9 +41,9 @@ from hdt_agent.zoo.policies.rollout import Episode, evaluate, random_policy, run
 from hdt_agent.zoo.progress import progress
 from minari.data_collector import EpisodeBuffer
 
-__all__ = ["BEHAVIOUR_ENVS", "DATASET_LEVELS", "JOINED_LEVELS", "LOCOMOTION_DATASETS",
-           "LOCOMOTION_ENVS", "REF_EPISODES", "RolloutRecorder", "make_locomotion_dataset",
-           "make_replay_dataset", "policy_levels", "reference_scores"]
+__all__ = ["BEHAVIOUR_ENVS", "DATASET_LEVELS", "HELD_OUT_LEVELS", "JOINED_LEVELS",
+           "LOCOMOTION_DATASETS", "LOCOMOTION_ENVS", "REF_EPISODES", "RolloutRecorder",
+           "make_locomotion_dataset", "make_replay_dataset", "policy_levels", "reference_scores"]
 
 LOCOMOTION_ENVS = {"hopper": "Hopper-v5", "halfcheetah": "HalfCheetah-v5",
                    "walker2d": "Walker2d-v5", "ant": "Ant-v5"}
@@ -95,7 +95,8 @@ PART_SEED_OFFSET = 100_000
 # level is one stored policy's (``medium-b``, ``medium-c``: medium policies trained with other
 # seeds, data that no entry was tuned on).
 JOINED_LEVELS = {"medium-expert": ("medium", "expert")}
-DATASET_LEVELS = ("medium", "expert", "medium-expert", "medium-b", "medium-c")
+HELD_OUT_LEVELS = ("medium-b", "medium-c")
+DATASET_LEVELS = ("medium", "expert", "medium-expert", *HELD_OUT_LEVELS)
 
 
 def policy_levels(level: str) -> tuple[str, ...]:
