@@ -46,8 +46,9 @@ def test_every_variant_builds_its_config_on_every_entry(name):
 
 @pytest.mark.parametrize("algo", ["hdt", "dt", "bc"])
 def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
-    # A set without an entry would run the paper's defaults (a 100k-step budget, reward-rate
-    # labels): the second medium sets and the replay sets take their task's medium entry.
+    # A set without an entry would run the paper's defaults (a 100k-step budget, 100
+    # evaluation episodes, reward-rate labels): the second medium sets, the replay sets and
+    # the medium-expert sets take their task's medium entry.
     from hdt_agent.zoo.datasets import locomotion
 
     variant = ALGOS[algo]
@@ -59,14 +60,14 @@ def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
     for task in locomotion.LOCOMOTION_ENVS:
         medium = entry(f"hdt/{task}/medium-v0")
         assert medium[1]["total_steps"] in (3000, 6000)
-        for level in (*locomotion.HELD_OUT_LEVELS, "medium-replay"):
+        for level in (*locomotion.HELD_OUT_LEVELS, "medium-replay", "medium-expert"):
             dataset_id = f"hdt/{task}/{level}-v0"
-            # A held-out level is a recipe only where its policy is committed.
+            # A level is a recipe only where its policies are committed.
             if dataset_id in locomotion.LOCOMOTION_DATASETS:
                 assert entry(dataset_id) == medium, (task, level)
                 checked.add(dataset_id)
-    assert {"hdt/hopper/medium-b-v0", "hdt/hopper/medium-c-v0"} <= checked
-    assert entry("hdt/hopper/medium-expert-v0") == entry("hdt/hopper/medium-v0")
+    assert {"hdt/hopper/medium-b-v0", "hdt/hopper/medium-c-v0", "hdt/hopper/medium-expert-v0",
+            "hdt/walker2d/medium-expert-v0"} <= checked
 
 
 def _write(tmp_path, entries):

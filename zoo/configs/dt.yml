@@ -89,17 +89,20 @@ hdt/walker2d/medium-v0: &dt_walker2d
   # why: zoo/results/locomotion/README.md#why-the-entries-are-set-as-they-are
   total_steps: 6000
 hdt/ant/medium-v0: *dt_locomotion
-# The second medium sets (and Hopper's third, medium-c; issue 48) and the replay sets
-# (issue 44): each task's medium entry, tuned on none of them.
+# The second medium sets (and Hopper's third, medium-c; issue 48), the replay sets and the
+# medium-expert sets (issue 44): each task's medium entry, tuned on none of them.
 hdt/hopper/medium-b-v0: *dt_hopper
 hdt/hopper/medium-c-v0: *dt_hopper
 hdt/hopper/medium-replay-v0: *dt_hopper
 hdt/walker2d/medium-b-v0: *dt_walker2d
 hdt/walker2d/medium-replay-v0: *dt_walker2d
+hdt/walker2d/medium-expert-v0: *dt_walker2d
 hdt/halfcheetah/medium-b-v0: *dt_locomotion
 hdt/halfcheetah/medium-replay-v0: *dt_locomotion
+hdt/halfcheetah/medium-expert-v0: *dt_locomotion
 hdt/ant/medium-b-v0: *dt_locomotion
 hdt/ant/medium-replay-v0: *dt_locomotion
+hdt/ant/medium-expert-v0: *dt_locomotion
 
 # FrankaKitchen complete (zoo/configs/hdt.yml says why): the locomotion entry, not tuned here.
 hdt/kitchen/complete-v0: &dt_kitchen
