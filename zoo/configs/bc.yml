@@ -62,6 +62,7 @@ hdt/ant/medium-v0: *bc_locomotion
 # medium-expert sets (issue 44): each task's medium entry, tuned on none of them.
 hdt/hopper/medium-b-v0: *bc_hopper
 hdt/hopper/medium-c-v0: *bc_hopper
+hdt/hopper/medium-d-v0: *bc_hopper
 hdt/hopper/medium-replay-v0: *bc_hopper
 hdt/walker2d/medium-b-v0: *bc_walker2d
 hdt/walker2d/medium-replay-v0: *bc_walker2d

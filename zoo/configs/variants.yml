@@ -96,6 +96,18 @@ hdt-top25-ema:
   why: "hdt-top25's high level (the best quarter of the episodes) acting as hdt-ema does"
   results: zoo/results/heldout
   overrides: {high_level_top_share: 0.25, ema_decay: 0.999}
+# hdt-top25-ema's average lags a set whose return still rises at 3k (Hopper medium-c): one
+# change each to it, chosen on Hopper medium, confirmed on medium-d.
+hdt-top25-ema995:
+  base: hdt
+  why: "hdt-top25-ema with an average over about 200 steps: less lag behind training"
+  results: zoo/results/heldout
+  overrides: {high_level_top_share: 0.25, ema_decay: 0.995}
+hdt-top25-ema-decay-3k:
+  base: hdt
+  why: "hdt-top25-ema with the learning rate decayed to a tenth over 3k steps: weights that settle"
+  results: zoo/results/heldout
+  overrides: {high_level_top_share: 0.25, ema_decay: 0.999, decay_steps: 3000}
 
 # The low level's labels where no reward lies ahead, and how far ahead any label may lie.
 hdt-future:

@@ -2,8 +2,8 @@
 CartPole.
 
 ``hdt/<env>/<level>-v0`` (``hopper``, ``halfcheetah``, ``walker2d``, ``ant``, ``cartpole``;
-``medium``, ``expert``, and the held-out ``medium-b`` and ``medium-c``: medium policies of a second
-and a third PPO run, each with another seed)
+``medium``, ``expert``, and the held-out ``medium-b``, ``medium-c`` and ``medium-d``: medium
+policies of a second, third and fourth PPO run, each with another seed)
 holds ``steps`` transitions of the env collected by the policy stored
 in ``zoo/policies/<env>-<level>`` (trained by ``python -m hdt_agent.zoo.behaviour``). Actions are
 sampled from the policy's own distribution (its Gaussian, as D4RL sampled its SAC behaviour
@@ -92,10 +92,10 @@ def _buffer(index: int, episode: Episode) -> EpisodeBuffer:
 # Episode k of a mixed dataset's part i resets with seed + i * PART_SEED_OFFSET + k.
 PART_SEED_OFFSET = 100_000
 # The levels whose data joins several stored policies' roll-outs, one after another; any other
-# level is one stored policy's (``medium-b``, ``medium-c``: medium policies trained with other
+# level is one stored policy's (``medium-b``, ``-c``, ``-d``: medium policies trained with other
 # seeds, data that no entry was tuned on).
 JOINED_LEVELS = {"medium-expert": ("medium", "expert")}
-HELD_OUT_LEVELS = ("medium-b", "medium-c")
+HELD_OUT_LEVELS = ("medium-b", "medium-c", "medium-d")
 DATASET_LEVELS = ("medium", "expert", "medium-expert", *HELD_OUT_LEVELS)
 
 
