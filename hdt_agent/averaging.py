@@ -1,8 +1,8 @@
 """Acting with an exponential moving average of the trained weights (Polyak averaging).
 
 Offline evaluations of sequence policies swing from one checkpoint to the next (measured in
-``zoo/results/hierarchy/``). An average of the weights over the last few thousand steps acts
-with what those checkpoints share; the networks that train are left as they are, so a run's
+``zoo/results/hierarchy/``). An average of the recent weights acts with what those
+checkpoints share; the networks that train are left as they are, so a run's
 training is the same with or without the average.
 """
 
@@ -32,8 +32,10 @@ class WeightAverage:
     n)``; buffers (action bounds) are copied. The copies stay in eval mode.
 
     :param networks: the trained networks, copied as they are now.
-    :param decay: the largest averaging rate, in (0, 1); about ``1 / (1 - decay)`` updates
-        contribute.
+    :param decay: the largest averaging rate, in (0, 1). The rate reaches it after
+        ``(10 * decay - 1) / (1 - decay)`` updates (890 for 0.99, 8,990 for 0.999); until then
+        the average's mean age is about a tenth of the updates made (300 after 3,000), and
+        after it about ``1 / (1 - decay)``.
     """
 
     def __init__(self, networks: Mapping[str, torch.nn.Module], decay: float) -> None:

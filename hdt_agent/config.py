@@ -48,8 +48,9 @@ class OfflineConfig:
     # Episode steps the timestep embedding covers; None: the longest of the data's episodes,
     # the env's time limit and 1000 (the original DT's max_ep_len).
     max_timestep: int | None = None
-    # Act with an exponential moving average of the trained weights (0: the trained weights);
-    # about 1 / (1 - ema_decay) updates contribute (see hdt_agent.averaging).
+    # Act with an exponential moving average of the trained weights (0: the trained weights).
+    # Its rate starts low (hdt_agent.averaging): after n updates the average's mean age is
+    # about n / 10 updates until it reaches 1 / (1 - ema_decay), e.g. 300 at 3k steps for 0.999.
     ema_decay: float = 0.0
 
     def __post_init__(self) -> None:

@@ -70,7 +70,7 @@ hdt-decay-5k:
   datasets: *maze_entry_1218
 hdt-ema:
   base: hdt
-  why: acting with a moving average of the weights over about 1,000 steps
+  why: acting with a moving average of the weights (mean age a tenth of the steps, up to 1,000)
   results: zoo/results/hierarchy/h25
   overrides: {ema_decay: 0.999}
   datasets: *maze_entry_1218
@@ -100,7 +100,7 @@ hdt-top25-ema:
 # change each to it, chosen on Hopper medium, confirmed on medium-d.
 hdt-top25-ema995:
   base: hdt
-  why: "hdt-top25-ema with an average over about 200 steps: less lag behind training"
+  why: "hdt-top25-ema with an average whose age stops at 200 steps (from step 1,790): less lag"
   results: zoo/results/heldout
   overrides: {high_level_top_share: 0.25, ema_decay: 0.995}
 hdt-top25-ema-decay-3k:

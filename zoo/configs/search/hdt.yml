@@ -8,7 +8,8 @@ n_layers: {type: int, low: 1, high: 4}
 context_length: {type: categorical, choices: [5, 10, 20]}
 dropout: {type: float, low: 0.0, high: 0.2}
 batch_size: {type: categorical, choices: [32, 64, 128]}
-# Acting with a moving average of the weights, off or over ~100 or ~1,000 steps.
+# Acting with a moving average of the weights, off or with mean age ~100 or up to ~1,000 steps
+# (a tenth of the steps made until then: hdt_agent.averaging).
 ema_decay: {type: categorical, choices: [0.0, 0.99, 0.999]}
 # Options that exist for one dataset only.
 datasets:
