@@ -2,6 +2,7 @@
 SQLite files and on a real PostgreSQL server (the ``new_storage`` fixture), real processes, a
 worker killed with SIGKILL."""
 
+import dataclasses
 import json
 import multiprocessing
 import os
@@ -298,8 +299,9 @@ def test_the_zoos_maze_entry_is_the_studys_best_trial_and_hand_picked_its_first(
 def test_the_zoos_hopper_entry_is_its_studys_best_trial_and_the_old_entry_its_first(
         monkeypatch):
     """Hopper's HDT entry holds the values of the best trial of the Hopper study committed in
-    zoo/results/tuning/hopper/hdt-study.json, and the entry the study ran on (its trial 0) is
-    what the variants measured against it pin."""
+    zoo/results/tuning/hopper/hdt-study.json, with the better-episode high level and the weight
+    average of issue 48 on top (`hdt-top25-ema`, confirmed on held-out data); the entry the
+    study ran on (its trial 0) is what the variants measured against it pin."""
     monkeypatch.delenv("HDT_ZOO_CONFIGS")
     trials = json.loads((Path(__file__).parents[1] / "zoo" / "results" / "tuning" / "hopper"
                          / "hdt-study.json").read_text())["trials"]
@@ -312,8 +314,12 @@ def test_the_zoos_hopper_entry_is_its_studys_best_trial_and_the_old_entry_its_fi
     def as_trial(trial):
         return HDTConfig(**merge_hyperparameters(pinned, trial["params"]))
 
-    assert HDTConfig(**ALGOS["hdt"].hyperparameters(hopper)) == as_trial(best)
+    assert HDTConfig(**ALGOS["hdt-hopper-1223"].hyperparameters(hopper)) == as_trial(best)
     assert HDTConfig(**ALGOS["hdt-trial3"].hyperparameters(hopper)) == as_trial(best)
+    steady = {"high_level_top_share": 0.25, "ema_decay": 0.999}
+    entry = HDTConfig(**ALGOS["hdt"].hyperparameters(hopper))
+    assert entry == dataclasses.replace(as_trial(best), **steady)
+    assert entry == HDTConfig(**ALGOS["hdt-top25-ema"].hyperparameters(hopper))
     assert HDTConfig(**pinned) == as_trial(trials[0]) != as_trial(best)
     assert HDTConfig(**ALGOS["hdt-h5"].hyperparameters(hopper)) == as_trial(
         {"params": {"subgoal_options.horizon": 5}})

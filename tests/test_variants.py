@@ -70,6 +70,48 @@ def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
             "hdt/walker2d/medium-expert-v0"} <= checked
 
 
+def test_every_committed_record_of_a_pinned_variant_is_what_its_pin_runs_today():
+    """A variant measured against an older entry pins what that entry said (`datasets:`): on
+    every dataset it pins, the records that today's tables are remade from (the main table's
+    and the held-out study's) hold today's hyper-parameters, so a rerun reproduces them and an
+    entry's change cannot move them unnoticed. Older studies keep records of entries from
+    before their pins existed."""
+    from hdt_agent.zoo.identity import recorded_identity
+
+    compared = set()
+    for config in sorted([*REPO.glob("zoo/results/runs/*/*/config.json"),
+                          *REPO.glob("zoo/results/heldout/runs/*/*/config.json")]):
+        recorded = recorded_identity(config.parent)
+        variant = ALGOS.get(recorded["algo"]) if recorded else None
+        if variant is None or recorded["dataset"] not in variant.datasets:
+            continue
+        today = merge_hyperparameters(
+            dataclasses.asdict(variant.agent_class.config_class()),
+            variant.hyperparameters(recorded["dataset"]))
+        assert today == recorded["hyperparameters"], config.parent
+        compared.add((recorded["algo"], recorded["dataset"]))
+    hopper = {(algo, dataset) for algo, dataset in compared if dataset.startswith("hdt/hopper/")}
+    assert {("hdt-top25", "hdt/hopper/medium-b-v0"), ("hdt-ema", "hdt/hopper/medium-v0"),
+            ("hdt-top10", "hdt/hopper/medium-replay-v0")} <= hopper
+
+
+def test_hoppers_old_entry_is_pinned_on_every_hopper_set():
+    from hdt_agent.zoo.datasets import locomotion
+
+    old = ALGOS["hdt-hopper-1223"]
+    # Every Hopper set the benchmark runs (the expert's alone is a part of medium-expert).
+    hopper_sets = [d for d in locomotion.LOCOMOTION_DATASETS
+                   if d.startswith("hdt/hopper/") and d != "hdt/hopper/expert-v0"]
+    assert "hdt/hopper/medium-d-v0" in hopper_sets and len(hopper_sets) == 6
+    for dataset_id in hopper_sets:
+        entry = ALGOS["hdt"].hyperparameters(dataset_id)
+        assert (entry["high_level_top_share"], entry["ema_decay"]) == (0.25, 0.999), dataset_id
+        assert old.hyperparameters(dataset_id) == {**entry, "high_level_top_share": 1.0,
+                                                   "ema_decay": 0.0}, dataset_id
+    assert old.hyperparameters("hdt/walker2d/medium-v0") == ALGOS["hdt"].hyperparameters(
+        "hdt/walker2d/medium-v0")
+
+
 def _write(tmp_path, entries):
     path = tmp_path / "variants.yml"
     path.write_text(yaml.safe_dump(entries))

@@ -128,6 +128,12 @@ hdt/hopper/medium-v0: &hdt_hopper
   learning_rate: 2.5418685022113297e-4
   dropout: 0.14464640302317863
   subgoal_options: {horizon: 5}
+  # Since 2026-12-24 (issue 48): the high level learns from the best quarter of the episodes
+  # (the low level from all) and the agent acts with a weight average; the study's trial alone
+  # swung 1.8x to 6.6x DT's between evaluations on Hopper's sets held out (`hdt-hopper-1223`).
+  # why: zoo/results/heldout/README.md#a-fourth-hopper-set-a-candidate-that-does-not-lag-written-before-its-runs
+  high_level_top_share: 0.25
+  ema_decay: 0.999
 # Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
 hdt/hopper/medium-expert-v0: *hdt_hopper
 # The entry above, not tuned on these tasks.

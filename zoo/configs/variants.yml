@@ -25,7 +25,22 @@ hdt-paper:
   overrides: {subgoal_method: reward_rate, subgoal_options: {}, high_level_steps: all,
               past_actions: keep, action_dropout: 0.0, relative_subgoal: false,
               subgoal_dims: null, timestep_mode: episode, goal_dims: null,
-              past_subgoals: keep, snap_to_goal: false}
+              past_subgoals: keep, snap_to_goal: false, high_level_top_share: 1.0}
+
+# Hopper's entry until 2026-12-24, before the better-episode high level and the weight average
+# (issue 48): the pin below is what that entry said on every Hopper set, for the variants
+# measured against it.
+hdt-hopper-1223:
+  base: hdt
+  why: "Hopper's entry until 2026-12-24: the high level from every episode, the trained weights"
+  results: zoo/results/heldout
+  datasets: &hopper_entry_1224
+    hdt/hopper/medium-v0: &hopper_1223 {high_level_top_share: 1.0, ema_decay: 0.0}
+    hdt/hopper/medium-b-v0: *hopper_1223
+    hdt/hopper/medium-c-v0: *hopper_1223
+    hdt/hopper/medium-d-v0: *hopper_1223
+    hdt/hopper/medium-replay-v0: *hopper_1223
+    hdt/hopper/medium-expert-v0: *hopper_1223
 
 # The steps from the paper's HDT to the maze entry, with the episode's final state as the
 # label where no reward lies ahead: hindsight labels, a reward-only high level and window
@@ -73,7 +88,7 @@ hdt-ema:
   why: acting with a moving average of the weights (mean age a tenth of the steps, up to 1,000)
   results: zoo/results/hierarchy/h25
   overrides: {ema_decay: 0.999}
-  datasets: *maze_entry_1218
+  datasets: {<<: [*maze_entry_1218, *hopper_entry_1224]}
 # A steady HDT on Hopper (issue 48): its entry acts with the trained weights, and evaluations
 # swing between checkpoints. One change each, chosen on Hopper medium, reported on medium-b.
 hdt-ema99:
@@ -81,16 +96,19 @@ hdt-ema99:
   why: "acting with a moving average of the weights over about 100 steps, as DT's Hopper entry"
   results: zoo/results/heldout
   overrides: {ema_decay: 0.99}
+  datasets: *hopper_entry_1224
 hdt-decay-3k:
   base: hdt
   why: the learning rate decayed to a tenth over the locomotion entries' 3k-step budget
   results: zoo/results/heldout
   overrides: {decay_steps: 3000}
+  datasets: *hopper_entry_1224
 hdt-ema99-decay-3k:
   base: hdt
   why: "hdt-ema99 with hdt-decay-3k's learning rate: the two steadying changes together"
   results: zoo/results/heldout
   overrides: {ema_decay: 0.99, decay_steps: 3000}
+  datasets: *hopper_entry_1224
 hdt-top25-ema:
   base: hdt
   why: "hdt-top25's high level (the best quarter of the episodes) acting as hdt-ema does"
@@ -230,12 +248,14 @@ hdt-reward-rate:
   # Hopper's entry before its study (measured against it).
   datasets: &hopper_entry_1218
     hdt/hopper/medium-v0: {n_layers: 2, context_length: 20, batch_size: 32,
-                           learning_rate: 3.0e-4, dropout: 0.1, subgoal_options: {horizon: 10}}
+                           learning_rate: 3.0e-4, dropout: 0.1, subgoal_options: {horizon: 10},
+                           high_level_top_share: 1.0, ema_decay: 0.0}
 hdt-rtg:
   base: hdt
   why: "Table 2: HDT with desired returns"
   results: zoo/results/locomotion/hopper
   overrides: {use_returns: true}
+  datasets: *hopper_entry_1224
 # Mixed-quality data (issue 44), two ways for the sub-goals to follow the better
 # demonstrations while the low level stays return-free: the high level reads returns-to-go,
 # asked for the best; or it learns from the best episodes only.
@@ -244,16 +264,19 @@ hdt-high-rtg:
   why: "mixed data: sub-goals conditioned on the return to come (issue 44)"
   results: zoo/results/mixed
   overrides: {high_level_returns: true}
+  datasets: *hopper_entry_1224
 hdt-top25:
   base: hdt
   why: "mixed data: the high level learns from the best quarter of the episodes (issue 44)"
   results: zoo/results/mixed
   overrides: {high_level_top_share: 0.25}
+  datasets: *hopper_entry_1224
 hdt-top10:
   base: hdt
   why: "mixed data: the high level learns from the best tenth of the episodes (issue 44)"
   results: zoo/results/mixed
   overrides: {high_level_top_share: 0.1}
+  datasets: *hopper_entry_1224
 # The Hopper Optuna study's leads (zoo/results/tuning/hopper/): its two best trials label 5
 # steps ahead; trial 3 also has a 1-layer model, a 10-step context and batches of 64.
 hdt-h5:
@@ -268,12 +291,14 @@ hdt-trial3:
   results: zoo/results/tuning/hopper
   overrides: {subgoal_options.horizon: 5, n_layers: 1, context_length: 10, batch_size: 64,
               learning_rate: 2.5418685022113297e-4, dropout: 0.14464640302317863}
+  datasets: *hopper_entry_1224
 hdt-trial3-h10:
   base: hdt
   why: the Hopper study's trial 3 labelling 10 steps ahead (its model alone)
   results: zoo/results/tuning/hopper
   overrides: {subgoal_options.horizon: 10, n_layers: 1, context_length: 10, batch_size: 64,
               learning_rate: 2.5418685022113297e-4, dropout: 0.14464640302317863}
+  datasets: *hopper_entry_1224
 hdt-fixed:
   base: hdt
   why: the selector ablation, labels a fixed horizon ahead
