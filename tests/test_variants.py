@@ -76,7 +76,7 @@ def test_every_committed_record_of_a_pinned_variant_is_what_its_pin_runs_today()
     and the held-out study's) hold today's hyper-parameters, so a rerun reproduces them and an
     entry's change cannot move them unnoticed. Older studies keep records of entries from
     before their pins existed."""
-    from hdt_agent.zoo.identity import recorded_identity
+    from hdt_agent.zoo.identity import recorded_identity, run_hyperparameters
 
     compared = set()
     for config in sorted([*REPO.glob("zoo/results/runs/*/*/config.json"),
@@ -85,9 +85,7 @@ def test_every_committed_record_of_a_pinned_variant_is_what_its_pin_runs_today()
         variant = ALGOS.get(recorded["algo"]) if recorded else None
         if variant is None or recorded["dataset"] not in variant.datasets:
             continue
-        today = merge_hyperparameters(
-            dataclasses.asdict(variant.agent_class.config_class()),
-            variant.hyperparameters(recorded["dataset"]))
+        today = run_hyperparameters(RunSpec(recorded["algo"], recorded["dataset"]))
         assert today == recorded["hyperparameters"], config.parent
         compared.add((recorded["algo"], recorded["dataset"]))
     hopper = {(algo, dataset) for algo, dataset in compared if dataset.startswith("hdt/hopper/")}

@@ -26,8 +26,9 @@ from hdt_agent.zoo.variants import ALGOS
 
 from hdt_agent.data.cache import dataset_fingerprint
 
-__all__ = ["RunSpec", "RunIdentityError", "run_identity", "unnamed_defaults",
-           "recorded_identity", "identity_differences", "identity_key", "spec_record"]
+__all__ = ["RunSpec", "RunIdentityError", "run_identity", "run_hyperparameters",
+           "unnamed_defaults", "recorded_identity", "identity_differences", "identity_key",
+           "spec_record"]
 
 UNNAMED_DEFAULTS_FILE = Path(__file__).parent / "configs" / "unnamed_defaults.yml"
 
@@ -90,6 +91,21 @@ def _json(value: Any) -> Any:
     return json.loads(json.dumps(value))
 
 
+def run_hyperparameters(spec: RunSpec) -> dict[str, Any]:
+    """Every field of ``spec``'s agent config as its run gets it: the library default where
+    nothing sets it, then the variant's table for the dataset, then ``spec.hyperparameters``.
+
+    :raises KeyError: for an algorithm not in :data:`~hdt_agent.zoo.variants.ALGOS`.
+    """
+    if spec.algo not in ALGOS:
+        raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
+    variant = ALGOS[spec.algo]
+    # A changed default then changes the identity, so no rerun takes an old run for its own.
+    return merge_hyperparameters(dataclasses.asdict(variant.agent_class.config_class()),
+                                 variant.hyperparameters(spec.dataset),
+                                 spec.hyperparameters or {})
+
+
 def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
     """What determines ``spec``'s result: algorithm, dataset id and files, seed, the merged
     hyper-parameters, budget and evaluation settings, as ``config.json`` records them.
@@ -98,15 +114,8 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
     :param dataset: its ``MinariDataset``, when already loaded (else loaded here).
     :raises KeyError: for an algorithm not in :data:`~hdt_agent.zoo.variants.ALGOS`.
     """
-    if spec.algo not in ALGOS:
-        raise KeyError(f"unknown algorithm {spec.algo!r}; choose from {sorted(ALGOS)}")
-    variant = ALGOS[spec.algo]
-    # Every field of the agent's config, its library default where nothing sets it: a changed
-    # default then changes the identity, so no rerun takes an old run for its own.
-    table = merge_hyperparameters(dataclasses.asdict(variant.agent_class.config_class()),
-                                  variant.hyperparameters(spec.dataset),
-                                  spec.hyperparameters or {})
-    budget = load_budget(variant.config_name, spec.dataset)
+    table = run_hyperparameters(spec)
+    budget = load_budget(ALGOS[spec.algo].config_name, spec.dataset)
     total = spec.total_steps or budget.get("total_steps", 10_000)
     episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
     context_length = table["context_length"]
