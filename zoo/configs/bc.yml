@@ -49,8 +49,6 @@ hdt/hopper/medium-v0: &bc_hopper
   dropout: 0.03802514656971636
   batch_size: 256
   ema_decay: 0.99
-# Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
-hdt/hopper/medium-expert-v0: *bc_hopper
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0: &bc_walker2d
   <<: *bc_locomotion
@@ -64,6 +62,7 @@ hdt/hopper/medium-b-v0: *bc_hopper
 hdt/hopper/medium-c-v0: *bc_hopper
 hdt/hopper/medium-d-v0: *bc_hopper
 hdt/hopper/medium-replay-v0: *bc_hopper
+hdt/hopper/medium-expert-v0: *bc_hopper
 hdt/walker2d/medium-b-v0: *bc_walker2d
 hdt/walker2d/medium-replay-v0: *bc_walker2d
 hdt/walker2d/medium-expert-v0: *bc_walker2d

@@ -80,8 +80,6 @@ hdt/hopper/medium-v0: &dt_hopper
   batch_size: 128
   ema_decay: 0.99
   target_return: 3500
-# Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
-hdt/hopper/medium-expert-v0: *dt_hopper
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0: &dt_walker2d
   <<: *dt_locomotion
@@ -95,6 +93,7 @@ hdt/hopper/medium-b-v0: *dt_hopper
 hdt/hopper/medium-c-v0: *dt_hopper
 hdt/hopper/medium-d-v0: *dt_hopper
 hdt/hopper/medium-replay-v0: *dt_hopper
+hdt/hopper/medium-expert-v0: *dt_hopper
 hdt/walker2d/medium-b-v0: *dt_walker2d
 hdt/walker2d/medium-replay-v0: *dt_walker2d
 hdt/walker2d/medium-expert-v0: *dt_walker2d

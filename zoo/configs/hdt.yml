@@ -134,8 +134,6 @@ hdt/hopper/medium-v0: &hdt_hopper
   # why: zoo/results/heldout/README.md#a-fourth-hopper-set-a-candidate-that-does-not-lag-written-before-its-runs
   high_level_top_share: 0.25
   ema_decay: 0.999
-# Hopper medium-expert (issue 44): Hopper medium's entry, not tuned on mixed data.
-hdt/hopper/medium-expert-v0: *hdt_hopper
 # The entry above, not tuned on these tasks.
 hdt/walker2d/medium-v0: &hdt_walker2d
   <<: *hdt_locomotion
@@ -149,6 +147,7 @@ hdt/hopper/medium-b-v0: *hdt_hopper
 hdt/hopper/medium-c-v0: *hdt_hopper
 hdt/hopper/medium-d-v0: *hdt_hopper
 hdt/hopper/medium-replay-v0: *hdt_hopper
+hdt/hopper/medium-expert-v0: *hdt_hopper
 hdt/walker2d/medium-b-v0: *hdt_walker2d
 hdt/walker2d/medium-replay-v0: *hdt_walker2d
 hdt/walker2d/medium-expert-v0: *hdt_walker2d
