@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from hdt_agent.zoo import behaviour
 from hdt_agent.zoo.behaviour import train
 from hdt_agent.zoo.datasets import make_dataset
 from hdt_agent.zoo.datasets.locomotion import HELD_OUT_LEVELS, LOCOMOTION_DATASETS
@@ -99,14 +100,20 @@ def test_run_episodes_exact_budget_and_seeds():
     assert [e.index for e in whole] == [0, 1, 2]
 
 
-@pytest.mark.parametrize("suffix, seed", [(None, None), ("b", 3)])
-def test_train_stores_snapshot_policies(tmp_path, suffix, seed):
+def _tiny_behaviour_config(tmp_path, timesteps):
+    """The behaviour config with a PPO run of ``timesteps`` steps, a snapshot every 512."""
     config = yaml.safe_load(open("zoo/configs/behaviour.yml"))
-    config["default"].update(timesteps=1024, n_envs=2, eval_freq=512, eval_episodes=2,
+    config["default"].update(timesteps=timesteps, n_envs=2, eval_freq=512, eval_episodes=2,
                              final_eval_episodes=2, hyperparams={"n_steps": 256,
                                                                  "batch_size": 64})
     path = tmp_path / "behaviour.yml"
     path.write_text(yaml.safe_dump(config))
+    return path
+
+
+@pytest.mark.parametrize("suffix, seed", [(None, None), ("b", 3)])
+def test_train_stores_snapshot_policies(tmp_path, suffix, seed):
+    path = _tiny_behaviour_config(tmp_path, timesteps=1024)
     published = train("Hopper-v5", "expert", path, tmp_path / "policies", tmp_path / "run",
                       command="pytest", seed=seed, suffix=suffix)
     assert set(published) == {"expert"}  # an untrained Hopper is nowhere near medium
@@ -120,6 +127,21 @@ def test_train_stores_snapshot_policies(tmp_path, suffix, seed):
     assert len(json.loads((tmp_path / "run" / "snapshots.json").read_text())) == 2
     policy = StoredPolicy.load(policy_stem("Hopper-v5", level, tmp_path / "policies"))
     assert policy(np.zeros(11)).shape == (3,)
+
+
+def test_an_expert_run_keeps_the_stored_medium_policy(tmp_path, monkeypatch):
+    # Any snapshot counts as near the medium return, so only the stored file stops the export.
+    monkeypatch.setattr(behaviour, "MEDIUM_TOLERANCE", float("inf"))
+    path = _tiny_behaviour_config(tmp_path, timesteps=512)
+    medium = policy_stem("Hopper-v5", "medium", tmp_path / "policies").with_suffix(".json")
+    medium.parent.mkdir(parents=True)
+    medium.write_text('{"level": "medium", "committed": true}')
+    published = train("Hopper-v5", "expert", path, tmp_path / "policies", tmp_path / "run")
+    assert set(published) == {"expert"}
+    assert json.loads(medium.read_text()) == {"level": "medium", "committed": True}
+    medium.unlink()
+    published = train("Hopper-v5", "expert", path, tmp_path / "policies", tmp_path / "run")
+    assert set(published) == {"medium", "expert"}  # with none stored, the run provides it
 
 
 def test_committed_policies_are_small():
@@ -214,11 +236,7 @@ def test_medium_replay_holds_every_transition_the_behaviour_run_stepped(tmp_path
     from hdt_agent.zoo.datasets.locomotion import LOCOMOTION_DATASETS, make_replay_dataset
 
     assert "hdt/hopper/medium-replay-v0" in LOCOMOTION_DATASETS
-    config = yaml.safe_load(open("zoo/configs/behaviour.yml"))
-    config["default"].update(n_envs=2, eval_freq=512, eval_episodes=2, final_eval_episodes=2,
-                             hyperparams={"n_steps": 256, "batch_size": 64})
-    path = tmp_path / "behaviour.yml"
-    path.write_text(yaml.safe_dump(config))
+    path = _tiny_behaviour_config(tmp_path, timesteps=1024)
     dataset = make_replay_dataset("test/hopper/medium-replay-v0", "Hopper-v5", 1024, seed=7,
                                   config_path=path)
     # An untrained Hopper never reaches the medium return: the whole budget, 2 envs x 512.

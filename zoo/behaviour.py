@@ -14,7 +14,7 @@ the run folder and evaluated on ``eval_episodes`` episodes, acting as the datase
   the first snapshot that reaches that return.
 - ``expert``: the run's best snapshot, after the full budget; the same run also provides the
   medium snapshot (the one a medium run with the same seed stops at), when it came within a
-  factor 1.5 of the medium return.
+  factor 1.5 of the medium return and no medium policy is stored yet (a stored one is kept).
 """
 
 from __future__ import annotations
@@ -202,7 +202,8 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
 
     :param env_id: Gymnasium id with an entry in the config.
     :param level: ``"medium"`` (stop at the config's ``medium_return``) or ``"expert"``
-        (the full budget; also stores the run's medium snapshot when there is one).
+        (the full budget; also stores the run's medium snapshot when there is one and no
+        medium policy is stored in ``out_dir`` yet).
     :param config_path: the YAML config.
     :param out_dir: where the chosen policies are written.
     :param run_dir: snapshots folder (default ``logs/behaviour/<env>-<level>-seed<seed>``).
@@ -255,7 +256,12 @@ def train(env_id: str, level: str = "medium", config_path: Path | str = CONFIG_P
     nearest = min(candidates, key=lambda s: abs(s["mean_return"] - medium_return))
     published = {}
     ratio = max(nearest["mean_return"], 1e-9) / medium_return
-    if level == "medium" or 1 / MEDIUM_TOLERANCE <= ratio <= MEDIUM_TOLERANCE:
+    medium_json = policy_stem(env_id, stored("medium"), Path(out_dir)).with_suffix(".json")
+    if level == "expert" and medium_json.exists():
+        # The stored medium policy is what the medium datasets' recipes name: an expert run
+        # must not change it behind their back (retrain it with --level medium).
+        print(f"kept the stored medium policy {medium_json}", flush=True)
+    elif level == "medium" or 1 / MEDIUM_TOLERANCE <= ratio <= MEDIUM_TOLERANCE:
         published["medium"] = _publish(nearest, stored("medium"), Path(out_dir), env_id,
                                        episodes)
     else:
