@@ -131,6 +131,10 @@ def _write(tmp_path, entries):
      r"entry 'bad': datasets must map dataset ids to hyper-parameters"),
     ("hdt", r"entry 'bad' must be a mapping"),
     ({"base": "hdt", "why": "x", "entry": "no"}, r"entry 'bad': entry must be true or false"),
+    ({"base": "hdt", "why": "x", "budget": {"total_step": 10}},
+     r"entry 'bad': budget must map keys of \['total_steps', 'eval_freq'"),
+    ({"base": "hdt", "why": "x", "budget": {"total_steps": 0}},
+     r"entry 'bad': budget must map .* to positive integers, not \{'total_steps': 0\}"),
 ])
 def test_a_bad_entry_is_a_clear_error_naming_it(tmp_path, entry, message):
     path = _write(tmp_path, {"fine": {"base": "dt", "why": "ok"}, "bad": entry})
@@ -216,3 +220,20 @@ def test_algos_lists_every_variant_and_algos_checks_names(capsys):
     error = capsys.readouterr().err
     assert "unknown algorithm 'hdt-slid25' (did you mean hdt-slide25" in error
     assert "hdt-zoo algos" in error
+
+
+def test_a_budget_goes_over_the_entrys_budget_and_leaves_the_hyperparameters(
+        tmp_path, umaze_dataset, monkeypatch):
+    path = _write(tmp_path, {"longer": {"base": "hdt", "why": "x",
+                                        "budget": {"total_steps": 7000}}})
+    variant = load_variants(path)["longer"]
+    entry = load_budget("hdt", DATASET)
+    assert entry["total_steps"] != 7000
+    assert variant.run_budget(DATASET) == {**entry, "total_steps": 7000}
+    monkeypatch.setitem(ALGOS, "longer", variant)
+    longer, base = run_identity(RunSpec("longer", DATASET)), run_identity(RunSpec("hdt", DATASET))
+    assert longer["total_steps"] == 7000
+    assert longer["hyperparameters"] == base["hyperparameters"]
+    assert longer["eval_freq"] == base["eval_freq"] and longer["eval_episodes"] == base[
+        "eval_episodes"]
+    assert run_identity(RunSpec("longer", DATASET, total_steps=50))["total_steps"] == 50

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from hdt_agent.zoo.config import load_budget, merge_hyperparameters
+from hdt_agent.zoo.config import merge_hyperparameters
 from hdt_agent.zoo.datasets import load_dataset
 from hdt_agent.zoo.variants import ALGOS
 
@@ -115,7 +115,7 @@ def run_identity(spec: RunSpec, dataset: Any = None) -> dict[str, Any]:
     :raises KeyError: for an algorithm not in :data:`~hdt_agent.zoo.variants.ALGOS`.
     """
     table = run_hyperparameters(spec)
-    budget = load_budget(ALGOS[spec.algo].config_name, spec.dataset)
+    budget = ALGOS[spec.algo].run_budget(spec.dataset)
     total = spec.total_steps or budget.get("total_steps", 10_000)
     episodes = spec.eval_episodes or budget.get("eval_episodes", 10)
     context_length = table["context_length"]

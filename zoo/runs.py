@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hdt_agent.zoo.config import load_budget
 from hdt_agent.zoo.datasets import load_dataset
 from hdt_agent.zoo.evaluation import EvaluationLog, evaluate_agent, evaluation_env, read_evaluations
 from hdt_agent.zoo.identity import (
@@ -135,8 +134,7 @@ def train_run(spec: RunSpec, root: str | Path = "logs", progress_bar: bool = Tru
     total, eval_freq = identity["total_steps"], identity["eval_freq"]
     episodes, n_envs = identity["eval_episodes"], identity["eval_envs"]
     context_keep = identity["eval_context_keep"]
-    checkpoint_freq = load_budget(variant.config_name, spec.dataset).get("checkpoint_freq",
-                                                                        eval_freq)
+    checkpoint_freq = variant.run_budget(spec.dataset).get("checkpoint_freq", eval_freq)
     folder.mkdir(parents=True, exist_ok=True)
 
     clock = time.perf_counter()

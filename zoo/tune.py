@@ -33,7 +33,6 @@ import yaml
 from hdt_agent.zoo.arguments import ALGO_HELP, add_command, algo_name, command_line, positive_int
 from hdt_agent.zoo.config import (
     config_dir,
-    load_budget,
     merge_hyperparameters,
 )
 from hdt_agent.zoo.datasets.commands import ensure_dataset
@@ -143,7 +142,7 @@ def _tune_worker(settings: dict[str, Any], worker: int) -> None:
     if isinstance(pruner, str):
         # Only in the second half of a run, where the objective is measured: earlier
         # evaluations swing too much to prune on (zoo/results/tuning/README.md).
-        steps = settings["budget"] or load_budget(ALGOS[algo].config_name, dataset)["total_steps"]
+        steps = settings["budget"] or ALGOS[algo].run_budget(dataset)["total_steps"]
         pruner = (optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=steps // 2)
                   if pruner == "median" else optuna.pruners.NopPruner())
     study = optuna.load_study(study_name=settings["study_name"], storage=storage,

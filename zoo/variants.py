@@ -4,7 +4,8 @@ Each entry names a base agent family (``hdt``, ``dt``, ``bc``, or one of the off
 ``iql``, ``td3bc``, ``rebrac``, ``cql``: the agent class and its config file), the
 hyper-parameters it puts over that file's entry for a dataset, one line of why, and the
 results folder that measured it; ``datasets`` pins, per dataset, what that dataset's entry
-said when the variant was measured, where the entry has changed since.
+said when the variant was measured, where the entry has changed since; ``budget`` puts budget
+keys (``total_steps``, ...) over the entry's (a longer run of the same agent).
 :func:`load_variants` reads the file with ``yaml.safe_load`` and checks it: an unknown key,
 base or option is a :class:`ValueError` naming the entry.
 """
@@ -19,7 +20,12 @@ from typing import Any
 
 import yaml
 from hdt_agent.zoo.agents import BCAgent, DTAgent
-from hdt_agent.zoo.config import load_hyperparameters, merge_hyperparameters
+from hdt_agent.zoo.config import (
+    BUDGET_KEYS,
+    load_budget,
+    load_hyperparameters,
+    merge_hyperparameters,
+)
 from hdt_agent.zoo.peers import CQLAgent, IQLAgent, ReBRACAgent, TD3BCAgent
 
 from hdt_agent import HDTAgent, OfflineAgent
@@ -32,7 +38,7 @@ BASES: dict[str, tuple[type[OfflineAgent], str]] = {
     "iql": (IQLAgent, "iql"), "td3bc": (TD3BCAgent, "td3bc"), "rebrac": (ReBRACAgent, "rebrac"),
     "cql": (CQLAgent, "cql")}
 VARIANTS_FILE = Path(__file__).parent / "configs" / "variants.yml"
-_ENTRY_KEYS = {"base", "overrides", "datasets", "why", "results", "entry"}
+_ENTRY_KEYS = {"base", "overrides", "datasets", "why", "results", "entry", "budget"}
 _REQUIRED_KEYS = {"base", "why"}
 
 
@@ -49,6 +55,8 @@ class Variant:
         ``overrides``: the entry as it was when the variant was measured.
     :param entry: start from the config file's entry for the dataset (``False``: from the
         agent's own defaults, what ``Agent(dataset)`` gets; the budget stays the entry's).
+    :param budget: budget keys (:data:`~hdt_agent.zoo.config.BUDGET_KEYS`) put over the
+        entry's on every dataset.
     """
 
     agent_class: type[OfflineAgent]
@@ -58,6 +66,7 @@ class Variant:
     results: str | None = None
     datasets: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     entry: bool = True
+    budget: dict[str, int] = dataclasses.field(default_factory=dict)
 
     def hyperparameters(self, dataset_id: str) -> dict[str, Any]:
         """The variant's hyper-parameters on ``dataset_id``: the config file's entry (or,
@@ -67,6 +76,10 @@ class Variant:
         start = (load_hyperparameters(self.config_name, dataset_id) if self.entry
                  else dataclasses.asdict(self.agent_class.config_class()))
         return merge_hyperparameters(start, self.datasets.get(dataset_id, {}), self.overrides)
+
+    def run_budget(self, dataset_id: str) -> dict[str, int]:
+        """The benchmark budget on ``dataset_id``: the config file's entry, then ``budget``."""
+        return {**load_budget(self.config_name, dataset_id), **self.budget}
 
 
 @functools.cache
@@ -113,8 +126,14 @@ def _variant(name: str, entry: Any, source: Path) -> Variant:
     from_entry = entry.get("entry", True)
     if not isinstance(from_entry, bool):
         raise ValueError(f"{where}: entry must be true or false, not {from_entry!r}")
+    budget = entry.get("budget") or {}
+    if not isinstance(budget, dict) or any(
+            key not in BUDGET_KEYS or isinstance(value, bool) or not isinstance(value, int)
+            or value < 1 for key, value in budget.items()):
+        raise ValueError(f"{where}: budget must map keys of {list(BUDGET_KEYS)} to positive "
+                         f"integers, not {budget!r}")
     return Variant(agent_class, config_name, overrides, str(entry["why"]),
-                   entry.get("results"), pinned, from_entry)
+                   entry.get("results"), pinned, from_entry, dict(budget))
 
 
 def load_variants(path: str | Path = VARIANTS_FILE) -> dict[str, Variant]:

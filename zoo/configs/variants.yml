@@ -8,6 +8,8 @@
 #   results:   the folder whose table measured it (none for the three bases).
 #   entry:     false to start from the agent's own defaults, not the dataset's entry (the
 #              budget stays the entry's): what `HDTAgent(dataset)` gives.
+#   budget:    budget keys (total_steps, eval_freq, eval_episodes, checkpoint_freq) put over
+#              the entry's: the same agent trained longer.
 # Read with yaml.safe_load by hdt_agent.zoo.variants, which checks every key and option.
 #   datasets:  per dataset id, what its entry said when the variant was measured, put over
 #              today's entry before the overrides (the Medium and Large entry before the
@@ -277,6 +279,18 @@ hdt-top10:
   results: zoo/results/mixed
   overrides: {high_level_top_share: 0.1}
   datasets: *hopper_entry_1224
+# The medium entries' budgets over 2M transitions: on Hopper medium-expert HDT's finals still
+# climbed at 3k steps (seed 1 of every variant), so the entry, and DT beside it, trained longer.
+hdt-steps10k:
+  base: hdt
+  why: "mixed data: the entry trained for 10k steps (issue 44)"
+  results: zoo/results/mixed
+  budget: {total_steps: 10000}
+dt-steps10k:
+  base: dt
+  why: "mixed data: DT's entry trained for 10k steps (issue 44)"
+  results: zoo/results/mixed
+  budget: {total_steps: 10000}
 # The Hopper Optuna study's leads (zoo/results/tuning/hopper/): its two best trials label 5
 # steps ahead; trial 3 also has a 1-layer model, a 10-step context and batches of 64.
 hdt-h5:
