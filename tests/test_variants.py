@@ -44,7 +44,7 @@ def test_every_variant_builds_its_config_on_every_entry(name):
         assert (REPO / variant.results).is_dir(), f"{name}: no results folder {variant.results}"
 
 
-@pytest.mark.parametrize("algo", ["hdt", "dt", "bc"])
+@pytest.mark.parametrize("algo", ["hdt", "dt", "bc", "iql", "td3bc", "rebrac", "cql"])
 def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
     # A set without an entry would run the paper's defaults (a 100k-step budget, 100
     # evaluation episodes, reward-rate labels): the second medium sets, the replay sets and
@@ -59,7 +59,7 @@ def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
     checked = set()
     for task in locomotion.LOCOMOTION_ENVS:
         medium = entry(f"hdt/{task}/medium-v0")
-        assert medium[1]["total_steps"] in (3000, 6000)
+        assert medium[1]["total_steps"] < 100_000  # the default
         for level in (*locomotion.HELD_OUT_LEVELS, "medium-replay", "medium-expert"):
             dataset_id = f"hdt/{task}/{level}-v0"
             # A level is a recipe only where its policies are committed.

@@ -27,18 +27,34 @@ hdt/halfcheetah/medium-v0: &cql_locomotion
   total_steps: 1500
   eval_freq: 500
   eval_episodes: 20
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &cql_hopper
   <<: *cql_locomotion
   total_steps: 600
   eval_freq: 200
-hdt/walker2d/medium-v0:
+hdt/walker2d/medium-v0: &cql_walker2d
   <<: *cql_locomotion
   total_steps: 1800
   eval_freq: 300
-hdt/ant/medium-v0:
+hdt/ant/medium-v0: &cql_ant
   <<: *cql_locomotion
   total_steps: 1200
   eval_freq: 400
+# The second medium sets, the replay sets and the medium-expert sets (issues 44, 48): each
+# task's medium entry (without one a set would run the 100k-step default).
+hdt/hopper/medium-b-v0: *cql_hopper
+hdt/hopper/medium-c-v0: *cql_hopper
+hdt/hopper/medium-d-v0: *cql_hopper
+hdt/hopper/medium-replay-v0: *cql_hopper
+hdt/hopper/medium-expert-v0: *cql_hopper
+hdt/walker2d/medium-b-v0: *cql_walker2d
+hdt/walker2d/medium-replay-v0: *cql_walker2d
+hdt/walker2d/medium-expert-v0: *cql_walker2d
+hdt/halfcheetah/medium-b-v0: *cql_locomotion
+hdt/halfcheetah/medium-replay-v0: *cql_locomotion
+hdt/halfcheetah/medium-expert-v0: *cql_locomotion
+hdt/ant/medium-b-v0: *cql_ant
+hdt/ant/medium-replay-v0: *cql_ant
+hdt/ant/medium-expert-v0: *cql_ant
 
 hdt/kitchen/complete-v0: &cql_kitchen
   total_steps: 2400

@@ -30,18 +30,34 @@ hdt/halfcheetah/medium-v0: &iql_locomotion
   total_steps: 11100
   eval_freq: 3700
   eval_episodes: 20
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &iql_hopper
   <<: *iql_locomotion
   total_steps: 5100
   eval_freq: 1700
-hdt/walker2d/medium-v0:
+hdt/walker2d/medium-v0: &iql_walker2d
   <<: *iql_locomotion
   total_steps: 18000
   eval_freq: 3000
-hdt/ant/medium-v0:
+hdt/ant/medium-v0: &iql_ant
   <<: *iql_locomotion
   total_steps: 8700
   eval_freq: 2900
+# The second medium sets, the replay sets and the medium-expert sets (issues 44, 48): each
+# task's medium entry (without one a set would run the 100k-step default).
+hdt/hopper/medium-b-v0: *iql_hopper
+hdt/hopper/medium-c-v0: *iql_hopper
+hdt/hopper/medium-d-v0: *iql_hopper
+hdt/hopper/medium-replay-v0: *iql_hopper
+hdt/hopper/medium-expert-v0: *iql_hopper
+hdt/walker2d/medium-b-v0: *iql_walker2d
+hdt/walker2d/medium-replay-v0: *iql_walker2d
+hdt/walker2d/medium-expert-v0: *iql_walker2d
+hdt/halfcheetah/medium-b-v0: *iql_locomotion
+hdt/halfcheetah/medium-replay-v0: *iql_locomotion
+hdt/halfcheetah/medium-expert-v0: *iql_locomotion
+hdt/ant/medium-b-v0: *iql_ant
+hdt/ant/medium-replay-v0: *iql_ant
+hdt/ant/medium-expert-v0: *iql_ant
 
 # Kitchen and Adroit: the paper's values there (beta 0.5, dropout 0.1 in the policy).
 hdt/kitchen/complete-v0: &iql_kitchen

@@ -28,24 +28,40 @@ hdt/halfcheetah/medium-v0: &rebrac_locomotion
   total_steps: 3000
   eval_freq: 1000
   eval_episodes: 20
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &rebrac_hopper
   <<: *rebrac_locomotion
   actor_beta: 0.01
   critic_beta: 0.001
   total_steps: 1200
   eval_freq: 400
-hdt/walker2d/medium-v0:
+hdt/walker2d/medium-v0: &rebrac_walker2d
   <<: *rebrac_locomotion
   actor_beta: 0.05
   critic_beta: 0.1
   total_steps: 4800
   eval_freq: 800
-hdt/ant/medium-v0:
+hdt/ant/medium-v0: &rebrac_ant
   <<: *rebrac_locomotion
   actor_beta: 0.01
   critic_beta: 0.01
   total_steps: 2700
   eval_freq: 900
+# The second medium sets, the replay sets and the medium-expert sets (issues 44, 48): each
+# task's medium entry (without one a set would run the 100k-step default).
+hdt/hopper/medium-b-v0: *rebrac_hopper
+hdt/hopper/medium-c-v0: *rebrac_hopper
+hdt/hopper/medium-d-v0: *rebrac_hopper
+hdt/hopper/medium-replay-v0: *rebrac_hopper
+hdt/hopper/medium-expert-v0: *rebrac_hopper
+hdt/walker2d/medium-b-v0: *rebrac_walker2d
+hdt/walker2d/medium-replay-v0: *rebrac_walker2d
+hdt/walker2d/medium-expert-v0: *rebrac_walker2d
+hdt/halfcheetah/medium-b-v0: *rebrac_locomotion
+hdt/halfcheetah/medium-replay-v0: *rebrac_locomotion
+hdt/halfcheetah/medium-expert-v0: *rebrac_locomotion
+hdt/ant/medium-b-v0: *rebrac_ant
+hdt/ant/medium-replay-v0: *rebrac_ant
+hdt/ant/medium-expert-v0: *rebrac_ant
 
 hdt/kitchen/complete-v0: &rebrac_kitchen
   total_steps: 4200

@@ -25,18 +25,34 @@ hdt/halfcheetah/medium-v0: &td3bc_locomotion
   total_steps: 15600
   eval_freq: 5200
   eval_episodes: 20
-hdt/hopper/medium-v0:
+hdt/hopper/medium-v0: &td3bc_hopper
   <<: *td3bc_locomotion
   total_steps: 6600
   eval_freq: 2200
-hdt/walker2d/medium-v0:
+hdt/walker2d/medium-v0: &td3bc_walker2d
   <<: *td3bc_locomotion
   total_steps: 23400
   eval_freq: 3900
-hdt/ant/medium-v0:
+hdt/ant/medium-v0: &td3bc_ant
   <<: *td3bc_locomotion
   total_steps: 12300
   eval_freq: 4100
+# The second medium sets, the replay sets and the medium-expert sets (issues 44, 48): each
+# task's medium entry (without one a set would run the 100k-step default).
+hdt/hopper/medium-b-v0: *td3bc_hopper
+hdt/hopper/medium-c-v0: *td3bc_hopper
+hdt/hopper/medium-d-v0: *td3bc_hopper
+hdt/hopper/medium-replay-v0: *td3bc_hopper
+hdt/hopper/medium-expert-v0: *td3bc_hopper
+hdt/walker2d/medium-b-v0: *td3bc_walker2d
+hdt/walker2d/medium-replay-v0: *td3bc_walker2d
+hdt/walker2d/medium-expert-v0: *td3bc_walker2d
+hdt/halfcheetah/medium-b-v0: *td3bc_locomotion
+hdt/halfcheetah/medium-replay-v0: *td3bc_locomotion
+hdt/halfcheetah/medium-expert-v0: *td3bc_locomotion
+hdt/ant/medium-b-v0: *td3bc_ant
+hdt/ant/medium-replay-v0: *td3bc_ant
+hdt/ant/medium-expert-v0: *td3bc_ant
 
 hdt/kitchen/complete-v0: &td3bc_kitchen
   total_steps: 22200
