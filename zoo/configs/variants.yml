@@ -279,6 +279,13 @@ hdt-top10:
   results: zoo/results/mixed
   overrides: {high_level_top_share: 0.1}
   datasets: *hopper_entry_1224
+# Walker2d medium-expert: every learner flips between walking and falling from one checkpoint
+# to the next; the best tenth acting with a weight average (Hopper's entry's 0.999) to steady it.
+hdt-top10-ema:
+  base: hdt
+  why: "mixed data: hdt-top10 acting with a weight average (issue 44)"
+  results: zoo/results/mixed
+  overrides: {high_level_top_share: 0.1, ema_decay: 0.999}
 # The medium entries' budgets over 2M transitions: on Hopper medium-expert HDT's finals still
 # climbed at 3k steps (seed 1 of every variant), so the entry, and DT beside it, trained longer.
 hdt-steps10k:
