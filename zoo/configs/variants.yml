@@ -286,6 +286,14 @@ hdt-top10-ema:
   why: "mixed data: hdt-top10 acting with a weight average (issue 44)"
   results: zoo/results/mixed
   overrides: {high_level_top_share: 0.1, ema_decay: 0.999}
+# Its seed 2 ends at 892 while its low level walks with the medium or the expert policy's
+# states as sub-goals (4,039, 4,798): the high level fails, and it leans on its own past
+# proposals (shuffling them: loss 9.8x); without them in its context.
+hdt-top10-ema-nopast:
+  base: hdt
+  why: "mixed data: hdt-top10-ema, the high level without its own past sub-goals (issue 44)"
+  results: zoo/results/mixed
+  overrides: {high_level_top_share: 0.1, ema_decay: 0.999, past_subgoals: remove}
 # The medium entries' budgets over 2M transitions: on Hopper medium-expert HDT's finals still
 # climbed at 3k steps (seed 1 of every variant), so the entry, and DT beside it, trained longer.
 hdt-steps10k:
