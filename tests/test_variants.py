@@ -44,8 +44,11 @@ def test_every_variant_builds_its_config_on_every_entry(name):
         assert (REPO / variant.results).is_dir(), f"{name}: no results folder {variant.results}"
 
 
-@pytest.mark.parametrize("algo", ["hdt", "dt", "bc", "iql", "td3bc", "rebrac", "cql"])
-def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
+@pytest.mark.parametrize(("algo", "medium_steps"), [
+    ("hdt", (3000, 6000)), ("dt", (3000, 6000)), ("bc", (3000, 6000)),
+    # The peers' budgets are HDT's wall-clock on each task: any but the file's default.
+    ("iql", None), ("td3bc", None), ("rebrac", None), ("cql", None)])
+def test_every_locomotion_set_runs_its_tasks_medium_entry(algo, medium_steps):
     # A set without an entry would run the paper's defaults (a 100k-step budget, 100
     # evaluation episodes, reward-rate labels): the second medium sets, the replay sets and
     # the medium-expert sets take their task's medium entry.
@@ -59,7 +62,9 @@ def test_every_locomotion_set_runs_its_tasks_medium_entry(algo):
     checked = set()
     for task in locomotion.LOCOMOTION_ENVS:
         medium = entry(f"hdt/{task}/medium-v0")
-        assert medium[1]["total_steps"] < 100_000  # the default
+        assert medium[1]["total_steps"] != load_budget(variant.config_name,
+                                                       "no/such-set-v0")["total_steps"]
+        assert medium_steps is None or medium[1]["total_steps"] in medium_steps
         for level in (*locomotion.HELD_OUT_LEVELS, "medium-replay", "medium-expert"):
             dataset_id = f"hdt/{task}/{level}-v0"
             # A level is a recipe only where its policies are committed.

@@ -8,8 +8,8 @@
 #   results:   the folder whose table measured it (none for the three bases).
 #   entry:     false to start from the agent's own defaults, not the dataset's entry (the
 #              budget stays the entry's): what `HDTAgent(dataset)` gives.
-#   budget:    budget keys (total_steps, eval_freq, eval_episodes, checkpoint_freq) put over
-#              the entry's: the same agent trained longer.
+#   budget:    budget keys (total_steps, eval_freq, eval_episodes, checkpoint_freq,
+#              eval_context_keep) put over the entry's: the same agent trained longer.
 # Read with yaml.safe_load by hdt_agent.zoo.variants, which checks every key and option.
 #   datasets:  per dataset id, what its entry said when the variant was measured, put over
 #              today's entry before the overrides (the Medium and Large entry before the
@@ -285,7 +285,7 @@ hdt-top10-ema:
   base: hdt
   why: "mixed data: hdt-top10 acting with a weight average (issue 44)"
   results: zoo/results/mixed
-  overrides: {high_level_top_share: 0.1, ema_decay: 0.999}
+  overrides: &top10_ema {high_level_top_share: 0.1, ema_decay: 0.999}
 # Its seed 2 ends at 892 while its low level walks with the medium or the expert policy's
 # states as sub-goals (4,039, 4,798): the high level fails, and it leans on its own past
 # proposals (shuffling them: loss 9.8x); without them in its context.
@@ -293,7 +293,7 @@ hdt-top10-ema-nopast:
   base: hdt
   why: "mixed data: hdt-top10-ema, the high level without its own past sub-goals (issue 44)"
   results: zoo/results/mixed
-  overrides: {high_level_top_share: 0.1, ema_decay: 0.999, past_subgoals: remove}
+  overrides: {<<: *top10_ema, past_subgoals: remove}
 # The medium entries' budgets over 2M transitions: on Hopper medium-expert HDT's finals still
 # climbed at 3k steps (seed 1 of every variant), so the entry, and DT beside it, trained longer.
 hdt-steps10k:
